@@ -9,12 +9,16 @@ Model (see ``docs/SIM.md``):
   (4/3) E* R^1/2 delta^3/2; 3-D pressure p(r) = (2 E*/(pi R)) sqrt(a^2 - r^2).
 * **Tangential contact**: the same 1-D bed carries tangential springs of stiffness
   G* dx (G* = 4 G / (2 - nu)), each with a 2-D stick anchor and a Coulomb limit
-  (mu_s to break, mu_d while sliding).  The MDR maps the 1-D state exactly to the
-  axisymmetric 3-D solution: under a monotonic load it is Cattaneo-Mindlin (stick
-  radius c = a (1 - Q/muP)^1/3, slipping area fraction 1 - (1 - Q/muP)^2/3) and it
-  follows arbitrary loading histories (Mindlin-Deresiewicz).  3-D tractions at each
-  taxel radius come from the inverse Abel transform of the 1-D line load (a fixed
-  matrix); a taxel slips while the 1-D spring at its radius is at the Coulomb limit
+  (mu_s to break, falling to mu_d over ``slip_weakening_s`` of sliding).  Each spring
+  stands for a strip of the bed and loads as the contact edge crosses it, so the
+  total normal force is Hertz's exactly and smooth in the indentation.  The MDR maps
+  the 1-D state exactly to the axisymmetric 3-D solution: under a monotonic load it
+  is Cattaneo-Mindlin (stick radius c = a (1 - Q/muP)^1/3, slipping area fraction
+  1 - (1 - Q/muP)^2/3) and it follows arbitrary loading histories
+  (Mindlin-Deresiewicz).  3-D tractions at each taxel radius come from the inverse
+  Abel transform of the 1-D line load (a fixed matrix; its few-% sampling residual
+  is added in proportion to the pressure, so the taxels sum to the contact force
+  exactly); a taxel slips while the 1-D spring at its radius is at the Coulomb limit
   (the slip zone).
 * **Flattening**: under large indentation the curved surface flattens against the
   face and its points are pushed radially outwards (free radial traction demand
@@ -33,7 +37,9 @@ outward normal (normal forces >= 0).
 
 from __future__ import annotations
 
+import bisect
 import math
+import random
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,7 +61,15 @@ class SkinConfig:
 
     ``rows`` x ``cols`` taxels at ``pitch_m`` centred on the apex of a spherical pad of
     radius ``radius_m`` (columns run along the longitudinal, load-bearing line).
-    ``noise_n`` is the seeded Gaussian sensor noise per taxel and force component.
+    ``noise_n`` is seeded Gaussian noise per taxel and force component.  The taxels
+    are the fingertip's receptor sites, not a tactile sensor, so the default is a
+    numerical floor (10 nN) far below every afferent threshold; set it to a sensor's
+    noise (e.g. 2e-4 N) to emulate one, which hides a lift-off from FA-II.
+    ``slip_weakening_s``: after a spring breaks loose at mu_s its friction falls
+    linearly to mu_d over this much sliding time (0: at once, a force step per spring).
+    ``tangential_damping_s``: viscous time constant of the sticking tangential springs
+    (0 by default: sliding springs cannot carry it, so it turns every re-stick into a
+    force step).
     ``flatten_ratio`` is the peak flattening shear demand over the Coulomb limit at
     mu = 1 and indentation delta = 0.1 R (the final state of the thesis's press);
     0 gives a plain Hertz/Cattaneo-Mindlin pad.  The demand grows as
@@ -68,12 +82,13 @@ class SkinConfig:
     radius_m: float = 0.025
     E: float = 0.18e6
     nu: float = 0.48
-    noise_n: float = 2e-4
+    noise_n: float = 1e-8
     flatten_ratio: float = 1.5
     flatten_exponent: float = 4.0
     mdr_springs: int = 150
     normal_damping_s_m: float = 3.0
-    tangential_damping_s: float = 3e-4
+    tangential_damping_s: float = 0.0
+    slip_weakening_s: float = 0.03
 
     def validate(self) -> SkinConfig:
         for name in ("rows", "cols", "mdr_springs"):
@@ -90,7 +105,8 @@ class SkinConfig:
                 and 1.0 <= self.flatten_exponent <= 6.0):
             raise SpecError(f"skin: flatten_exponent must be in [1, 6], "
                             f"got {self.flatten_exponent!r}")
-        for name in ("noise_n", "flatten_ratio", "normal_damping_s_m", "tangential_damping_s"):
+        for name in ("noise_n", "flatten_ratio", "normal_damping_s_m", "tangential_damping_s",
+                     "slip_weakening_s"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise SpecError(f"skin: {name} must be >= 0, got {v!r}")
@@ -190,6 +206,12 @@ class TaxelSkin:
         self.h = h = MDR_SPAN * cfg.radius_m / cfg.mdr_springs
         self.x = (np.arange(cfg.mdr_springs) + 0.5) * h
         self.g = self.x ** 2 / R
+        # each spring stands for the strip [i h, (i + 1) h] of the bed: its normal force
+        # is E* times the strip's integral of max(delta - x^2/R, 0), so a spring loads
+        # smoothly as the contact edge crosses its strip (the sum is Hertz's force
+        # exactly, with no kink in the force rate each time a spring touches down)
+        x_lo = np.arange(cfg.mdr_springs) * h
+        self._gbar = ((x_lo + h) ** 3 - x_lo ** 3) / (3.0 * R * h)   # strip-mean gap
         self.kz = cfg.E_star * h       # normal stiffness per spring (N/m per m of indentation)
         self.kt = cfg.G_star * h       # tangential stiffness per spring
         self.ct = cfg.tangential_damping_s * self.kt
@@ -227,12 +249,12 @@ class TaxelSkin:
         # tangential force (the sampled Abel transform is off by a few % otherwise)
         self.abel_vsum = (vcount.astype(float) @ _abel_matrix(np.sqrt(vr2), self.x, h)) \
             * (-self.area / h)
-        # tabulated sum of sqrt(a^2 - r^2) over that grid, a in [0, MDR span]
-        self._a_tab = np.linspace(0.0, MDR_SPAN * R * 1.05, 4001)
-        self._vsum_tab = np.maximum(np.sqrt(np.maximum(
-            self._a_tab[:, None] ** 2 - vr2[None, :], 0.0)) @ vcount.astype(float), 1e-30)
-        self._vsum_list = self._vsum_tab.tolist()
-        self._da = float(self._a_tab[1] - self._a_tab[0])
+        # that grid's distinct squared radii (ascending) and their multiplicities, for
+        # the exact sum of sqrt(a^2 - r^2) over it (a table interpolated in a would put
+        # mN glitches into the taxel sum each time a ring of taxels touches down)
+        self._vr2 = vr2
+        self._vr2_list = vr2.tolist()
+        self._vcount = vcount.astype(float)
         # flattening demand coefficient A E* (see module docstring)
         n_f = cfg.flatten_exponent
         rho = np.linspace(0.0, 1.0 - 1e-9, 20001)
@@ -249,6 +271,7 @@ class TaxelSkin:
     def reseed(self, seed: int) -> None:
         """Reseed the sensor noise: a seeded Gaussian table sliced at random offsets."""
         self.rng = np.random.default_rng(seed)
+        self._offsets = random.Random(seed)    # slice offsets into the noise table
         self._noise_table = self.cfg.noise_n * self.rng.standard_normal(
             max(1 << 16, 48 * self.n_digits * self.tr.size))   # >= 16 windows, cache-sized
 
@@ -258,6 +281,7 @@ class TaxelSkin:
         self.S = np.zeros((2, d, m))       # 1-D spring anchors (component, digit, spring)
         self._m_act = m
         self.sliding = np.zeros((d, m), bool)
+        self.slide_t = np.zeros((d, m))    # time each sliding spring has slid (s)
         nu = self.ur.size                  # flattening state per distinct taxel radius
         self.flat_b = np.zeros((d, nu))    # flattening anchors (force units)
         self.flat_sliding = np.zeros((d, nu), bool)
@@ -279,7 +303,7 @@ class TaxelSkin:
     # ------------------------------------------------------------------- step
     def _noise(self, k: int) -> np.ndarray:
         """K noise samples (N): a random slice of a seeded Gaussian table (cheap per step)."""
-        start = int(self.rng.integers(0, self._noise_table.size - k))
+        start = self._offsets.randrange(self._noise_table.size - k)   # (Generator: 2 µs)
         return self._noise_table[start:start + k]
 
     def step(self, delta: np.ndarray, dU: np.ndarray, mu_s: np.ndarray,
@@ -308,6 +332,7 @@ class TaxelSkin:
         if m_prev > m:  # springs leaving the window: unload them
             self.S[:, :, m:m_prev] = U.T[:, :, None]
             self.sliding[:, m:m_prev] = False
+            self.slide_t[:, m:m_prev] = 0.0
             if m == 0:
                 self.flat_sliding[...] = False
         if m == 0:   # no contact anywhere: only sensor noise
@@ -318,14 +343,26 @@ class TaxelSkin:
         mu_d = mu_s if same_mu else np.asarray(mu_d, float).reshape(-1, 1)
         UT = U.T[:, :, None]                                                     # (2, D, 1)
         # --- normal: MDR springs with Hunt-Crossley damping factor
-        fz = delta[:, None] - self.g[:m]
+        # strips inside the contact: delta - mean gap; outside: 0; the strip the
+        # contact edge x_c = sqrt(delta R) crosses: its partial integral, per digit
+        fz = delta[:, None] - self._gbar[:m]
         np.maximum(fz, 0.0, out=fz)
+        h, R = self.h, cfg.radius_m
+        for k, (d_k, x2) in enumerate(zip(delta.tolist(), a2.tolist(), strict=True)):
+            xc = math.sqrt(x2)
+            j = int(xc / h)
+            if j < m and x2 > 0.0:
+                x0 = j * h
+                fz[k, j] = (d_k * (xc - x0) - (xc * xc * xc - x0 * x0 * x0) / (3.0 * R)) / h
         if delta_rate is None:
             fz *= self.kz
         else:
             c, kz = cfg.normal_damping_s_m, self.kz
-            fz *= np.array([[kz * max(1.0 + c * r, 0.0)] for r in
-                            np.asarray(delta_rate, float).tolist()])              # (D, m)
+            hc = np.asarray(delta_rate, float) * c
+            hc += 1.0
+            np.maximum(hc, 0.0, out=hc)
+            hc *= kz
+            fz *= hc[:, None]                                                     # (D, m)
         in_c = fz > 0.0
         self.force_n = fn = fz.sum(axis=1) * 2.0
         # --- tangential: vector springs with stick anchors and Coulomb limits
@@ -347,14 +384,26 @@ class TaxelSkin:
             slide = ratio <= _AT_LIMIT    # at the Coulomb limit: in the slip zone
             slide &= in_c
         else:
-            lim = np.where(sliding, mu_d, mu_s)
-            lim *= fz                         # mu_s to break, mu_d while sliding
+            # mu_s to break; then the limit falls linearly from mu_s to mu_d over the
+            # first slip_weakening_s of sliding (0: at once).  Weakening over time rather
+            # than slip distance: a slip-weakening spring softer than its weakening rate
+            # snaps (the same instant drop), whichever distance is chosen.
+            slide_t = self.slide_t[:, :m]
+            t_w = cfg.slip_weakening_s
+            if t_w > 0.0:
+                w = np.minimum(slide_t * (1.0 / t_w), 1.0)
+                lim = mu_s + (mu_d - mu_s) * w
+            else:
+                lim = np.where(sliding, mu_d, mu_s)
+            lim *= fz
             moved = mag > lim                 # breaks or slides (all springs out of contact)
-            shrink = mu_d * fz
-            shrink /= mag
-            shrink = np.where(moved, shrink, 1.0)   # sliding springs carry mu_d fz
+            shrink = lim / mag
+            shrink = np.where(moved, shrink, 1.0)   # sliding springs carry the limit
             slide = mag * _AT_LIMIT >= lim    # friction saturated
             slide &= in_c
+            # time since breaking loose; sticking or free springs heal at once
+            slide_t += dt
+            slide_t *= moved & in_c
         ft *= shrink
         # anchors: sliding springs hold exactly the dynamic limit elastically,
         # springs out of contact are unloaded
@@ -369,19 +418,19 @@ class TaxelSkin:
         shape = a2[:, None] - self.ur2
         np.maximum(shape, 0.0, out=shape)
         np.sqrt(shape, out=shape)                                              # (D, n_u)
-        vsum = self._vsum(a2.tolist())                     # sum of shape over a full grid
+        vsum = self._vsum(a2)                     # sum of shape over a full grid
         normal = shape * (fn / vsum)[:, None]
         contact = shape > 0.0
         # --- MDR tangential traction at the taxels (inverse Abel transform)
         ftr = ft.reshape(2 * D, m)
         T = ftr @ self.abel_t[:m]                                  # taxel force, (2D, n_u)
-        tv = (ftr @ self.abel_vsum[:m]).tolist()                   # its infinite-grid sum
-        ftl = self.force_t.tolist()
-        sc = []
-        for k in range(D):   # per digit: scale to the contact's tangential force
-            den = math.hypot(tv[k], tv[D + k])
-            sc.append(math.hypot(*ftl[k]) / den if den > 0.0 else 1.0)
-        t_scale = np.array(sc * 2)[:, None]
+        tv = ftr @ self.abel_vsum[:m]                              # its infinite-grid sum
+        # the sampled transform's sum misses the contact force by a few % of the
+        # springs' forces: add the residual in proportion to the pressure, so that the
+        # taxels sum to the contact's tangential force exactly (a scale factor would
+        # flip the pattern when the springs' forces nearly cancel, as after a reversal)
+        resid = self.force_t.T.ravel() - tv                        # (2D,): x per digit, y
+        t_fix = resid.reshape(2, D, 1) * (shape / vsum[:, None])   # (2, D, n_u)
         idx = self._spring_idx.get(m)
         if idx is None:
             idx = self._spring_idx[m] = np.minimum(self.spring_of_u, m - 1)
@@ -414,7 +463,7 @@ class TaxelSkin:
         n_c, n_s = (np.concatenate([contact, slipping]) @ self.ucount).reshape(2, D)
         self._slip_fraction = n_s / np.maximum(n_c, 1.0)
         # --- gather to taxels: force of the object on each taxel, plus sensor noise
-        T *= t_scale   # (the flattening budget above used the sampled transform)
+        T += t_fix.reshape(2 * D, -1)   # (the flattening budget used the sampled transform)
         g = np.concatenate([normal, T, tf]).take(self.inv, axis=1)      # (4D, n)
         out = g[:3 * D].reshape(3, D, -1)              # normal, shear x, shear y
         out[1:] -= g[None, 3 * D:] * self.er[:, None, :]
@@ -426,16 +475,12 @@ class TaxelSkin:
         self.slipping = slipping.take(self.inv, axis=1)
         self.contact = self.tr2 < a2[:, None]
 
-    def _vsum(self, a2: list[float]) -> np.ndarray:
-        """Tabulated full-grid sum of sqrt(a^2 - r^2), linear interpolation in a."""
-        tab, da = self._vsum_list, self._da
-        out = []
-        for x in a2:
-            u = math.sqrt(x) / da
-            i = min(int(u), len(tab) - 2)
-            f = u - i
-            out.append(tab[i] * (1.0 - f) + tab[i + 1] * f)
-        return np.array(out)
+    def _vsum(self, a2: np.ndarray) -> np.ndarray:
+        """Sum of sqrt(a^2 - r^2) over the virtual grid (its taxels with r < a), exact."""
+        k = bisect.bisect_left(self._vr2_list, max(a2.tolist()))   # (np.searchsorted: 8 µs)
+        s = a2[:, None] - self._vr2[:k]
+        np.maximum(s, 0.0, out=s)
+        return np.maximum(np.sqrt(s, out=s) @ self._vcount[:k], 1e-30)
 
     def _no_contact(self) -> None:
         d, n = self.n_digits, self.tr.size

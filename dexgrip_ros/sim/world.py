@@ -45,9 +45,9 @@ LIMIT_K = 2.0e4       # N/m soft end stops
 MAX_FORCE_N = 50.0
 MAX_SPEED_MPS = 0.5
 TABLE_MU = 0.5        # object-table friction (object 0.5 x table 1.0)
-TOUCH_TOL_M = 5e-5    # object-table gap below which they touch
 NORMAL_ZETA = 0.5     # cap on the damping ratio of the fingertip normal contact
 DT_MIN, DT_MAX = 1e-4, 2e-3   # stable step range of the explicit skin-Bullet coupling
+SOLVER_RESIDUAL = 1e-12  # Bullet solver residual at which it may stop iterating
 
 
 @dataclass
@@ -197,7 +197,12 @@ class GripperWorld:
     def _build_static(self) -> None:
         pb, cid = self._pb, self.cid
         pb.setGravity(0, 0, -GRAVITY, physicsClientId=cid)
+        # Run the contact solver to convergence: with Bullet's default early exit
+        # (residual 1e-7) the object resting on the table jitters by tens of nm at the
+        # step rate, which puts 0.1-0.3 mN into the fingertip forces in the FA-II band
+        # (245-375 Hz) -- more than a lift-off's transient.  The cost is a few µs a step.
         pb.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSubSteps=0,
+                                     solverResidualThreshold=SOLVER_RESIDUAL,
                                      physicsClientId=cid)
         table_col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[0.3, 0.3, 0.02],
                                             physicsClientId=cid)
@@ -356,11 +361,13 @@ class GripperWorld:
     def _table_contact(self) -> tuple[bool, float]:
         """(touching, normal force) of the object on the table.
 
-        Bullet also reports points within its contact margin (gaps below about 1 mm);
-        only points that touch (gap <= TOUCH_TOL_M) or carry a force count.
+        Touching means the table pushes on the object.  Bullet also reports points
+        within its contact margin (gaps below about 1 mm), and it rests an object some
+        10 µm deep and lets that penetration out only as the object rises, so neither a
+        gap nor a depth marks the moment of lift-off; the support force does.
         """
         pts = self._pb.getContactPoints(self.obj, self.table, physicsClientId=self.cid)
-        touching = any(p[8] <= TOUCH_TOL_M or p[9] > 0.0 for p in pts)
+        touching = any(p[9] > 0.0 for p in pts)
         return (touching, float(sum(p[9] for p in pts)))
 
     def step(self, cmd: GripCommand) -> StepResult:

@@ -91,6 +91,28 @@ def test_equal_mu_shortcut_matches_general_path():
 def test_static_above_dynamic_friction():
     """mu_s > mu_d: springs break at mu_s and slide at mu_d; steady sliding at mu_d N."""
     from dexgrip_ros.sim.experiments import run_slip_ramp
-    res = run_slip_ramp(0.8, mu_dynamic=0.6, steps=150)
+    res = run_slip_ramp(0.8, mu_dynamic=0.6, steps=150, overshoot=2.0)
     assert 0.75 < res["gross_slip_q_over_mu_p"] < 1.0
     assert res["steps"][-1]["q_over_mu_p"] == pytest.approx(0.75, abs=0.01)
+
+
+def test_slip_weakening_makes_breakaway_gradual():
+    """Springs weaken from mu_s to mu_d over slip_weakening_s of sliding, not in one step.
+
+    An instant drop makes every spring that breaks loose a force step (an impulse in
+    the FA-II band); with weakening the tangential force changes by a fraction of that.
+    """
+    from dataclasses import replace
+
+    from dexgrip_ros.sim.experiments import SLIP_RAMP_SKIN, run_slip_ramp
+
+    def biggest_drop(d_c):
+        res = run_slip_ramp(0.8, mu_dynamic=0.6, steps=300, overshoot=2.0,
+                            skin=replace(SLIP_RAMP_SKIN, slip_weakening_s=d_c))
+        q = np.array([r["tangential_n"] for r in res["steps"]])
+        assert q[-1] / res["steps"][-1]["normal_n"] == pytest.approx(0.6, abs=0.01)
+        return float(np.max(q[:-1] - q[1:]))
+
+    instant, gradual = biggest_drop(0.0), biggest_drop(SkinConfig().slip_weakening_s)
+    assert instant > 0.0
+    assert gradual < 0.5 * instant
