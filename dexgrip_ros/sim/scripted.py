@@ -41,6 +41,9 @@ SLIP_GRIP_SHARE = 0.7   # grip during the perturbation, share of the slip limit
 
 
 ARM_RAMP_S = 0.06       # arm speed ramps (raised cosine) at each start and stop
+SETTLE_S = 0.10         # load eases from its peak to the holding load after T_LOAD_END
+UNLOAD_S = 0.10         # load ramp down at release, then
+UNGRIP_S = 0.15         # grip ramp down
 
 
 def _smooth_window(t: float, t0: float, t1: float) -> float:
@@ -49,6 +52,27 @@ def _smooth_window(t: float, t0: float, t1: float) -> float:
         return 0.0
     r = min(t - t0, t1 - t) / ARM_RAMP_S
     return 1.0 if r >= 1.0 else 0.5 - 0.5 * math.cos(math.pi * r)
+
+
+def _ease(t: float, t0: float, t1: float) -> float:
+    """0 before t0, 1 after t1, the minimum-jerk polynomial 10x^3 - 15x^4 + 6x^5 between.
+
+    Its rate is bell-shaped, as in human grip-load force rates (Johansson & Westling
+    1988), and it starts and ends with zero rate and acceleration: the script itself puts
+    no kinks into the forces, so a transient in the FA-II band comes from the mechanics
+    (touch, lift-off, table contact), not from the schedule.
+    """
+    if t <= t0:
+        return 0.0
+    if t >= t1:
+        return 1.0
+    x = (t - t0) / (t1 - t0)
+    return x * x * x * (10.0 + x * (6.0 * x - 15.0))
+
+
+def _smooth_max(a: float, b: float) -> float:
+    """A smooth stand-in for max(a, b) of non-negative a, b (no kink where they cross)."""
+    return math.hypot(a, b)
 
 
 def _profile_params(spec: ObjectSpec) -> tuple[float, float, float]:
@@ -61,28 +85,19 @@ def lift_command(t: float, spec: ObjectSpec, slip_perturbation: bool = False,
     """The scripted command at time ``t`` for ``spec``.
 
     ``params``: cached (weight, mu_static, mu_dynamic) of the spec, computed when omitted.
+    Every force and the arm speed are smooth in time (continuous rate), apart from the
+    optional slip perturbation, which is a deliberate grip-force drop.
     """
     W, mu, mu_d = params or _profile_params(spec)
     hold_lf = 0.5 * W
-    if t < T_LOAD:
-        lf = 0.0
-    elif t < T_LOAD_END:
-        lf = LOAD_PEAK * W * (t - T_LOAD) / (T_LOAD_END - T_LOAD)
-    elif t < T_RELEASE:
-        lf = hold_lf
-    elif t < T_RELEASE + 0.1:
-        lf = hold_lf * (1.0 - (t - T_RELEASE) / 0.1)
-    else:
-        lf = 0.0
-    gf_load = max(PRELOAD_N, SAFETY * max(lf, hold_lf if t >= T_LOAD_END else lf) / mu)
-    if t < T_LOAD:
-        gf = PRELOAD_N
-    elif t < T_RELEASE + 0.1:
-        gf = gf_load
-    elif t < T_RELEASE + 0.25:
-        gf = max(PRELOAD_N, SAFETY * hold_lf / mu) * (1.0 - (t - T_RELEASE - 0.1) / 0.15)
-    else:
-        gf = 0.0
+    peak_lf = LOAD_PEAK * W
+    lf = (peak_lf * _ease(t, T_LOAD, T_LOAD_END)
+          - (peak_lf - hold_lf) * _ease(t, T_LOAD_END, T_LOAD_END + SETTLE_S)) \
+        * (1.0 - _ease(t, T_RELEASE, T_RELEASE + UNLOAD_S))
+    # grip follows the load (never below the preload) until the load is off, then opens
+    gf = _smooth_max(PRELOAD_N, SAFETY * lf / mu) if t < T_RELEASE + UNLOAD_S else \
+        _smooth_max(PRELOAD_N, 0.0) * (1.0 - _ease(t, T_RELEASE + UNLOAD_S,
+                                                    T_RELEASE + UNLOAD_S + UNGRIP_S))
     if slip_perturbation and T_SLIP <= t < T_SLIP + T_SLIP_LEN:
         gf = SLIP_GRIP_SHARE * hold_lf / mu_d
     vz = ARM_SPEED * (_smooth_window(t, T_TRANS, T_HOLD)
