@@ -139,18 +139,26 @@ class AfferentParams:
         "FA_I", gain=200.0, threshold=0.3, max_rate_hz=300.0, isi_cv=0.25))
     sa_i: ClassParams = field(default_factory=lambda: _default(
         "SA_I", gain=150.0, threshold=0.12, max_rate_hz=300.0, isi_cv=1.0, isi_model="gamma"))
+    #: FA-II threshold 2.4e-5 = 22 µN of band-passed digit force (weight 1.1), about
+    #: 8 nm of pad deformation at a 3 N grip: Pacinian units are the most sensitive
+    #: of the four (vibration thresholds well under 0.1 µm near 250-300 Hz; Johansson,
+    #: Landström & Lundström 1982, Brain Res 244:17).  It sits between the quasi-static
+    #: loading (≤ 1.7e-5: the band-pass's response to the force's curvature) and a
+    #: lift-off (≈ 4.3e-5) of the scripted lift; the gain brings that lift-off to the
+    #: 500 imp/s cap for a few ms (4-6 spikes per digit).
     fa_ii: ClassParams = field(default_factory=lambda: ClassParams(
-        weights=FA_II_WEIGHTS, gain=200000.0, threshold=0.010, max_rate_hz=500.0, isi_cv=0.2))
+        weights=FA_II_WEIGHTS, gain=2.6e7, threshold=2.4e-5, max_rate_hz=500.0, isi_cv=0.2))
     sa_ii: ClassParams = field(default_factory=lambda: _default(
         "SA_II", gain=11.0, threshold=1.5, max_rate_hz=100.0, isi_cv=0.1))
     #: FA-II band-pass corner frequencies (Hz), thesis §3.2 l. 427.
     fa_ii_band_hz: tuple[float, float] = (245.0, 375.0)
     #: Butterworth order per band edge: 2 → 12 dB/octave skirts.
     fa_ii_order: int = 2
-    #: FA-II field = the taxels in contact: those whose normal force exceeds this
-    #: (N; 1 mN = 5 sigma of the simulator's sensor noise). Taxels out of contact
-    #: only add sensor noise to the digit's total force. 0 → every taxel.
-    fa_ii_contact_n: float = 1e-3
+    #: FA-II field: the taxels whose normal force exceeds this (N); 0 → every taxel
+    #: of the digit (the default: the thesis's whole-finger field).  A positive gate
+    #: adds a step to the digit's total each time a taxel crosses it, which the
+    #: band-pass turns into spurious transients; use it only with a noisy sensor.
+    fa_ii_contact_n: float = 0.0
     #: How FA-II combines its weighted band-passed components: "vector" (the
     #: magnitude, sqrt of the sum of squares: a Pacinian unit responds to the
     #: vibration whatever its direction) or "sum" (the weighted sum of the

@@ -19,7 +19,7 @@ from dexgrip_ros.afferents.params import TABLE_3_1, AfferentParamError, ClassPar
 from dexgrip_ros.errors import UserError
 
 R, C = 5, 9
-NOISE_N = 2e-4  # the simulator's taxel sensor noise per sample
+NOISE_N = 1e-8  # the simulator's taxel noise floor per sample (SkinConfig.noise_n)
 
 
 def ramp_hold_release(dt=1e-3, peak=0.03, ramp=0.1, hold=0.6, rest=0.1, shear=0.3,
@@ -162,8 +162,15 @@ def test_ramp_hold_release_signatures():
     assert r(SA_II, "hold") > 5
     # everything silent after release
     assert r(SA_I, "after") < 1 and r(SA_II, "after") < 1 and r(FA_I, "after") < 1
-    # FA-II: a slow press has no energy in the 245-375 Hz band
-    assert d[:, pop.class_slice(FA_II)].sum() <= 3
+    # FA-II: a transient detector. The ramp's corners (force-rate steps) excite the
+    # 245-375 Hz band; a constant rate and a steady force do not.
+    fa2 = d[:, pop.class_slice(FA_II)].sum(axis=1)
+    corners = (ph["ramp"][0], ph["ramp"][1], ph["release"][0], ph["release"][1])
+    near = np.zeros(t.size, bool)
+    for c in corners:
+        near |= (t >= c) & (t < c + 0.03)
+    assert fa2[near].sum() >= 4
+    assert fa2[~near].sum() == 0
 
 
 def test_sa_rates_scale_with_force():
@@ -192,11 +199,13 @@ def vibration(freq, amp=0.03, dt=1e-3, dur=0.3, base=0.5, rows=R, cols=C):
 def test_fa_ii_is_tuned_to_about_300_hz():
     counts = {}
     for f in (30.0, 100.0, 300.0):
-        t, z, x, y, on = vibration(f)
+        t, z, x, y, on = vibration(f, amp=1e-4)   # 0.1 mN: a few times threshold
         pop = AfferentPopulation(R, C, seed=0)
         d = run(pop, z, x, y)
         counts[f] = int(d[:, pop.class_slice(FA_II)].sum())
-        assert d[~on, pop.class_slice(FA_II)].sum() <= 2  # silent on the steady press
+        # silent on the steady press (the band-pass rings for a few ms after the stop)
+        steady = (t < 0.1) | (t >= 0.23)
+        assert d[steady, pop.class_slice(FA_II)].sum() == 0
     assert counts[300.0] >= 10  # >= 100 imp/s during a 100 ms burst
     assert counts[300.0] > 3 * max(counts[30.0], 1)
     assert counts[300.0] > counts[100.0]
@@ -260,7 +269,7 @@ def test_finer_dt_gives_the_same_rates():
     # FA-II: the 300 Hz response is the same too
     fa2 = {}
     for dt in (1e-3, 2.5e-4):
-        t, z, x, y, on = vibration(300.0, dt=dt)
+        t, z, x, y, on = vibration(300.0, amp=1e-4, dt=dt)   # below saturation
         n = [run(AfferentPopulation(R, C, dt=dt, seed=s), z, x, y)[:, -1].sum() for s in range(4)]
         fa2[dt] = np.mean(n)
     assert abs(fa2[1e-3] - fa2[2.5e-4]) <= 0.25 * fa2[1e-3] + 2, fa2

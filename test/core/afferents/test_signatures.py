@@ -76,7 +76,8 @@ def test_release_fa_i_and_sa_i(run, result):
 
 def fa_ii_input(run, digit):
     """The FA-II intensity before threshold, recomputed independently of the model:
-    band-passed (245-375 Hz) total forces of the taxels in contact, weighted magnitude."""
+    band-passed (245-375 Hz) total forces of the digit's taxels (those above
+    ``fa_ii_contact_n`` if it is > 0), weighted magnitude."""
     from scipy import signal
 
     p = run.populations[digit].params
@@ -84,7 +85,7 @@ def fa_ii_input(run, digit):
     sos = signal.butter(p.fa_ii_order, p.fa_ii_band_hz, btype="bandpass", fs=1 / rec.dt,
                         output="sos")
     z = rec.normal_n[digit]
-    g = z > p.fa_ii_contact_n
+    g = z > p.fa_ii_contact_n if p.fa_ii_contact_n > 0 else np.ones(z.shape, bool)
     w = p.fa_ii.weights
     out = 0.0
     for k, a in ((w[0], z), (w[2], rec.shear_y_n[digit]), (w[4], rec.shear_x_n[digit])):
@@ -105,28 +106,24 @@ def test_table_contact_fa_ii_silent_in_steady_hold(run, result):
 
 
 def test_liftoff_fa_ii(run):
-    """Row 2: FA-II at the start of the vertical movement — when there is a transient.
+    """Row 2: FA-II bursts at the start of the vertical movement, in both digits.
 
-    The model must fire whenever the lift-off puts energy into the FA-II band above
-    its threshold. A quasi-static lift-off is continuous in every force (only the
-    object's jerk steps): its transient in the contact forces is about 200 x below
-    the threshold the sensor noise sets (docs/SIM.md, "Lift-off and impact
-    transients"), so the row cannot hold with this input (expected failure, reported).
+    The burst follows the moment the table lets go (the support force reaching 0):
+    nothing in the last 100 ms of loading, a few spikes per digit within 20 ms after.
+    The input is the band-passed jerk of a quasi-static lift-off, ≈ 2 x the FA-II
+    threshold and ≈ 2.5 x what the smooth loading puts into the band (docs/AFFERENTS.md).
     """
-    win = around(run, "liftoff", before=0.03, after=0.01)
-    m = (run.t >= win[0]) & (run.t < win[1])
-    q = ex.steady_hold_window(run)
-    mq = (run.t >= q[0]) & (run.t < q[1])
+    lo = run.record.event("liftoff")[0]
+    for d in run.spikes:
+        before = run.counts((lo - 0.1, lo), digits=[d])["FA_II"]
+        after = run.counts((lo, lo + 0.02), digits=[d])["FA_II"]
+        assert before == 0, (d, before)
+        assert after >= 2, (d, after)
+    # the input crosses the threshold only at the lift-off
     thr = run.populations["finger"].params.fa_ii.threshold
-    peak = max(fa_ii_input(run, d)[m].max() for d in run.spikes)
-    noise = max(fa_ii_input(run, d)[mq].max() for d in run.spikes)
-    lift = run.counts(win)["FA_II"]
-    if peak < thr:
-        pytest.xfail(f"no lift-off transient in the simulated forces: FA-II input peaks at "
-                     f"{peak:.4f} around lift-off, below the threshold {thr:g} (steady-hold "
-                     f"noise {noise:.4f}); a quasi-static lift-off has no transient of that size "
-                     f"(docs/SIM.md, Lift-off and impact transients)")
-    assert lift >= 1
+    load = run.record.event("loading")
+    m = (run.t >= load[0]) & (run.t < lo)
+    assert max(fa_ii_input(run, d)[m].max() for d in run.spikes) < thr
 
 
 def test_sa_i_keeps_firing_through_the_hold(run, result):
