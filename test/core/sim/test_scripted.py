@@ -40,13 +40,17 @@ def test_lift_raises_object_and_slip_drops_it(rec):
 
 
 def test_fa_ii_band_transients_in_the_contact_forces(rec):
-    """Table contact (an impact) puts tens of mN into the FA-II band of the noise-free
-    contact forces; the steady hold none; lift-off only the object's jerk step, resolved
-    above the hold's numerical floor but small (docs/SIM.md, Lift-off and impact
-    transients)."""
+    """What the noise-free contact forces put into the FA-II band (245-375 Hz).
+
+    Table contact (an impact) tens of mN; the lift-off (the object's jerk step when
+    the table lets go) tens of µN, more than twice the smooth loading before it (the
+    band-pass's response to the force's curvature); the steady hold nothing
+    (docs/SIM.md, "Lift-off and impact transients").
+    """
     from dexgrip_ros.sim.transients import band_pass
 
     t = {n: (a, b) for n, a, b in rec.events}
+    lo = t["liftoff"][0]
 
     def peak(x, a, b):
         m = (rec.t >= a) & (rec.t < b)
@@ -57,10 +61,12 @@ def test_fa_ii_band_transients_in_the_contact_forces(rec):
         bp = band_pass(f - f[0])
         table = peak(bp, t["table_contact"][0] - 0.005, t["table_contact"][0] + 0.02)
         hold = peak(bp, t["slip"][1] + 0.15, t["hold"][1] - 0.02)
-        lift = peak(bp, t["liftoff"][0] - 0.03, t["liftoff"][0] + 0.01)
+        lift = peak(bp, lo, lo + 0.02)
+        loading = peak(bp, t["loading"][0], lo)
         assert table > 0.02
-        assert hold < 1e-5
-        assert lift > 10 * hold
+        assert hold < 1e-6
+        assert lift > 2 * loading
+        assert lift > 100 * hold
 
 
 def test_same_ratio_reproduces_thesis():

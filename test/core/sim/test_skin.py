@@ -15,8 +15,8 @@ def test_hertz_normal_force_and_taxel_sum():
     for n in (0.5, 2.0, 6.0):
         d = cfg.indentation_for_force(n)
         sk.step(np.array([d]), np.zeros((1, 2)), np.array([0.5]), np.array([0.5]))
-        assert sk.force_n[0] == pytest.approx(n, rel=0.01)          # MDR = Hertz
-        assert sk.normal[0].sum() == pytest.approx(sk.force_n[0], rel=1e-3)
+        assert sk.force_n[0] == pytest.approx(n, rel=1e-9)          # MDR = Hertz, exactly
+        assert sk.normal[0].sum() == pytest.approx(sk.force_n[0], rel=1e-9)
         a = math.sqrt(d * cfg.radius_m)
         assert sk.contact_radius[0] == pytest.approx(a)
 
@@ -52,7 +52,10 @@ def test_brush_model_would_not_track_cattaneo_mindlin():
 
 
 def test_press_friction_signature_far_above_noise():
-    pats = {(mu, sd): np.array(run_press(mu, increments=100, seed=sd)["profile_shear_x_n"])
+    """The signature survives the noise of a real tactile sensor (0.2 mN per taxel)."""
+    sensor = SkinConfig(noise_n=2e-4)
+    pats = {(mu, sd): np.array(run_press(mu, increments=100, seed=sd,
+                                         skin=sensor)["profile_shear_x_n"])
             for mu in (0.2, 0.5, 1.0) for sd in (0, 1)}
     noise = max(np.linalg.norm(pats[(mu, 0)] - pats[(mu, 1)]) for mu in (0.2, 0.5, 1.0))
     assert noise > 0                                   # the sensor noise is real

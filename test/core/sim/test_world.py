@@ -99,9 +99,9 @@ def test_taxel_forces_match_bullet_contact(world):
     up = 0.0
     for d in ("thumb", "finger"):
         taxel_sum = r.taxels[d].normal_n.sum()
-        assert taxel_sum == pytest.approx(r.contact_normal_n[d], rel=0.05)
+        assert taxel_sum == pytest.approx(r.contact_normal_n[d], rel=1e-4)   # float32
         q = r.contact_tangential_n[d]
-        assert r.taxels[d].shear_x_n.sum() == pytest.approx(q[0], rel=0.05)
+        assert r.taxels[d].shear_x_n.sum() == pytest.approx(q[0], rel=1e-4)
         assert q[0] == pytest.approx(-lf, rel=0.05)   # friction holds the load
         assert r.contact_normal_n[d] == pytest.approx(gf, rel=0.05)
         up -= r.wrench[d].force[2]   # the object gets minus the force on the digit
