@@ -30,7 +30,8 @@ T_TRANS = 0.65          # arm starts rising
 T_HOLD = 0.95           # arm stops: static hold
 T_SLIP = 1.15           # optional grip-force drop (slip perturbation)
 T_SLIP_LEN = 0.04
-T_REPLACE = 1.55        # arm goes down
+T_REPLACE = 1.55        # arm goes down,
+T_LOWERED = 1.93        # until here: 6 mm past the table, within the digits' travel
 T_RELEASE = 2.10        # load, then grip, ramp down
 T_END = 2.50
 PRELOAD_N = 0.8
@@ -101,7 +102,7 @@ def lift_command(t: float, spec: ObjectSpec, slip_perturbation: bool = False,
     if slip_perturbation and T_SLIP <= t < T_SLIP + T_SLIP_LEN:
         gf = SLIP_GRIP_SHARE * hold_lf / mu_d
     vz = ARM_SPEED * (_smooth_window(t, T_TRANS, T_HOLD)
-                      - _smooth_window(t, T_REPLACE, T_RELEASE))
+                      - _smooth_window(t, T_REPLACE, T_LOWERED))
     return GripCommand(grip_force_n=gf, load_force_thumb_n=lf, load_force_finger_n=lf,
                        arm_velocity_mps=(0.0, 0.0, vz))
 
