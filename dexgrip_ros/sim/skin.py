@@ -241,6 +241,11 @@ class TaxelSkin:
         vx = (np.arange(-n_v, n_v + 1) + (0.0 if cfg.cols % 2 else 0.5)) * cfg.pitch_m
         vy = (np.arange(-n_v, n_v + 1) + (0.0 if cfg.rows % 2 else 0.5)) * cfg.pitch_m
         vr2 = (vx[None, :] ** 2 + vy[:, None] ** 2).ravel()
+        # contacts smaller than the nearest virtual taxel outside the real grid sum the
+        # same over both grids (the real grid is the virtual one's centre)
+        outside = ((np.abs(vx)[None, :] > np.abs(tx).max() * (1 + 1e-9))
+                   | (np.abs(vy)[:, None] > np.abs(ty).max() * (1 + 1e-9))).ravel()
+        self._a2_inside = float(vr2[outside].min())
         vu, vcount = np.unique(np.round(vr2 / cfg.pitch_m ** 2 * 4).astype(np.int64),
                                return_counts=True)
         vr2 = vu / 4.0 * cfg.pitch_m ** 2
@@ -418,7 +423,9 @@ class TaxelSkin:
         shape = a2[:, None] - self.ur2
         np.maximum(shape, 0.0, out=shape)
         np.sqrt(shape, out=shape)                                              # (D, n_u)
-        vsum = self._vsum(a2)                     # sum of shape over a full grid
+        # sum of shape over a full grid: over the real one while the contact fits in it
+        vsum = shape @ self.ucount if a2_max < self._a2_inside else self._vsum(a2)
+        np.maximum(vsum, 1e-30, out=vsum)
         normal = shape * (fn / vsum)[:, None]
         contact = shape > 0.0
         # --- MDR tangential traction at the taxels (inverse Abel transform)
@@ -430,7 +437,7 @@ class TaxelSkin:
         # taxels sum to the contact's tangential force exactly (a scale factor would
         # flip the pattern when the springs' forces nearly cancel, as after a reversal)
         resid = self.force_t.T.ravel() - tv                        # (2D,): x per digit, y
-        t_fix = resid.reshape(2, D, 1) * (shape / vsum[:, None])   # (2, D, n_u)
+        pressure = normal * (1.0 / np.maximum(fn, 1e-30))[:, None]  # shape / vsum (D, n_u)
         idx = self._spring_idx.get(m)
         if idx is None:
             idx = self._spring_idx[m] = np.minimum(self.spring_of_u, m - 1)
@@ -463,7 +470,8 @@ class TaxelSkin:
         n_c, n_s = (np.concatenate([contact, slipping]) @ self.ucount).reshape(2, D)
         self._slip_fraction = n_s / np.maximum(n_c, 1.0)
         # --- gather to taxels: force of the object on each taxel, plus sensor noise
-        T += t_fix.reshape(2 * D, -1)   # (the flattening budget used the sampled transform)
+        # (the flattening budget used the sampled transform)
+        T.reshape(2, D, -1)[...] += resid.reshape(2, D, 1) * pressure
         g = np.concatenate([normal, T, tf]).take(self.inv, axis=1)      # (4D, n)
         out = g[:3 * D].reshape(3, D, -1)              # normal, shear x, shear y
         out[1:] -= g[None, 3 * D:] * self.er[:, None, :]
