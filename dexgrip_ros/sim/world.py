@@ -411,7 +411,9 @@ class GripperWorld:
             geo.append((n, e1, e2, c, xc, spin))
         # Normal damping: the skin's Hunt-Crossley factor (1 + alpha d(delta)/dt), capped
         # at a damping ratio of NORMAL_ZETA for the pad-object pair so that the explicit
-        # coupling stays stable for light objects and large grip forces.
+        # coupling stays stable for light objects and large grip forces.  The cap is a
+        # smooth minimum (a 4-norm): a hard min() kinks the damping force's rate where
+        # the cap takes over, 1-2 N/s in a fast grip ramp, a 0.2 mN FA-II transient.
         alpha = self.skin_cfg.normal_damping_s_m
         if alpha > 0.0:
             c_e, m_eff = self._c_hertz, self._m_eff
@@ -420,8 +422,8 @@ class GripperWorld:
                 if d > 0.0:
                     f_h = c_e * d ** 1.5                          # Hertz force
                     c_max = 2.0 * NORMAL_ZETA * math.sqrt(1.5 * f_h / d * m_eff)
-                    if alpha * f_h > c_max:
-                        ddelta[k] *= c_max / (alpha * f_h)
+                    r = alpha * f_h / c_max
+                    ddelta[k] /= math.sqrt(math.sqrt(1.0 + r * r * r * r))
         t1_ = time.perf_counter()
         sk = self.skin
         sk.step(np.array(delta), np.array(dU), self._mu_s,
