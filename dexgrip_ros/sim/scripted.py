@@ -35,7 +35,7 @@ T_LOWERED = 1.93        # until here: 6 mm past the table, within the digits' tr
 T_RELEASE = 2.10        # load, then grip, ramp down
 T_END = 2.50
 PRELOAD_N = 0.8
-SAFETY = 1.6            # grip force = SAFETY * load / mu during loading and hold
+SAFETY = 1.6            # grip force = preload + SAFETY * load / mu from loading to release
 LOAD_PEAK = 0.6         # peak load per digit as a share of the weight
 ARM_SPEED = 0.1         # m/s
 SLIP_GRIP_SHARE = 0.7   # grip during the perturbation, share of the slip limit
@@ -71,11 +71,6 @@ def _ease(t: float, t0: float, t1: float) -> float:
     return x * x * x * (10.0 + x * (6.0 * x - 15.0))
 
 
-def _smooth_max(a: float, b: float) -> float:
-    """A smooth stand-in for max(a, b) of non-negative a, b (no kink where they cross)."""
-    return math.hypot(a, b)
-
-
 def _profile_params(spec: ObjectSpec) -> tuple[float, float, float]:
     mats = spec.face_materials.values()
     return (spec.weight_n, min(m.mu_static for m in mats), min(m.mu_dynamic for m in mats))
@@ -95,10 +90,10 @@ def lift_command(t: float, spec: ObjectSpec, slip_perturbation: bool = False,
     lf = (peak_lf * _ease(t, T_LOAD, T_LOAD_END)
           - (peak_lf - hold_lf) * _ease(t, T_LOAD_END, T_LOAD_END + SETTLE_S)) \
         * (1.0 - _ease(t, T_RELEASE, T_RELEASE + UNLOAD_S))
-    # grip follows the load (never below the preload) until the load is off, then opens
-    gf = _smooth_max(PRELOAD_N, SAFETY * lf / mu) if t < T_RELEASE + UNLOAD_S else \
-        _smooth_max(PRELOAD_N, 0.0) * (1.0 - _ease(t, T_RELEASE + UNLOAD_S,
-                                                    T_RELEASE + UNLOAD_S + UNGRIP_S))
+    # grip and load rise and fall in parallel (thesis l. 159-170): preload plus
+    # SAFETY x load / mu, so the grip has no knee where the load takes over; then open
+    gf = PRELOAD_N + SAFETY * lf / mu if t < T_RELEASE + UNLOAD_S else \
+        PRELOAD_N * (1.0 - _ease(t, T_RELEASE + UNLOAD_S, T_RELEASE + UNLOAD_S + UNGRIP_S))
     if slip_perturbation and T_SLIP <= t < T_SLIP + T_SLIP_LEN:
         gf = SLIP_GRIP_SHARE * hold_lf / mu_d
     vz = ARM_SPEED * (_smooth_window(t, T_TRANS, T_HOLD)
