@@ -1,4 +1,4 @@
-"""``dexgrip experiment afferent-signatures`` and ``dexgrip bench afferents``."""
+"""``dexgrip experiment afferent-signatures|liftoff`` and ``dexgrip bench afferents``."""
 
 from __future__ import annotations
 
@@ -50,6 +50,17 @@ def register_experiments(subparsers) -> None:
     add_output_args(p)
     p.add_argument("--seed", type=_seed, default=0, help="simulator and noise seed (default 0)")
     p.set_defaults(func=cmd_signatures)
+    p = subparsers.add_parser(
+        "liftoff", help="does FA-II signal lift-off? spikes after it and during loading, "
+                        "per object mass and material")
+    add_output_args(p)
+    p.add_argument("--mass", default="0.1,0.2,0.4",
+                   help="comma-separated object masses in kg (default 0.1,0.2,0.4)")
+    p.add_argument("--material", default="silk,plastic,sandpaper",
+                   help="comma-separated material names from config/materials.yaml "
+                        "(default silk,plastic,sandpaper)")
+    p.add_argument("--seed", type=_seed, default=0, help="simulator and noise seed (default 0)")
+    p.set_defaults(func=cmd_liftoff)
 
 
 def register_benches(subparsers) -> None:
@@ -82,6 +93,39 @@ def cmd_signatures(args: argparse.Namespace) -> int:
     for e in rows:
         lines.append(f"{e['event']:14s} {e['duration_s'] * 1e3:6.0f}ms "
                      + " ".join(f"{e['counts'][c]:6d}" for c in _CLASSES))
+    if path is not None:
+        lines.append(f"figure: {path}")
+    emit(args, result, "\n".join(lines))
+    return 0
+
+
+def cmd_liftoff(args: argparse.Namespace) -> int:
+    from dexgrip_ros.afferents.experiments import run_liftoff_sweep
+    from dexgrip_ros.cliutil import parse_float_list
+
+    masses = parse_float_list(args.mass, "--mass")
+    if any(not 0.01 <= m <= 5.0 for m in masses):
+        raise UserError(f"--mass: expected masses in [0.01, 5] kg, got '{args.mass}'")
+    materials = [m.strip() for m in args.material.split(",") if m.strip()]
+    if not materials:
+        raise UserError(f"--material: expected comma-separated names, got '{args.material}'")
+    path = plot_path(args)
+    result = run_liftoff_sweep(masses=masses, materials=materials, seed=args.seed, plot=path)
+    lines = [f"FA-II at lift-off, scripted lift (seed {args.seed}): spikes in the "
+             f"{result['window_s'] * 1e3:.0f} ms after the table lets go, and during loading",
+             f"{'object':22s} {'lift-off':>8s} {'thumb':>6s} {'finger':>6s} {'loading':>8s} "
+             f"{'latency':>8s}  detected"]
+    for r in result["runs"]:
+        obj = f"{r['material']} {r['mass_kg']:g} kg"
+        if r["t_liftoff_s"] is None:
+            lines.append(f"{obj:22s} {'none':>8s}")
+            continue
+        lat = r["first_spike_latency_s"]
+        lines.append(f"{obj:22s} {r['t_liftoff_s']:7.3f}s {r['fa_ii_after']['thumb']:6d} "
+                     f"{r['fa_ii_after']['finger']:6d} {r['fa_ii_loading']:8d} "
+                     f"{'-' if lat is None else f'{lat * 1e3:.0f} ms':>8s}  "
+                     f"{'yes' if r['detected'] else 'no'}")
+    lines.append(f"detected in {result['detected']} of {result['cases']}")
     if path is not None:
         lines.append(f"figure: {path}")
     emit(args, result, "\n".join(lines))

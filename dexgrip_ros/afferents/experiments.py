@@ -28,8 +28,8 @@ from dexgrip_ros.afferents.model import (
 
 EVENT_NAMES = ("contact", "loading", "liftoff", "hold", "slip", "table_contact", "release")
 #: Counting windows start this much before the detected event: the simulator
-#: detects lift-off at 0.2 mm of height and a slip at 75 % of the contact
-#: sliding, both after the mechanical transients the afferents respond to.
+#: detects a slip at 75 % of the contact sliding, after the mechanical transients
+#: the afferents respond to (lift-off and table contact it dates exactly).
 EVENT_LEAD_S = 0.02
 #: Shortest counting window (s), for events detected as an instant.
 MIN_WINDOW_S = 0.05
@@ -259,3 +259,102 @@ def run_press_responses(mus=(0.2, 0.5, 1.0), seeds=(0, 1, 2), increments: int = 
             out.append({"mu": mu, "seed": seed, "fa_i_total": int(fa.sum()),
                         "fa_i_profile": prof, "fa_i_line": line.astype(int).tolist()})
     return {"experiment": "afferent-press", "results": out}
+
+
+#: FA-II spikes within this long after the table lets go count as signalling lift-off.
+LIFTOFF_WINDOW_S = 0.02
+
+
+def run_liftoff_sweep(masses=(0.1, 0.2, 0.4), materials=("silk", "plastic", "sandpaper"),
+                      seed: int = 0, params: AfferentParams | None = None,
+                      plot: str | Path | None = None) -> dict[str, Any]:
+    """Whether FA-II signals lift-off (thesis Alg. 4), object by object.
+
+    For every mass x material: the scripted lift (no slip perturbation), both digits
+    encoded; FA-II spikes per digit in the ``LIFTOFF_WINDOW_S`` after the table lets
+    go, FA-II spikes during the loading before it (false alarms), the latency of the
+    first spike in that window. ``detected``: every digit fires after lift-off and
+    none during loading. Materials are names from the catalogue (``config/materials.yaml``).
+    """
+    from dexgrip_ros.cliutil import progress
+    from dexgrip_ros.errors import UserError
+    from dexgrip_ros.sim.materials import load_materials
+    from dexgrip_ros.sim.objects import ObjectSpec
+    from dexgrip_ros.sim.scripted import scripted_lift
+
+    catalogue = load_materials()
+    unknown = [m for m in materials if m not in catalogue]
+    if unknown:
+        raise UserError(f"liftoff: unknown material {unknown[0]!r} (known: "
+                        f"{', '.join(sorted(catalogue))})")
+    runs = []
+    cases = [(float(m), str(name)) for m in masses for name in materials]
+    for mass, name in progress(cases, total=len(cases), desc="lift-off"):
+        spec = ObjectSpec(material=catalogue[name], mass_kg=mass,
+                          name=f"{name} {mass:g} kg").validate()
+        record = scripted_lift(spec=spec, seed=seed)
+        run = simulate_signatures(seed=seed, params=params, record=record)
+        lift, load = record.event("liftoff"), record.event("loading")
+        row: dict[str, Any] = {"mass_kg": mass, "material": name,
+                               "mu_static": catalogue[name].mu_static,
+                               "t_liftoff_s": None if lift is None else lift[0]}
+        if lift is not None:
+            t0 = lift[0]
+            after = {d: run.counts((t0, t0 + LIFTOFF_WINDOW_S), digits=[d])["FA_II"]
+                     for d in run.spikes}
+            win = (run.t >= t0) & (run.t < t0 + LIFTOFF_WINDOW_S)
+            first = [float(run.t[i]) - t0 for d in run.spikes
+                     for i in np.flatnonzero(_fa_ii_spiking(run, d) & win)[:1]]
+            row.update(fa_ii_after=after,
+                       fa_ii_loading=run.counts((load[0], t0))["FA_II"],
+                       first_spike_latency_s=min(first) if first else None)
+            row["detected"] = all(v > 0 for v in after.values()) and row["fa_ii_loading"] == 0
+        else:
+            row.update(fa_ii_after=None, fa_ii_loading=None, first_spike_latency_s=None,
+                       detected=False)
+        runs.append(row)
+    result = {"experiment": "liftoff", "seed": seed, "window_s": LIFTOFF_WINDOW_S,
+              "runs": runs, "detected": sum(r["detected"] for r in runs), "cases": len(runs)}
+    if plot is not None:
+        result["figure"] = str(plot_liftoff_sweep(result, plot))
+    return result
+
+
+def _fa_ii_spiking(run: SignatureRun, digit: str) -> np.ndarray:
+    return run.spikes[digit][:, run.populations[digit].class_slice(FA_II)].any(axis=1)
+
+
+def plot_liftoff_sweep(result: dict[str, Any], path: str | Path) -> Path:
+    """Bars per object: FA-II spikes after lift-off (per digit) and during loading."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = result["runs"]
+    labels = [f"{r['material']}\n{r['mass_kg']:g} kg" for r in runs]
+    x = np.arange(len(runs))
+    after = [[(r["fa_ii_after"] or {}).get(d, 0) for r in runs] for d in ("thumb", "finger")]
+    loading = [r["fa_ii_loading"] or 0 for r in runs]
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.9 * len(runs) + 2), 3.6))
+    w = 0.27
+    ax.bar(x - w, after[0], w, label="thumb, 20 ms after lift-off", color="C1")
+    ax.bar(x, after[1], w, label="finger, 20 ms after lift-off", color="C3")
+    ax.bar(x + w, loading, w, label="both, during loading (false alarms)", color="C7")
+    ax.set_yscale("symlog", linthresh=10)   # a few spikes at lift-off, false alarms by 100
+    top = max([*after[0], *after[1], *loading, 1])
+    for i, r in enumerate(runs):
+        ax.text(i, 1.6 * top, "detected" if r["detected"] else "missed",
+                ha="center", va="bottom", fontsize=8,
+                color="green" if r["detected"] else "red")
+    ax.set_ylim(0, 4 * top)
+    ax.set_xticks(x, labels, fontsize=8)
+    ax.set_ylabel("FA-II spikes (symlog)")
+    ax.set_title(f"FA-II at lift-off, scripted lift (seed {result['seed']}): "
+                 f"{result['detected']} of {result['cases']} detected")
+    ax.legend(fontsize=7, loc="upper left", ncols=3)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -143,9 +143,10 @@ class AfferentParams:
     #: 8 nm of pad deformation at a 3 N grip: Pacinian units are the most sensitive
     #: of the four (vibration thresholds well under 0.1 µm near 250-300 Hz; Johansson,
     #: Landström & Lundström 1982, Brain Res 244:17).  It sits between the quasi-static
-    #: loading (≤ 1.7e-5: the band-pass's response to the force's curvature) and a
+    #: loading (≤ 1.4e-5: the band-pass's response to the force's curvature) and a
     #: lift-off (≈ 4.3e-5) of the scripted lift; the gain brings that lift-off to the
-    #: 500 imp/s cap for a few ms (4-6 spikes per digit).
+    #: 500 imp/s cap for a few ms (2-4 spikes per digit).  Per object: `dexgrip
+    #: experiment liftoff` (docs/AFFERENTS.md).
     fa_ii: ClassParams = field(default_factory=lambda: ClassParams(
         weights=FA_II_WEIGHTS, gain=2.6e7, threshold=2.4e-5, max_rate_hz=500.0, isi_cv=0.2))
     sa_ii: ClassParams = field(default_factory=lambda: _default(

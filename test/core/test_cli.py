@@ -18,6 +18,9 @@ def run(*args):
 @pytest.mark.parametrize("args", [
     ["frobnicate"], ["memory", "--bogus", "list"], ["memory", "list", "--nope"], [],
     ["experiment", "no-such-experiment"],
+    ["experiment", "liftoff", "--mass", "0.2,heavy"],
+    ["experiment", "liftoff", "--mass", "9"],
+    ["experiment", "liftoff", "--material", "plastic,unobtainium", "--mass", "0.2"],
 ])
 def test_usage_errors_are_one_line(args):
     proc = run(*args)

@@ -232,3 +232,24 @@ def test_fa_ii_sees_the_table_contact_transient_only_with_tangential_weights(run
     assert run.populations["finger"].class_slice(FA_II).stop - \
         run.populations["finger"].class_slice(FA_II).start == 1
     assert SA_I != SA_II
+
+
+def test_liftoff_sweep_detects_the_default_box_and_reports_the_others():
+    """`dexgrip experiment liftoff`: per object, FA-II after lift-off and in loading."""
+    res = ex.run_liftoff_sweep(masses=(0.2,), materials=("plastic", "silk"))
+    assert res["cases"] == 2 and res["window_s"] == ex.LIFTOFF_WINDOW_S
+    for r in res["runs"]:
+        assert set(r) >= {"mass_kg", "material", "mu_static", "t_liftoff_s", "fa_ii_after",
+                          "fa_ii_loading", "first_spike_latency_s", "detected"}
+        assert r["detected"] == (min(r["fa_ii_after"].values()) > 0
+                                 and r["fa_ii_loading"] == 0)
+        assert 0.0 <= r["first_spike_latency_s"] < ex.LIFTOFF_WINDOW_S
+    plastic = res["runs"][0]
+    assert plastic["material"] == "plastic" and plastic["detected"]
+
+
+def test_liftoff_sweep_rejects_unknown_materials():
+    from dexgrip_ros.errors import UserError
+
+    with pytest.raises(UserError, match="unknown material 'unobtainium'"):
+        ex.run_liftoff_sweep(masses=(0.2,), materials=("unobtainium",))
