@@ -67,6 +67,30 @@ def check_params_files(argv: Sequence[str]) -> str | None:
     return None
 
 
+#: Longest a spinning node waits in rcl_wait before Python gets to run (s).
+SPIN_WAKE_S = 0.1
+
+
+def spin_interruptibly(node: Node, wake_s: float = SPIN_WAKE_S) -> None:
+    """``rclpy.spin(node)``, but back in Python at least every ``wake_s`` seconds.
+
+    Why: a SIGINT is acted on by Python's handler, which only runs when the main
+    thread executes Python code; rclpy wakes its wait set for it, but in the test
+    suite a few node stops in a hundred (memory_node after a service call) stayed in
+    rcl_wait with the signal pending until it was killed 10 s later. Waking
+    periodically makes the stop certain; 10 wake-ups a second cost nothing.
+    """
+    if not (isinstance(wake_s, (int, float)) and 0.0 < wake_s <= 1.0):
+        raise ValueError(f"spin_interruptibly: wake_s must be in (0, 1] s, got {wake_s!r}")
+    executor = rclpy.get_global_executor()
+    executor.add_node(node)
+    try:
+        while executor.context.ok():
+            executor.spin_once(timeout_sec=wake_s)
+    finally:
+        executor.remove_node(node)
+
+
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """Initialise rclpy, spin the node made by ``factory``, shut down cleanly.
 
@@ -91,7 +115,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     code = 0
     try:
         node = factory()
-        rclpy.spin(node)
+        spin_interruptibly(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (UserError, RCLError, ParameterException, NameValidationException) as exc:

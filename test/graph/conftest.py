@@ -39,8 +39,12 @@ class NodeProcess:
         return self.proc.returncode
 
     def output(self) -> str:
-        self._out.flush()
-        return self.log.read_text(errors="replace")
+        """The process's output so far (also after :meth:`stop`), with its exit code."""
+        if not self._out.closed:
+            self._out.flush()
+        rc = self.proc.poll()
+        return (self.log.read_text(errors="replace")
+                + ("" if rc is None else f"\n[exit code {rc}]"))
 
 
 class Graph(Spinner):
