@@ -3,7 +3,7 @@
 A population of about N units (one big taxel grid with the default layout:
 one FA-I and one SA-I per taxel, SA-II every 3 taxels, one FA-II) is fed a
 grip-lift-like force stream — every taxel in contact, pressed, loaded
-tangentially and released, with the simulator's sensor noise — in blocks of
+tangentially and released, with a 0.2 mN tactile sensor's noise — in blocks of
 ``block`` samples (a node message), as float32 frames. Real-time factor =
 simulated time / wall time (median of ``repeats``, the sizes timed in turn
 within each repeat; the kernel's compile/load is done before timing).
@@ -46,7 +46,8 @@ def stimulus(rows: int, cols: int, n: int, dt: float = 1e-3, seed: int = 0):
     """Press-hold-release frames (float32), repeated every 0.5 s.
 
     0.1 s ramps, 0.02-0.04 N per taxel, tangential load 0.3 x normal, and the
-    simulator's sensor noise (0.2 mN per sample) on every taxel.
+    noise of a 0.2 mN tactile sensor (per sample) on every taxel, so that every unit
+    keeps working: a worst case.
     """
     t = np.arange(n) * dt % 0.5
     env = np.clip(np.minimum(t / 0.1, (0.5 - t) / 0.1), 0, 1).astype(np.float32)

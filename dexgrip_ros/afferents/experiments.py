@@ -280,13 +280,20 @@ def run_liftoff_sweep(masses=(0.1, 0.2, 0.4), materials=("silk", "plastic", "san
     from dexgrip_ros.errors import UserError
     from dexgrip_ros.sim.materials import load_materials
     from dexgrip_ros.sim.objects import ObjectSpec
-    from dexgrip_ros.sim.scripted import scripted_lift
+    from dexgrip_ros.sim.scripted import LOAD_PEAK, PRELOAD_N, SAFETY, scripted_lift
+    from dexgrip_ros.sim.world import GRAVITY, MAX_FORCE_N
 
     catalogue = load_materials()
     unknown = [m for m in materials if m not in catalogue]
     if unknown:
         raise UserError(f"liftoff: unknown material {unknown[0]!r} (known: "
                         f"{', '.join(sorted(catalogue))})")
+    for mass in masses:        # the script's peak grip must stay within the actuators
+        for name in materials:
+            peak = PRELOAD_N + SAFETY * LOAD_PEAK * mass * GRAVITY / catalogue[name].mu_static
+            if peak > MAX_FORCE_N:
+                raise UserError(f"liftoff: {name} at {mass:g} kg needs {peak:.1f} N of grip, "
+                                f"above the {MAX_FORCE_N:g} N actuator limit")
     runs = []
     cases = [(float(m), str(name)) for m in masses for name in materials]
     for mass, name in progress(cases, total=len(cases), desc="lift-off"):
@@ -335,11 +342,12 @@ def plot_liftoff_sweep(result: dict[str, Any], path: str | Path) -> Path:
     labels = [f"{r['material']}\n{r['mass_kg']:g} kg" for r in runs]
     x = np.arange(len(runs))
     after = [[(r["fa_ii_after"] or {}).get(d, 0) for r in runs] for d in ("thumb", "finger")]
+    ms = f"{result['window_s'] * 1e3:g} ms"
     loading = [r["fa_ii_loading"] or 0 for r in runs]
     fig, ax = plt.subplots(figsize=(max(6.0, 0.9 * len(runs) + 2), 3.6))
     w = 0.27
-    ax.bar(x - w, after[0], w, label="thumb, 20 ms after lift-off", color="C1")
-    ax.bar(x, after[1], w, label="finger, 20 ms after lift-off", color="C3")
+    ax.bar(x - w, after[0], w, label=f"thumb, {ms} after lift-off", color="C1")
+    ax.bar(x, after[1], w, label=f"finger, {ms} after lift-off", color="C3")
     ax.bar(x + w, loading, w, label="both, during loading (false alarms)", color="C7")
     ax.set_yscale("symlog", linthresh=10)   # a few spikes at lift-off, false alarms by 100
     top = max([*after[0], *after[1], *loading, 1])

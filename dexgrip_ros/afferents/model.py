@@ -50,8 +50,8 @@ UNIT_DTYPE = np.dtype([("cls", np.int8), ("x_m", np.float64), ("y_m", np.float64
                        ("row", np.int32), ("col", np.int32), ("field_taxels", np.int32)])
 
 #: Default for ``negative_tolerance_n``: normal forces down to -5 mN are taken as
-#: sensor noise around zero (the simulator's taxel noise is 0.2 mN per sample)
-#: and clipped to 0; anything more negative is rejected as bad input.
+#: noise around zero (a 0.2 mN tactile sensor's; the simulator's own floor is
+#: 10 nN) and clipped to 0; anything more negative is rejected as bad input.
 NEG_TOL_N = 5e-3
 _REF_DT = 1e-3  # intensity noise is specified for 1 ms samples
 

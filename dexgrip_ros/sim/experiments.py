@@ -125,6 +125,8 @@ def run_slip_ramp(mu: float, normal_n: float = 2.0, steps: int = 200, seed: int 
     ``max_abs_error_cm`` over Q/muP in [0.1, 0.9], ``monotonic`` and
     ``first_slip_radius_ratio`` (radius of the first slipping taxels over a).
     Default grid: 29 x 29 at 0.5 mm, so that the contact holds some 400 taxels.
+    Each step is 1 ms of skin time: with ``mu_dynamic`` < ``mu`` the slip weakening
+    (``slip_weakening_s``) makes the result depend on ``steps``, not only on the travel.
     """
     mu = check_mu(mu)
     mu_d = mu if mu_dynamic is None else check_mu(mu_dynamic, "mu_dynamic")

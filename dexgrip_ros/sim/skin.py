@@ -205,7 +205,6 @@ class TaxelSkin:
         # 1-D MDR bed on [0, x_max]
         self.h = h = MDR_SPAN * cfg.radius_m / cfg.mdr_springs
         self.x = (np.arange(cfg.mdr_springs) + 0.5) * h
-        self.g = self.x ** 2 / R
         # each spring stands for the strip [i h, (i + 1) h] of the bed: its normal force
         # is E* times the strip's integral of max(delta - x^2/R, 0), so a spring loads
         # smoothly as the contact edge crosses its strip (the sum is Hertz's force
@@ -353,12 +352,13 @@ class TaxelSkin:
         fz = delta[:, None] - self._gbar[:m]
         np.maximum(fz, 0.0, out=fz)
         h, R = self.h, cfg.radius_m
-        for k, (d_k, x2) in enumerate(zip(delta.tolist(), a2.tolist(), strict=True)):
+        for k, x2 in enumerate(a2.tolist()):
             xc = math.sqrt(x2)
             j = int(xc / h)
             if j < m and x2 > 0.0:
+                # the strip's integral of (xc^2 - x^2)/R from x0 to xc, without cancellation
                 x0 = j * h
-                fz[k, j] = (d_k * (xc - x0) - (xc * xc * xc - x0 * x0 * x0) / (3.0 * R)) / h
+                fz[k, j] = (xc - x0) * (xc - x0) * (2.0 * xc + x0) / (3.0 * R * h)
         if delta_rate is None:
             fz *= self.kz
         else:
@@ -388,6 +388,7 @@ class TaxelSkin:
             moved = ratio < 1.0           # sliding, or out of contact (fz = 0)
             slide = ratio <= _AT_LIMIT    # at the Coulomb limit: in the slip zone
             slide &= in_c
+            self.slide_t[:, :m] = 0.0     # no weakening without mu_d < mu_s
         else:
             # mu_s to break; then the limit falls linearly from mu_s to mu_d over the
             # first slip_weakening_s of sliding (0: at once).  Weakening over time rather

@@ -21,6 +21,7 @@ def run(*args):
     ["experiment", "liftoff", "--mass", "0.2,heavy"],
     ["experiment", "liftoff", "--mass", "9"],
     ["experiment", "liftoff", "--material", "plastic,unobtainium", "--mass", "0.2"],
+    ["experiment", "liftoff", "--material", "silk", "--mass", "2"],   # beyond the grip limit
 ])
 def test_usage_errors_are_one_line(args):
     proc = run(*args)

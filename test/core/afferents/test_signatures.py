@@ -110,8 +110,8 @@ def test_liftoff_fa_ii(run):
 
     The burst follows the moment the table lets go (the support force reaching 0):
     nothing in the last 100 ms of loading, a few spikes per digit within 20 ms after.
-    The input is the band-passed jerk of a quasi-static lift-off, ≈ 2 x the FA-II
-    threshold and ≈ 2.5 x what the smooth loading puts into the band (docs/AFFERENTS.md).
+    The input is the band-passed jerk of a quasi-static lift-off, ≈ 1.8 x the FA-II
+    threshold and ≈ 3 x what the smooth loading puts into the band (docs/AFFERENTS.md).
     """
     lo = run.record.event("liftoff")[0]
     for d in run.spikes:
