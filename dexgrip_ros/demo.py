@@ -65,13 +65,15 @@ class Controller:
         self.taxels = {d: [] for d in topics.DIGITS}
         self.spikes = {d: [] for d in topics.DIGITS}
         self.poses: list = []
+        self.subscriptions = []
         for d in topics.DIGITS:
-            self.node.create_subscription(TaxelArray, topics.taxels(d), self.taxels[d].append,
-                                          topics.STREAM_QOS)
-            self.node.create_subscription(AfferentSpikes, topics.spikes(d), self.spikes[d].append,
-                                          topics.STREAM_QOS)
-        self.node.create_subscription(PoseStamped, topics.OBJECT_POSE, self.poses.append,
-                                      topics.STREAM_QOS)
+            self.subscriptions += [
+                self.node.create_subscription(TaxelArray, topics.taxels(d),
+                                              self.taxels[d].append, topics.STREAM_QOS),
+                self.node.create_subscription(AfferentSpikes, topics.spikes(d),
+                                              self.spikes[d].append, topics.STREAM_QOS)]
+        self.subscriptions.append(self.node.create_subscription(
+            PoseStamped, topics.OBJECT_POSE, self.poses.append, topics.STREAM_QOS))
         self.cmd = self.node.create_publisher(GripCommand, topics.GRIP_COMMAND,
                                               topics.COMMAND_QOS)
         self.GripCommand = GripCommand
@@ -105,9 +107,14 @@ def run_lift(ctl: Controller, spec, samples_per_tick: int, dt: float) -> int:
     from dexgrip_ros.sim.scripted import T_END, lift_command
 
     topics = ctl.topics
+    # Every stream matched before the first tick: the streams are volatile, so a
+    # sample published before its reader matches is gone (and the lockstep never
+    # re-sends). Our own endpoints report matching; the afferent node's taxel
+    # readers we can only see in the graph.
     ctl.spin_until(lambda: ctl.cmd.get_subscription_count() > 0
-                   and ctl.node.count_publishers(topics.spikes("finger")) > 0
-                   and ctl.node.count_subscribers(topics.taxels("finger")) >= 2,
+                   and all(s.get_publisher_count() > 0 for s in ctl.subscriptions)
+                   and all(ctl.node.count_subscribers(topics.taxels(d)) >= 2
+                           for d in topics.DIGITS),
                    30.0, "sim_node and afferent_node")
     t_end = time.monotonic() + 1.0
     ctl.spin_until(lambda: time.monotonic() > t_end, 2.0, "discovery")
