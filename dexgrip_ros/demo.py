@@ -127,10 +127,15 @@ def run_lift(ctl: Controller, spec, samples_per_tick: int, dt: float) -> int:
         msg.arm_velocity_mps.x, msg.arm_velocity_mps.y, msg.arm_velocity_mps.z = (
             float(v) for v in c.arm_velocity_mps)
         ctl.cmd.publish(msg)
-        ctl.spin_until(lambda k=k: len(ctl.taxels["finger"]) > k and len(ctl.taxels["thumb"]) > k,
-                       20.0, f"tick {k}")
-    ctl.spin_until(lambda: all(len(ctl.spikes[d]) >= ticks for d in topics.DIGITS), 20.0,
-                   "the last spikes")
+        # the next tick only once both digits' taxels *and spikes* are in, as a closed
+        # loop would need them: the afferent node can then never fall more than one
+        # message behind the simulator (a stall of 100 messages, the streams' history,
+        # would lose samples for good)
+        if not ctl.spinner.spin_until(lambda k=k: all(
+                len(ctl.taxels[d]) > k and len(ctl.spikes[d]) > k for d in topics.DIGITS), 20.0):
+            got = ", ".join(f"{d} {len(ctl.taxels[d])} taxel / {len(ctl.spikes[d])} spike"
+                            for d in topics.DIGITS)
+            raise SystemExit(f"demo: timed out waiting for tick {k} ({got} messages)")
     return ticks
 
 
