@@ -103,9 +103,7 @@ def cmd_liftoff(args: argparse.Namespace) -> int:
     from dexgrip_ros.afferents.experiments import run_liftoff_sweep
     from dexgrip_ros.cliutil import parse_float_list
 
-    masses = parse_float_list(args.mass, "--mass")
-    if any(not 0.01 <= m <= 5.0 for m in masses):
-        raise UserError(f"--mass: expected masses in [0.01, 5] kg, got '{args.mass}'")
+    masses = parse_float_list(args.mass, "--mass")   # range: the object spec checks it
     materials = [m.strip() for m in args.material.split(",") if m.strip()]
     if not materials:
         raise UserError(f"--material: expected comma-separated names, got '{args.material}'")

@@ -280,25 +280,21 @@ def run_liftoff_sweep(masses=(0.1, 0.2, 0.4), materials=("silk", "plastic", "san
     from dexgrip_ros.errors import UserError
     from dexgrip_ros.sim.materials import load_materials
     from dexgrip_ros.sim.objects import ObjectSpec
-    from dexgrip_ros.sim.scripted import LOAD_PEAK, PRELOAD_N, SAFETY, scripted_lift
-    from dexgrip_ros.sim.world import GRAVITY, MAX_FORCE_N
+    from dexgrip_ros.sim.scripted import check_grip_feasible, scripted_lift
 
     catalogue = load_materials()
     unknown = [m for m in materials if m not in catalogue]
     if unknown:
         raise UserError(f"liftoff: unknown material {unknown[0]!r} (known: "
                         f"{', '.join(sorted(catalogue))})")
-    for mass in masses:        # the script's peak grip must stay within the actuators
-        for name in materials:
-            peak = PRELOAD_N + SAFETY * LOAD_PEAK * mass * GRAVITY / catalogue[name].mu_static
-            if peak > MAX_FORCE_N:
-                raise UserError(f"liftoff: {name} at {mass:g} kg needs {peak:.1f} N of grip, "
-                                f"above the {MAX_FORCE_N:g} N actuator limit")
+    # every case checked (mass range, grip within the actuators) before any is simulated
+    cases = [(float(m), str(name), ObjectSpec(material=catalogue[name], mass_kg=m,
+                                              name=f"{name} at {m:g} kg").validate())
+             for m in masses for name in materials]
+    for *_, spec in cases:
+        check_grip_feasible(spec)
     runs = []
-    cases = [(float(m), str(name)) for m in masses for name in materials]
-    for mass, name in progress(cases, total=len(cases), desc="lift-off"):
-        spec = ObjectSpec(material=catalogue[name], mass_kg=mass,
-                          name=f"{name} {mass:g} kg").validate()
+    for mass, name, spec in progress(cases, total=len(cases), desc="lift-off"):
         record = scripted_lift(spec=spec, seed=seed)
         run = simulate_signatures(seed=seed, params=params, record=record)
         lift, load = record.event("liftoff"), record.event("loading")

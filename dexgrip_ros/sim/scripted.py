@@ -19,9 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from dexgrip_ros.errors import UserError
 from dexgrip_ros.sim.objects import ObjectSpec
 from dexgrip_ros.sim.skin import SkinConfig
-from dexgrip_ros.sim.world import DIGITS, GripCommand, GripperWorld
+from dexgrip_ros.sim.world import DIGITS, MAX_FORCE_N, GripCommand, GripperWorld
 
 # schedule (s)
 T_LOAD = 0.20           # preload (closing on the object) until here
@@ -74,6 +75,19 @@ def _ease(t: float, t0: float, t1: float) -> float:
 def _profile_params(spec: ObjectSpec) -> tuple[float, float, float]:
     mats = spec.face_materials.values()
     return (spec.weight_n, min(m.mu_static for m in mats), min(m.mu_dynamic for m in mats))
+
+
+def check_grip_feasible(spec: ObjectSpec) -> float:
+    """The script's peak grip force for ``spec`` (N); UserError if the actuators can't.
+
+    The grip peaks with the load: preload + SAFETY x LOAD_PEAK x weight / mu.
+    """
+    W, mu, _ = _profile_params(spec)
+    peak = PRELOAD_N + SAFETY * LOAD_PEAK * W / mu
+    if peak > MAX_FORCE_N:
+        raise UserError(f"scripted lift: {spec.name} needs {peak:.1f} N of grip, above the "
+                        f"{MAX_FORCE_N:g} N actuator limit")
+    return peak
 
 
 def lift_command(t: float, spec: ObjectSpec, slip_perturbation: bool = False,
@@ -189,6 +203,7 @@ def scripted_lift(spec: ObjectSpec | None = None, skin: SkinConfig | None = None
     import time
 
     spec = (spec or ObjectSpec()).validate()
+    check_grip_feasible(spec)       # before the world steps, not when the command fails
     own = world is None
     if own:
         world = GripperWorld(skin=skin, dt=dt, seed=seed)

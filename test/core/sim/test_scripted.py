@@ -75,3 +75,16 @@ def test_same_ratio_reproduces_thesis():
     assert lifted == {0.5: False, 0.7: True, 0.9: True}
     slid = res["runs"][0]
     assert slid["max_slip_fraction"] == 1.0 and slid["max_height_m"] < 1e-4
+
+
+def test_scripted_lift_refuses_a_grip_beyond_the_actuators_before_stepping():
+    """2 kg of silk needs 54.6 N of grip at the load peak: refused up front."""
+    from dexgrip_ros.errors import UserError
+    from dexgrip_ros.sim.materials import load_materials
+    from dexgrip_ros.sim.objects import ObjectSpec
+    from dexgrip_ros.sim.scripted import check_grip_feasible
+
+    silk = load_materials()["silk"]
+    assert check_grip_feasible(ObjectSpec(material=silk, mass_kg=0.2)) < 50.0
+    with pytest.raises(UserError, match="needs 54.6 N of grip"):
+        scripted_lift(spec=ObjectSpec(material=silk, mass_kg=2.0))
