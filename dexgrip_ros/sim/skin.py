@@ -427,7 +427,8 @@ class TaxelSkin:
         # sum of shape over a full grid: over the real one while the contact fits in it
         vsum = shape @ self.ucount if a2_max < self._a2_inside else self._vsum(a2)
         np.maximum(vsum, 1e-30, out=vsum)
-        normal = shape * (fn / vsum)[:, None]
+        pressure = shape / vsum[:, None]          # each taxel's share, summing to 1 (D, n_u)
+        normal = pressure * fn[:, None]
         contact = shape > 0.0
         # --- MDR tangential traction at the taxels (inverse Abel transform)
         ftr = ft.reshape(2 * D, m)
@@ -438,7 +439,6 @@ class TaxelSkin:
         # taxels sum to the contact's tangential force exactly (a scale factor would
         # flip the pattern when the springs' forces nearly cancel, as after a reversal)
         resid = self.force_t.T.ravel() - tv                        # (2D,): x per digit, y
-        pressure = normal * (1.0 / np.maximum(fn, 1e-30))[:, None]  # shape / vsum (D, n_u)
         idx = self._spring_idx.get(m)
         if idx is None:
             idx = self._spring_idx[m] = np.minimum(self.spring_of_u, m - 1)
