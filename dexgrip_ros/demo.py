@@ -81,9 +81,14 @@ class Controller:
         executor.add_node(self.node)
         self.spinner = Spinner(executor)
 
-    def spin_until(self, cond, timeout: float, what: str) -> None:
+    def spin_until(self, cond, timeout: float, what) -> None:
+        """Spin until ``cond()``; else exit naming ``what``.
+
+        ``what`` is a string, or a callable evaluated at the timeout (for messages
+        that report the state then).
+        """
         if not self.spinner.spin_until(cond, timeout):
-            raise SystemExit(f"demo: timed out waiting for {what}")
+            raise SystemExit(f"demo: timed out waiting for {what() if callable(what) else what}")
 
     def call(self, srv_type, name: str, request, timeout: float = 30.0):
         """Call a service; the demo's requests are idempotent, so they may be re-sent."""
@@ -131,11 +136,11 @@ def run_lift(ctl: Controller, spec, samples_per_tick: int, dt: float) -> int:
         # loop would need them: the afferent node can then never fall more than one
         # message behind the simulator (a stall of 100 messages, the streams' history,
         # would lose samples for good)
-        if not ctl.spinner.spin_until(lambda k=k: all(
-                len(ctl.taxels[d]) > k and len(ctl.spikes[d]) > k for d in topics.DIGITS), 20.0):
-            got = ", ".join(f"{d} {len(ctl.taxels[d])} taxel / {len(ctl.spikes[d])} spike"
-                            for d in topics.DIGITS)
-            raise SystemExit(f"demo: timed out waiting for tick {k} ({got} messages)")
+        ctl.spin_until(lambda k=k: all(len(ctl.taxels[d]) > k and len(ctl.spikes[d]) > k
+                                       for d in topics.DIGITS), 20.0,
+                       lambda k=k: f"tick {k} (" + ", ".join(
+                           f"{d} {len(ctl.taxels[d])} taxel / {len(ctl.spikes[d])} spike"
+                           for d in topics.DIGITS) + " messages)")
     return ticks
 
 
