@@ -3,7 +3,7 @@
 Now: a scripted lift through the node graph. ``sim_node`` (lockstep),
 ``afferent_node`` and ``memory_node`` run as separate processes; this process
 plays the controller: for every control tick it answers the simulator with
-the open-loop grip/load/arm profile of ``dexgrip_ros.sim.scripted`` (the same
+the open-loop grip/load/arm profile of ``dexgrip_ros.sim.lift`` (the same
 one the benchmark and the afferent experiments use), collects the taxel and
 spike streams, and at the end stores what it measured (the object's weight in
 the hold) in the short-term memory, then reads it back after restarting the
@@ -109,7 +109,7 @@ class Controller:
 def run_lift(ctl: Controller, spec, samples_per_tick: int, dt: float) -> int:
     """Drive the lockstep simulator tick by tick with the scripted profile."""
     from dexgrip_ros.cliutil import progress
-    from dexgrip_ros.sim.scripted import T_END, lift_command
+    from dexgrip_ros.control.scripted import T_END, lift_command
 
     topics = ctl.topics
     # Every stream matched before the first tick: the streams are volatile, so a
@@ -152,8 +152,8 @@ def summarise(ctl: Controller, spec, out_png: Path) -> dict:
     import matplotlib.pyplot as plt
 
     from dexgrip_ros.afferents.params import CLASS_NAMES
+    from dexgrip_ros.control.scripted import T_HOLD, T_REPLACE
     from dexgrip_ros.msgutil import from_field, seconds
-    from dexgrip_ros.sim.scripted import T_HOLD, T_REPLACE
 
     def stack(msgs, field):
         return np.concatenate([from_field(getattr(m, field), np.float32).reshape(
@@ -232,7 +232,8 @@ def lift_demo(material: str, mass_kg: float, out_png: Path) -> int:
     from dexgrip_interfaces.msg import LastObject
     from dexgrip_interfaces.srv import GetLastObject, ResetScene, SetLastObject
 
-    from dexgrip_ros.sim.materials import load_materials
+    from dexgrip_ros.core.materials import load_materials
+    from dexgrip_ros.core.objects import DEFAULT_SIZE_M
     from dexgrip_ros.sim_node import spec_from_msg
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -242,7 +243,7 @@ def lift_demo(material: str, mass_kg: float, out_png: Path) -> int:
     req = ResetScene.Request(seed=0)
     s = req.spec
     s.material, s.mass_kg, s.visual_id = material, mass_kg, f"{material}_block"
-    s.size_m.x, s.size_m.y, s.size_m.z = 0.05, 0.04, 0.08
+    s.size_m.x, s.size_m.y, s.size_m.z = DEFAULT_SIZE_M
     try:
         spec = spec_from_msg(s, load_materials())
     except UserError as exc:

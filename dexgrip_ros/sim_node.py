@@ -39,6 +39,10 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
 
 from dexgrip_ros import topics
+from dexgrip_ros.core.command import GripCommand
+from dexgrip_ros.core.constants import DIGITS
+from dexgrip_ros.core.materials import Material, load_materials
+from dexgrip_ros.core.objects import DEFAULT_MASS_KG, DEFAULT_SIZE_M, ObjectSpec
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.msgutil import to_field, to_time
 from dexgrip_ros.nodeutil import (
@@ -47,10 +51,8 @@ from dexgrip_ros.nodeutil import (
     plain_param,
     run_node,
 )
-from dexgrip_ros.sim.materials import Material, load_materials
-from dexgrip_ros.sim.objects import ObjectSpec
 from dexgrip_ros.sim.skin import SkinConfig
-from dexgrip_ros.sim.world import DIGITS, GripCommand, GripperWorld, StepResult
+from dexgrip_ros.sim.world import GripperWorld, StepResult
 
 
 def command_from_msg(msg: GripCommandMsg) -> GripCommand:
@@ -113,9 +115,9 @@ class SimNode(Node):
         p("materials_file", "", plain_param("material catalogue YAML ('' = the package's)",
                                            read_only=True))
         p("object.material", "plastic", plain_param("material of the object spawned at start"))
-        p("object.mass_kg", 0.2, float_param("mass of the object spawned at start", 0.0, 10.0,
-                                             unit="kg"))
-        p("object.size_m", [0.05, 0.04, 0.08], plain_param("box size x, y (grip), z [m]"))
+        p("object.mass_kg", DEFAULT_MASS_KG, float_param("mass of the object spawned at start",
+                                                         0.0, 10.0, unit="kg"))
+        p("object.size_m", list(DEFAULT_SIZE_M), plain_param("box size x, y (grip), z [m]"))
         p("object.surface_angle_deg", 0.0, float_param("taper of the grip faces", -30.0, 30.0,
                                                        unit="deg"))
         p("object.visual_id", "", plain_param("appearance class reported by vision"))

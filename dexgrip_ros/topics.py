@@ -19,7 +19,7 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 
-DIGITS = ("thumb", "finger")
+from dexgrip_ros.core.constants import DIGITS  # noqa: F401  (re-exported for the nodes)
 
 
 def taxels(digit: str) -> str:

@@ -40,7 +40,7 @@ CLASSES = (FA_I, SA_I, FA_II, SA_II)
 class SignatureRun:
     """A simulated lift with the spikes of both digits (for tests and figures)."""
 
-    record: Any  # dexgrip_ros.sim.scripted.LiftRecord
+    record: Any  # dexgrip_ros.sim.lift.LiftRecord
     populations: dict[str, AfferentPopulation]
     spikes: dict[str, np.ndarray]  # digit -> bool [T, n_units]
     in_contact: dict[str, np.ndarray]  # digit -> bool [n_units]: field touched in the lift
@@ -91,7 +91,7 @@ def simulate_signatures(seed: int = 0, spec=None, skin=None, params: AfferentPar
                         slip_perturbation: bool = True, record=None) -> SignatureRun:
     """Run (or reuse ``record``) the scripted lift and encode both digits."""
     if record is None:
-        from dexgrip_ros.sim.scripted import scripted_lift
+        from dexgrip_ros.sim.lift import scripted_lift
 
         record = scripted_lift(spec=spec, skin=skin, slip_perturbation=slip_perturbation,
                                seed=seed)
@@ -277,10 +277,11 @@ def run_liftoff_sweep(masses=(0.1, 0.2, 0.4), materials=("silk", "plastic", "san
     none during loading. Materials are names from the catalogue (``config/materials.yaml``).
     """
     from dexgrip_ros.cliutil import progress
+    from dexgrip_ros.control.scripted import check_grip_feasible
+    from dexgrip_ros.core.materials import load_materials
+    from dexgrip_ros.core.objects import ObjectSpec
     from dexgrip_ros.errors import UserError
-    from dexgrip_ros.sim.materials import load_materials
-    from dexgrip_ros.sim.objects import ObjectSpec
-    from dexgrip_ros.sim.scripted import check_grip_feasible, scripted_lift
+    from dexgrip_ros.sim.lift import scripted_lift
 
     catalogue = load_materials()
     unknown = [m for m in materials if m not in catalogue]

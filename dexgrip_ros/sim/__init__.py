@@ -1,13 +1,12 @@
 """Simulator core: PyBullet rigid-body world plus a taxel skin contact model.
 
-Plain Python, no ROS imports.  Modules:
+Plain Python, no ROS imports. Materials, object specs and the grip command are
+shared vocabulary in :mod:`dexgrip_ros.core`. Modules:
 
-- :mod:`materials` material catalogue (skin friction, density)
-- :mod:`objects`   object specifications (size, mass, material, taper, COM)
 - :mod:`skin`      fingertip contact mechanics (MDR + flattening) on a taxel grid
 - :mod:`world`     :class:`GripperWorld`: arm, two force-controlled digits,
                    table, object; ``step(GripCommand) -> StepResult``
-- :mod:`scripted`  the open-loop scripted lift and its event timing
+- :mod:`lift`      a lift run in the world with the scripted profile, recorded
 - :mod:`experiments` press / slip-ramp / same-ratio experiments and plots
 - :mod:`bench`     real-time-factor benchmark
 - :mod:`cli`       argparse registration for ``dexgrip experiment|bench``

@@ -10,7 +10,8 @@ import time
 from importlib import metadata
 from typing import Any
 
-from dexgrip_ros.sim.scripted import T_END, scripted_lift
+from dexgrip_ros.control.scripted import T_END
+from dexgrip_ros.sim.lift import scripted_lift
 from dexgrip_ros.sim.skin import SkinConfig
 from dexgrip_ros.sim.world import GripperWorld
 

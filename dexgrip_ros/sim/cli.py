@@ -88,7 +88,7 @@ def _same_ratio(args: argparse.Namespace) -> int:
 
 def _scripted_lift(args: argparse.Namespace) -> int:
     from dexgrip_ros.sim.experiments import plot_lift
-    from dexgrip_ros.sim.scripted import scripted_lift
+    from dexgrip_ros.sim.lift import scripted_lift
 
     path = plot_path(args)
     rec = scripted_lift(skin=_skin(args), slip_perturbation=args.slip, seed=args.seed)

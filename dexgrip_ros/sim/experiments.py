@@ -19,11 +19,13 @@ from typing import Any
 
 import numpy as np
 
+from dexgrip_ros.core.command import GripCommand
+from dexgrip_ros.core.constants import DIGITS, GRAVITY_MPS2
+from dexgrip_ros.core.materials import MU_MAX, Material
+from dexgrip_ros.core.objects import DEFAULT_SIZE_M, ObjectSpec
 from dexgrip_ros.errors import UserError
-from dexgrip_ros.sim.materials import MU_MAX, Material
-from dexgrip_ros.sim.objects import ObjectSpec
 from dexgrip_ros.sim.skin import SkinConfig, TaxelSkin
-from dexgrip_ros.sim.world import DIGITS, GripCommand, GripperWorld
+from dexgrip_ros.sim.world import GripperWorld
 
 SLIP_RAMP_SKIN = SkinConfig(rows=29, cols=29, pitch_m=0.5e-3)
 LIFT_THRESHOLD_M = 1e-3
@@ -196,7 +198,7 @@ def run_same_ratio(mus: Iterable[float] = (0.5, 0.7, 0.9), mass_kg: float = 0.2,
     mus = [check_mu(m) for m in mus]
     if not mus:
         raise UserError("same-ratio: give at least one mu")
-    spec_kw = dict(size_m=(0.05, 0.04, 0.08), mass_kg=mass_kg)
+    spec_kw = dict(size_m=DEFAULT_SIZE_M, mass_kg=mass_kg)
     runs = []
     world = GripperWorld(skin=skin, seed=seed)
     try:
@@ -233,7 +235,7 @@ def run_same_ratio(mus: Iterable[float] = (0.5, 0.7, 0.9), mass_kg: float = 0.2,
                          "slip_fraction": sfs, "force_ratio": frs})
     finally:
         world.close()
-    return {"experiment": "same-ratio", "mass_kg": mass_kg, "weight_n": mass_kg * 9.81,
+    return {"experiment": "same-ratio", "mass_kg": mass_kg, "weight_n": mass_kg * GRAVITY_MPS2,
             "load_per_grip": load_per_grip, "grip_to_load_ratio": 1.0 / load_per_grip,
             "grip_max_n": grip_max_n, "seed": seed, "digits": list(DIGITS), "runs": runs}
 

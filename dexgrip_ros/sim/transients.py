@@ -28,8 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dexgrip_ros.core.constants import GRAVITY_MPS2
 from dexgrip_ros.sim.skin import SkinConfig
-from dexgrip_ros.sim.world import GRAVITY, LOAD_DAMPING, PAD_LINK_MASS, Z_LINK_MASS
+from dexgrip_ros.sim.world import LOAD_DAMPING, PAD_LINK_MASS, Z_LINK_MASS
 
 FA_II_BAND_HZ = (245.0, 375.0)
 
@@ -58,7 +59,7 @@ def liftoff_transient(rate_n_s: float = 2.9, table: str = "rigid", mass_kg: floa
     if table not in ("rigid", "hertz"):
         raise ValueError(f"table must be 'rigid' or 'hertz', got {table!r}")
     cfg = (skin or SkinConfig()).validate()
-    m, w = mass_kg, mass_kg * GRAVITY
+    m, w = mass_kg, mass_kg * GRAVITY_MPS2
     m_pad = PAD_LINK_MASS + Z_LINK_MASS
     c = LOAD_DAMPING
     a = (3.0 * grip_n * cfg.radius_m / (4.0 * cfg.E_star)) ** (1.0 / 3.0)

@@ -27,12 +27,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dexgrip_ros.errors import UserError, finite_number
-from dexgrip_ros.sim.objects import ObjectSpec
+from dexgrip_ros.core.command import GripCommand
+from dexgrip_ros.core.constants import DIGITS, GRAVITY_MPS2
+from dexgrip_ros.core.objects import ObjectSpec
+from dexgrip_ros.errors import UserError
 from dexgrip_ros.sim.skin import SkinConfig, TaxelFrame, TaxelSkin
 
-DIGITS = ("thumb", "finger")
-GRAVITY = 9.81
 Y_OPEN = 0.1          # pad-centre distance from the hand axis with the grip joint at 0
 APPROACH_GAP_M = 0.004  # pad-to-face gap after reset
 Z_TRAVEL_M = 0.03     # vertical joint travel either way
@@ -42,66 +42,10 @@ GRIP_DAMPING = 10.0   # N s/m, actuator damping along the grip axis
 LOAD_DAMPING = 10.0   # N s/m, along the vertical
 OPEN_SPEED = 0.05     # m/s, opening speed when the grip force command is 0
 LIMIT_K = 2.0e4       # N/m soft end stops
-MAX_FORCE_N = 50.0
-MAX_SPEED_MPS = 0.5
 TABLE_MU = 0.5        # object-table friction (object 0.5 x table 1.0)
 NORMAL_ZETA = 0.5     # cap on the damping ratio of the fingertip normal contact
 DT_MIN, DT_MAX = 1e-4, 2e-3   # stable step range of the explicit skin-Bullet coupling
 SOLVER_RESIDUAL = 1e-12  # Bullet solver residual at which it may stop iterating
-
-
-@dataclass
-class GripCommand:
-    """One control tick of the hand.
-
-    ``grip_force_n``: grip force of both digits along the grip axis (N, >= 0; 0 opens
-    the hand); ``load_force_*_n``: vertical load force of each digit (N, + up);
-    ``arm_velocity_mps``: arm velocity (m/s, world frame).
-    """
-
-    grip_force_n: float = 0.0
-    load_force_thumb_n: float = 0.0
-    load_force_finger_n: float = 0.0
-    arm_velocity_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-    def validate(self) -> GripCommand:
-        """Check the command; raise :class:`UserError` with a one-line reason."""
-        try:
-            gf = float(self.grip_force_n)
-            lt = float(self.load_force_thumb_n)
-            lo = float(self.load_force_finger_n)
-            vx, vy, vz = (float(x) for x in self.arm_velocity_mps)
-        except (TypeError, ValueError):
-            self._explain()
-            raise
-        if not (0.0 <= gf <= MAX_FORCE_N and -MAX_FORCE_N <= lt <= MAX_FORCE_N
-                and -MAX_FORCE_N <= lo <= MAX_FORCE_N
-                and abs(vx) <= MAX_SPEED_MPS and abs(vy) <= MAX_SPEED_MPS
-                and abs(vz) <= MAX_SPEED_MPS):
-            self._explain()   # NaN fails every comparison and ends up here too
-        return self
-
-    def _explain(self) -> None:
-        vals = {"grip_force_n": self.grip_force_n,
-                "load_force_thumb_n": self.load_force_thumb_n,
-                "load_force_finger_n": self.load_force_finger_n}
-        for name, v in vals.items():
-            f = finite_number(v, f"GripCommand.{name}")
-            if abs(f) > MAX_FORCE_N:
-                raise UserError(f"GripCommand.{name}={f:g} N exceeds +-{MAX_FORCE_N:g} N")
-        if float(self.grip_force_n) < 0.0:
-            raise UserError(f"GripCommand.grip_force_n must be >= 0, got {self.grip_force_n!r}")
-        v = self.arm_velocity_mps
-        try:
-            vv = [float(x) for x in v]
-        except (TypeError, ValueError):
-            raise UserError(f"GripCommand.arm_velocity_mps must be 3 numbers, got {v!r}") from None
-        if len(vv) != 3 or not all(math.isfinite(x) for x in vv):
-            raise UserError(f"GripCommand.arm_velocity_mps must be 3 finite numbers, got {v!r}")
-        if max(abs(x) for x in vv) > MAX_SPEED_MPS:
-            raise UserError(f"GripCommand.arm_velocity_mps {tuple(vv)} exceeds "
-                            f"{MAX_SPEED_MPS:g} m/s")
-        raise UserError(f"GripCommand invalid: {self!r}")
 
 
 @dataclass
@@ -196,7 +140,7 @@ class GripperWorld:
     # ----------------------------------------------------------------- build
     def _build_static(self) -> None:
         pb, cid = self._pb, self.cid
-        pb.setGravity(0, 0, -GRAVITY, physicsClientId=cid)
+        pb.setGravity(0, 0, -GRAVITY_MPS2, physicsClientId=cid)
         # Run the contact solver to convergence: with Bullet's default early exit
         # (residual 1e-7) the object resting on the table jitters by tens of nm at the
         # step rate, which puts 0.1-0.3 mN into the fingertip forces in the FA-II band
@@ -500,7 +444,7 @@ class GripperWorld:
         for k, lf in enumerate((cmd.load_force_thumb_n, cmd.load_force_finger_n)):
             qz, qy = q[2 * k], q[2 * k + 1]
             vz, vy = qd[2 * k], qd[2 * k + 1]
-            fz = float(lf) + (Z_LINK_MASS + PAD_LINK_MASS) * GRAVITY - LOAD_DAMPING * vz
+            fz = float(lf) + (Z_LINK_MASS + PAD_LINK_MASS) * GRAVITY_MPS2 - LOAD_DAMPING * vz
             if qz > Z_TRAVEL_M:
                 fz -= LIMIT_K * (qz - Z_TRAVEL_M) + 20.0 * vz
             elif qz < -Z_TRAVEL_M:

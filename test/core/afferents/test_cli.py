@@ -24,7 +24,7 @@ def test_bench_afferents_json(capsys):
 
 
 def test_experiment_afferent_signatures_json_and_plot(tmp_path, capsys):
-    pytest.importorskip("dexgrip_ros.sim.scripted", reason="simulator not available")
+    pytest.importorskip("dexgrip_ros.sim.lift", reason="simulator not available")
     fig = tmp_path / "sig.png"
     rc = main(["experiment", "afferent-signatures", "--json", "--plot", str(fig), "--seed", "1"])
     assert rc == 0

@@ -11,8 +11,8 @@ import json
 import numpy as np
 import pytest
 
-scripted = pytest.importorskip("dexgrip_ros.sim.scripted",
-                               reason="simulator (dexgrip_ros.sim.scripted) not available")
+pytest.importorskip("dexgrip_ros.sim.lift",
+                    reason="simulator (dexgrip_ros.sim.lift) not available")
 
 from dexgrip_ros.afferents import experiments as ex  # noqa: E402
 from dexgrip_ros.afferents.model import FA_I, FA_II, SA_I, SA_II  # noqa: E402
@@ -151,7 +151,7 @@ def test_sa_ii_rises_during_loading(run):
 
 def test_sa_ii_scales_with_the_load():
     """Row 3: a heavier object (more load, and more grip) → higher SA-II rates in the hold."""
-    from dexgrip_ros.sim.objects import ObjectSpec
+    from dexgrip_ros.core.objects import ObjectSpec
 
     hold = {}
     for mass in (0.1, 0.3):

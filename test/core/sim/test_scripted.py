@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
+from dexgrip_ros.control.scripted import T_SLIP
 from dexgrip_ros.sim.experiments import run_same_ratio
-from dexgrip_ros.sim.scripted import T_SLIP, scripted_lift
+from dexgrip_ros.sim.lift import scripted_lift
 
 
 @pytest.fixture(scope="module")
@@ -79,10 +80,10 @@ def test_same_ratio_reproduces_thesis():
 
 def test_scripted_lift_refuses_a_grip_beyond_the_actuators_before_stepping():
     """2 kg of silk needs 54.6 N of grip at the load peak: refused up front."""
+    from dexgrip_ros.control.scripted import check_grip_feasible
+    from dexgrip_ros.core.materials import load_materials
+    from dexgrip_ros.core.objects import ObjectSpec
     from dexgrip_ros.errors import UserError
-    from dexgrip_ros.sim.materials import load_materials
-    from dexgrip_ros.sim.objects import ObjectSpec
-    from dexgrip_ros.sim.scripted import check_grip_feasible
 
     silk = load_materials()["silk"]
     assert check_grip_feasible(ObjectSpec(material=silk, mass_kg=0.2)) < 50.0

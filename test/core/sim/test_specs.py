@@ -4,11 +4,11 @@ import math
 
 import pytest
 
+from dexgrip_ros.core.command import GripCommand
+from dexgrip_ros.core.materials import Material, load_materials
+from dexgrip_ros.core.objects import ObjectSpec
 from dexgrip_ros.errors import SpecError, UserError
-from dexgrip_ros.sim.materials import Material, load_materials
-from dexgrip_ros.sim.objects import ObjectSpec
 from dexgrip_ros.sim.skin import SkinConfig
-from dexgrip_ros.sim.world import GripCommand
 
 
 @pytest.fixture(scope="module")

@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 
+from dexgrip_ros.core.command import GripCommand
+from dexgrip_ros.core.materials import Material
+from dexgrip_ros.core.objects import ObjectSpec
 from dexgrip_ros.errors import UserError
-from dexgrip_ros.sim.materials import Material
-from dexgrip_ros.sim.objects import ObjectSpec
-from dexgrip_ros.sim.world import LOAD_DAMPING, GripCommand, GripperWorld
+from dexgrip_ros.sim.world import LOAD_DAMPING, GripperWorld
 
 
 @pytest.fixture(scope="module")

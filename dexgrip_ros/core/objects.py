@@ -7,14 +7,20 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from dexgrip_ros.core.constants import GRAVITY_MPS2
+from dexgrip_ros.core.materials import Material
 from dexgrip_ros.errors import SpecError, finite_number
-from dexgrip_ros.sim.materials import Material
 
 ALPHA_MAX_DEG = 30.0
 MAX_SIZE_M = 0.3
 MAX_GRIP_WIDTH_M = 0.1
 MAX_MASS_KG = 5.0
 MIN_MASS_KG = 0.01   # lighter objects make the 1 kHz explicit fingertip contact unstable
+#: The standard test object: a 50 x 40 x 80 mm box (x, grip width y, height z), about
+#: the size of the thesis's "weight 200" object in a two-finger precision grip.
+DEFAULT_SIZE_M = (0.05, 0.04, 0.08)
+#: Its default mass (kg): the thesis's slip experiment lifts a 200 g object (§5.3).
+DEFAULT_MASS_KG = 0.2
 
 
 def _finite(value: Any, what: str) -> float:
@@ -39,10 +45,10 @@ class ObjectSpec:
     ``density_kg_m3``; with neither, the material's density is used.
     """
 
-    size_m: tuple[float, float, float] = (0.05, 0.04, 0.08)
+    size_m: tuple[float, float, float] = DEFAULT_SIZE_M
     material: Material = field(default_factory=lambda: Material.uniform(0.6, "plastic",
                                                                         1050.0, 0.5))
-    mass_kg: float | None = 0.2
+    mass_kg: float | None = DEFAULT_MASS_KG
     density_kg_m3: float | None = None
     material_finger: Material | None = None
     surface_angle_deg: float = 0.0
@@ -66,7 +72,7 @@ class ObjectSpec:
 
     @property
     def weight_n(self) -> float:
-        return self.mass * 9.81
+        return self.mass * GRAVITY_MPS2
 
     @property
     def face_materials(self) -> dict[str, Material]:
