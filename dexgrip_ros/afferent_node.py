@@ -31,27 +31,12 @@ from std_msgs.msg import Header
 from dexgrip_ros import topics
 from dexgrip_ros.afferents.model import AfferentPopulation
 from dexgrip_ros.afferents.params import CLASS_NAMES, AfferentParams
+from dexgrip_ros.core.sensing import UnitTable
 from dexgrip_ros.errors import UserError
-from dexgrip_ros.msgutil import from_field, seconds, to_field
+from dexgrip_ros.msgconv import seconds, spikes_to_msg, taxels_from_msg
 from dexgrip_ros.nodeutil import ParameterValidator, float_param, int_param, run_node
 
 _CLASS_FIELDS = ("gain", "threshold", "refractory_s")
-
-
-def taxel_arrays(msg: TaxelArray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(normal, shear_x, shear_y) as float32 arrays [samples, rows, cols]; checks lengths."""
-    rows, cols, n = int(msg.rows), int(msg.cols), int(msg.num_samples)
-    if rows < 1 or cols < 1 or n < 1:
-        raise UserError(f"rows, cols and num_samples must be >= 1, got {rows}, {cols}, {n}")
-    size = rows * cols * n
-    out = []
-    for name in ("normal_n", "shear_x_n", "shear_y_n"):
-        values = getattr(msg, name)
-        if len(values) != size:
-            raise UserError(f"{name} has {len(values)} values, expected "
-                            f"num_samples*rows*cols = {size}")
-        out.append(from_field(values, np.float32).reshape(n, rows, cols))
-    return out[0], out[1], out[2]
 
 
 class AfferentNode(Node):
@@ -76,7 +61,7 @@ class AfferentNode(Node):
         self.params: AfferentParams = self._params_from_node()
         self.add_post_set_parameters_callback(lambda _: self._reload_params())
         self.populations: dict[str, AfferentPopulation] = {}
-        self._unit_fields: dict[str, tuple] = {}
+        self._units: dict[str, UnitTable] = {}
         self._warm_up()
         self.publishers_: dict[str, object] = {}
         for i, digit in enumerate(topics.DIGITS):
@@ -130,10 +115,7 @@ class AfferentNode(Node):
                                      dt=float(msg.sample_period_s), params=self.params,
                                      seed=seed)
             self.populations[digit] = pop
-            units = pop.units  # constant per population: convert once
-            self._unit_fields[digit] = (to_field(units["cls"], np.uint8),
-                                        to_field(units["x_m"], np.float32),
-                                        to_field(units["y_m"], np.float32))
+            self._units[digit] = UnitTable.from_units(pop.units)  # constant per population
             self.get_logger().info(
                 f"{digit}: {pop.n_units} afferent units on a {msg.rows}x{msg.cols} grid, "
                 f"dt {msg.sample_period_s * 1e3:g} ms")
@@ -144,22 +126,18 @@ class AfferentNode(Node):
 
     def _on_taxels(self, digit: str, index: int, msg: TaxelArray) -> None:
         try:
-            if msg.digit and msg.digit != digit:
+            if msg.digit != digit:
                 raise UserError(f"message for digit '{msg.digit}' on the {digit} topic")
-            normal, shear_x, shear_y = taxel_arrays(msg)
+            taxels = taxels_from_msg(msg)
             pop = self._population(digit, index, msg)
-            block = pop.process(normal, shear_x, shear_y, t0=seconds(msg.header.stamp))
+            block = pop.process(taxels.normal_n, taxels.shear_x_n, taxels.shear_y_n,
+                                t0=taxels.stamp)
         except UserError as exc:
             self.rejected += 1
             self.get_logger().warning(f"{digit}: taxel message dropped: {exc}",
                                       throttle_duration_sec=1.0)
             return
-        out = AfferentSpikes(header=msg.header, digit=digit, bin_width_s=pop.dt,
-                             num_bins=block.n_bins)
-        out.unit_class, out.unit_x_m, out.unit_y_m = self._unit_fields[digit]
-        out.spike_unit = to_field(block.unit_index, np.uint32)
-        out.spike_bin = to_field(block.bin_index, np.uint32)
-        self.publishers_[digit].publish(out)
+        self.publishers_[digit].publish(spikes_to_msg(digit, self._units[digit], block))
 
     def _on_reset(self, msg: Header) -> None:
         # Rebuilt from the next message, with the current parameters.

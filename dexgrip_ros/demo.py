@@ -52,8 +52,13 @@ class Controller:
 
     def __init__(self) -> None:
         import rclpy
-        from dexgrip_interfaces.msg import AfferentSpikes, GripCommand, TaxelArray
-        from geometry_msgs.msg import PoseStamped
+        from dexgrip_interfaces.msg import (
+            AfferentSpikes,
+            GripCommand,
+            ObjectGroundTruth,
+            TaxelArray,
+            TaxelGroundTruth,
+        )
         from rclpy.executors import SingleThreadedExecutor
 
         from dexgrip_ros import topics
@@ -64,7 +69,9 @@ class Controller:
         self.node = rclpy.create_node("demo_controller")
         self.taxels = {d: [] for d in topics.DIGITS}
         self.spikes = {d: [] for d in topics.DIGITS}
-        self.poses: list = []
+        # ground truth, for scoring the lift (this process is the demo's scorer)
+        self.taxel_truth = {d: [] for d in topics.DIGITS}
+        self.object_truth: list = []
         self.subscriptions = []
         for d in topics.DIGITS:
             self.subscriptions += [
@@ -72,8 +79,12 @@ class Controller:
                                               self.taxels[d].append, topics.STREAM_QOS),
                 self.node.create_subscription(AfferentSpikes, topics.spikes(d),
                                               self.spikes[d].append, topics.STREAM_QOS)]
+        self.subscriptions += [self.node.create_subscription(
+            TaxelGroundTruth, topics.taxel_truth(d), self.taxel_truth[d].append,
+            topics.STREAM_QOS) for d in topics.DIGITS]
         self.subscriptions.append(self.node.create_subscription(
-            PoseStamped, topics.OBJECT_POSE, self.poses.append, topics.STREAM_QOS))
+            ObjectGroundTruth, topics.OBJECT_TRUTH, self.object_truth.append,
+            topics.STREAM_QOS))
         self.cmd = self.node.create_publisher(GripCommand, topics.GRIP_COMMAND,
                                               topics.COMMAND_QOS)
         self.GripCommand = GripCommand
@@ -110,6 +121,7 @@ def run_lift(ctl: Controller, spec, samples_per_tick: int, dt: float) -> int:
     """Drive the lockstep simulator tick by tick with the scripted profile."""
     from dexgrip_ros.cliutil import progress
     from dexgrip_ros.control.scripted import T_END, lift_command
+    from dexgrip_ros.msgconv import command_to_msg
 
     topics = ctl.topics
     # Every stream matched before the first tick: the streams are volatile, so a
@@ -125,13 +137,7 @@ def run_lift(ctl: Controller, spec, samples_per_tick: int, dt: float) -> int:
     ctl.spin_until(lambda: time.monotonic() > t_end, 2.0, "discovery")
     ticks = int(round(T_END / (samples_per_tick * dt)))
     for k in progress(range(ticks), total=ticks, desc="lift"):
-        c = lift_command(k * samples_per_tick * dt, spec)
-        msg = ctl.GripCommand(tick=k, grip_force_n=c.grip_force_n,
-                              load_force_thumb_n=c.load_force_thumb_n,
-                              load_force_finger_n=c.load_force_finger_n)
-        msg.arm_velocity_mps.x, msg.arm_velocity_mps.y, msg.arm_velocity_mps.z = (
-            float(v) for v in c.arm_velocity_mps)
-        ctl.cmd.publish(msg)
+        ctl.cmd.publish(command_to_msg(lift_command(k * samples_per_tick * dt, spec), k))
         # the next tick only once both digits' taxels *and spikes* are in, as a closed
         # loop would need them: the afferent node can then never fall more than one
         # message behind the simulator (a stall of 100 messages, the streams' history,
@@ -153,27 +159,34 @@ def summarise(ctl: Controller, spec, out_png: Path) -> dict:
 
     from dexgrip_ros.afferents.params import CLASS_NAMES
     from dexgrip_ros.control.scripted import T_HOLD, T_REPLACE
-    from dexgrip_ros.msgutil import from_field, seconds
+    from dexgrip_ros.msgconv import (
+        object_truth_from_msg,
+        spikes_from_msg,
+        taxel_truth_from_msg,
+        taxels_from_msg,
+    )
 
-    def stack(msgs, field):
-        return np.concatenate([from_field(getattr(m, field), np.float32).reshape(
-            m.num_samples, m.rows, m.cols) for m in msgs])
-
-    n = ctl.taxels["finger"][0].num_samples
-    dt = ctl.taxels["finger"][0].sample_period_s
-    t = np.arange(len(ctl.taxels["finger"]) * n) * dt + dt
-    normal = {d: stack(ctl.taxels[d], "normal_n").sum(axis=(1, 2)) for d in ctl.taxels}
+    # the ground truth of the last tick was published after its taxels: wait for it
+    ticks = len(ctl.taxels["finger"])
+    ctl.spin_until(lambda: len(ctl.object_truth) >= ticks
+                   and all(len(ctl.taxel_truth[d]) >= ticks for d in ctl.taxel_truth),
+                   10.0, "the simulator's ground truth")
+    taxels = {d: [taxels_from_msg(m) for m in ctl.taxels[d]] for d in ctl.taxels}
+    truth = {d: [taxel_truth_from_msg(m) for m in ctl.taxel_truth[d]] for d in ctl.taxel_truth}
+    objects = [object_truth_from_msg(m) for m in ctl.object_truth]
+    first = taxels["finger"][0]
+    n, dt = first.samples, first.sample_period_s
+    t = np.arange(len(taxels["finger"]) * n) * dt + dt
+    normal = {d: np.concatenate([b.normal_n.sum(axis=(1, 2)) for b in taxels[d]])
+              for d in taxels}
     # Tangential force of each pad (the load it carries): magnitude of the summed shear.
-    tangential = {d: np.hypot(stack(ctl.taxels[d], "shear_x_n").sum(axis=(1, 2)),
-                              stack(ctl.taxels[d], "shear_y_n").sum(axis=(1, 2)))
-                  for d in ctl.taxels}
-    slipping = {d: np.concatenate([from_field(m.slipping, np.uint8).reshape(n, -1)
-                                   for m in ctl.taxels[d]]) for d in ctl.taxels}
-    contact = {d: np.concatenate([from_field(m.contact, np.uint8).reshape(n, -1)
-                                  for m in ctl.taxels[d]]) for d in ctl.taxels}
-    share = {d: slipping[d].sum(1) / np.maximum(contact[d].sum(1), 1) for d in ctl.taxels}
-    tick_t = np.array([seconds(p.header.stamp) for p in ctl.poses])
-    z = np.array([p.pose.position.z for p in ctl.poses])
+    tangential = {d: np.concatenate([np.hypot(b.shear_x_n.sum(axis=(1, 2)),
+                                              b.shear_y_n.sum(axis=(1, 2))) for b in taxels[d]])
+                  for d in taxels}
+    # slipping share of the contact: ground truth (scoring may read it, a controller not)
+    share = {d: np.concatenate([b.slip_share for b in truth[d]]) for d in truth}
+    tick_t = np.array([o.stamp for o in objects])
+    z = np.array([o.pose.position[2] for o in objects])
     hold = (t > T_HOLD + 0.1) & (t < T_REPLACE)
     load_total = tangential["thumb"] + tangential["finger"]
     weight = float(np.median(load_total[hold])) if hold.any() else float("nan")
@@ -191,16 +204,15 @@ def summarise(ctl: Controller, spec, out_png: Path) -> dict:
     ax[2].set_ylabel("height (mm)")
     ax[3].set_ylabel("slipping\nshare")
     colors = ["tab:red", "tab:blue", "tab:orange", "tab:green"]
-    msgs = ctl.spikes["finger"]
-    classes = from_field(msgs[0].unit_class, np.uint8)
+    finger = [spikes_from_msg(m) for m in ctl.spikes["finger"]]
+    classes = finger[0][1].unit_class
     order = np.argsort(classes, kind="stable")
     row_of = np.empty_like(order)
     row_of[order] = np.arange(order.size)
-    for m in msgs:
-        u = from_field(m.spike_unit, np.uint32)
-        b = from_field(m.spike_bin, np.uint32)
-        ts = seconds(m.header.stamp) + b * m.bin_width_s
-        ax[4].scatter(ts, row_of[u], s=1.5, c=[colors[c] for c in classes[u]], marker="|")
+    for _, _, block in finger:
+        u = block.unit_index
+        ax[4].scatter(block.times(), row_of[u], s=1.5, c=[colors[c] for c in classes[u]],
+                      marker="|")
     for code, name in CLASS_NAMES.items():
         rows = row_of[classes == code]
         if rows.size:
@@ -220,9 +232,8 @@ def summarise(ctl: Controller, spec, out_png: Path) -> dict:
     plt.close(fig)
     counts = np.zeros(4, int)
     for d in ctl.spikes:
-        cls = from_field(ctl.spikes[d][0].unit_class, np.uint8)
-        for m in ctl.spikes[d]:
-            np.add.at(counts, cls[from_field(m.spike_unit, np.uint32)], 1)
+        for _, units, block in map(spikes_from_msg, ctl.spikes[d]):
+            np.add.at(counts, units.unit_class[block.unit_index], 1)
     return {"lift_height_mm": float((z.max() - z[0]) * 1e3), "weight_n": weight,
             "max_slip_share": float(max(share[d].max() for d in share)),
             "spikes": {CLASS_NAMES[c]: int(counts[c]) for c in CLASS_NAMES}}
@@ -233,19 +244,19 @@ def lift_demo(material: str, mass_kg: float, out_png: Path) -> int:
     from dexgrip_interfaces.srv import GetLastObject, ResetScene, SetLastObject
 
     from dexgrip_ros.core.materials import load_materials
-    from dexgrip_ros.core.objects import DEFAULT_SIZE_M
-    from dexgrip_ros.sim_node import spec_from_msg
+    from dexgrip_ros.core.objects import DEFAULT_SIZE_M, ObjectSpec
+    from dexgrip_ros.msgconv import spec_to_msg
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(101, 200)))
-    # The request the simulator gets, and the spec this process scripts the lift for,
-    # come from one message through sim_node's own translation.
-    req = ResetScene.Request(seed=0)
-    s = req.spec
-    s.material, s.mass_kg, s.visual_id = material, mass_kg, f"{material}_block"
-    s.size_m.x, s.size_m.y, s.size_m.z = DEFAULT_SIZE_M
+    # The spec this process scripts the lift for, and the request the simulator gets
+    # (msgconv's spec_to_msg, which the simulator's spec_from_msg turns back into it).
     try:
-        spec = spec_from_msg(s, load_materials())
+        materials = load_materials()
+        spec = ObjectSpec.from_dict({"material": material, "mass_kg": mass_kg,
+                                     "visual_id": f"{material}_block",
+                                     "size_m": DEFAULT_SIZE_M}, materials)
+        req = ResetScene.Request(seed=0, spec=spec_to_msg(spec, materials))
     except UserError as exc:
         raise SystemExit(f"demo: {exc}") from None
     n, dt = 10, 1e-3

@@ -20,45 +20,24 @@ service response; the node keeps running.
 
 from __future__ import annotations
 
-from dexgrip_interfaces.msg import LastObject as LastObjectMsg
-from dexgrip_interfaces.msg import MaterialRecord as MaterialRecordMsg
 from dexgrip_interfaces.srv import GetLastObject, LookupMaterial, SetLastObject, UpdateMaterial
 from rclpy.node import Node
 
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.memory import (
     DEFAULT_MEMORY_WEIGHT,
-    LastObject,
-    MaterialRecord,
     MemoryStore,
     RecordError,
     validate_memory_weight,
 )
-from dexgrip_ros.msgutil import seconds, to_time
+from dexgrip_ros.msgconv import (
+    last_object_from_msg,
+    last_object_to_msg,
+    record_from_msg,
+    record_to_msg,
+)
 from dexgrip_ros.nodeutil import ParameterValidator, float_param, plain_param, run_node
 from dexgrip_ros.paths import default_memory_database
-
-
-def record_to_msg(rec: MaterialRecord) -> MaterialRecordMsg:
-    """Core record → message."""
-    return MaterialRecordMsg(material=rec.material, density_kg_m3=rec.density_kg_m3,
-                             force_ratio=rec.force_ratio, friction=rec.friction,
-                             lift_count=rec.lift_count, last_update=to_time(rec.last_update))
-
-
-def msg_to_record(msg: MaterialRecordMsg) -> MaterialRecord:
-    """Message → core record (validated later by the store)."""
-    return MaterialRecord(material=msg.material, density_kg_m3=msg.density_kg_m3,
-                          force_ratio=msg.force_ratio, friction=msg.friction,
-                          lift_count=msg.lift_count, last_update=seconds(msg.last_update))
-
-
-def last_to_msg(obj: LastObject) -> LastObjectMsg:
-    """Core short-term memory → message."""
-    return LastObjectMsg(visual_id=obj.visual_id, material=obj.material,
-                         force_ratio_thumb=obj.force_ratio_thumb,
-                         force_ratio_finger=obj.force_ratio_finger, weight_n=obj.weight_n,
-                         stamp=to_time(obj.stamp))
 
 
 class MemoryNode(Node):
@@ -116,7 +95,7 @@ class MemoryNode(Node):
     def _update(self, req: UpdateMaterial.Request,
                 res: UpdateMaterial.Response) -> UpdateMaterial.Response:
         try:
-            rec = self.store.update(msg_to_record(req.observed))
+            rec = self.store.update(record_from_msg(req.observed))
         except UserError as exc:
             self.get_logger().warning(f"update rejected: {exc}")
             res.success, res.message = False, str(exc)
@@ -129,15 +108,13 @@ class MemoryNode(Node):
         obj = self.store.last_object()
         res.found = obj is not None
         if obj is not None:
-            res.last_object = last_to_msg(obj)
+            res.last_object = last_object_to_msg(obj)
         return res
 
     def _set_last(self, req: SetLastObject.Request,
                   res: SetLastObject.Response) -> SetLastObject.Response:
-        m = req.last_object
         try:
-            self.store.set_last_object(LastObject(m.visual_id, m.material, m.force_ratio_thumb,
-                                                  m.force_ratio_finger, m.weight_n))
+            self.store.set_last_object(last_object_from_msg(req.last_object))
         except UserError as exc:
             self.get_logger().warning(f"last object rejected: {exc}")
             res.success, res.message = False, str(exc)

@@ -1,10 +1,13 @@
 """sim_node: the PyBullet gripper world with taxel fingertips, as a ROS node.
 
 Publishes, per control tick of ``samples_per_tick`` physics steps:
-  ``tactile/<digit>/taxels``   TaxelArray with every step's taxel forces
+  ``tactile/<digit>/taxels``   TaxelArray with every step's taxel forces (sensing)
   ``fingertip/<digit>/wrench`` WrenchStamped, contact wrench at the tick's end
-  ``object/pose``              PoseStamped, ground truth
+  ``sim/ground_truth/<digit>/taxels``  TaxelGroundTruth: contact and slip flags,
+                               slipping share and true contact forces per step
+  ``sim/ground_truth/object``  ObjectGroundTruth: pose, table contact, true mu, mass
   ``/clock``                   rosgraph_msgs/Clock, sim time
+Ground truth is for the recorder, datasets and scoring only (``topics.py``).
 and, latched on every scene reset, ``vision/percept`` (ObjectPercept: what the
 simulated vision module sees) and ``sim/scene_reset`` (std_msgs/Header).
 Subscribes to ``grip/command`` (GripCommand). Serves ``sim/reset_scene``
@@ -29,11 +32,10 @@ import math
 import time
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from dexgrip_interfaces.msg import GripCommand as GripCommandMsg
-from dexgrip_interfaces.msg import ObjectPercept, TaxelArray
+from dexgrip_interfaces.msg import ObjectGroundTruth, ObjectPercept, TaxelArray, TaxelGroundTruth
 from dexgrip_interfaces.srv import ResetScene
-from geometry_msgs.msg import PoseStamped, WrenchStamped
+from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
@@ -41,10 +43,22 @@ from std_msgs.msg import Header
 from dexgrip_ros import topics
 from dexgrip_ros.core.command import GripCommand
 from dexgrip_ros.core.constants import DIGITS
-from dexgrip_ros.core.materials import Material, load_materials
+from dexgrip_ros.core.materials import load_materials
 from dexgrip_ros.core.objects import DEFAULT_MASS_KG, DEFAULT_SIZE_M, ObjectSpec
+from dexgrip_ros.core.sensing import ObjectPercept as Percept
+from dexgrip_ros.core.sensing import Pose, TaxelBlock
+from dexgrip_ros.core.truth import ObjectTruth, TaxelTruth
 from dexgrip_ros.errors import UserError
-from dexgrip_ros.msgutil import to_field, to_time
+from dexgrip_ros.msgconv import (
+    command_from_msg,
+    object_truth_to_msg,
+    percept_to_msg,
+    spec_from_msg,
+    taxel_truth_to_msg,
+    taxels_to_msg,
+    to_time,
+    wrench_to_msg,
+)
 from dexgrip_ros.nodeutil import (
     float_param,
     int_param,
@@ -53,39 +67,6 @@ from dexgrip_ros.nodeutil import (
 )
 from dexgrip_ros.sim.skin import SkinConfig
 from dexgrip_ros.sim.world import GripperWorld, StepResult
-
-
-def command_from_msg(msg: GripCommandMsg) -> GripCommand:
-    """Message → validated core command (raises UserError on NaN, range, ...)."""
-    v = msg.arm_velocity_mps
-    return GripCommand(grip_force_n=msg.grip_force_n, load_force_thumb_n=msg.load_force_thumb_n,
-                       load_force_finger_n=msg.load_force_finger_n,
-                       arm_velocity_mps=(v.x, v.y, v.z)).validate()
-
-
-def spec_from_msg(msg, materials: dict[str, Material]) -> ObjectSpec:
-    """ResetScene's ObjectSpec message → validated core spec."""
-    if msg.material not in materials:
-        known = ", ".join(sorted(materials))
-        raise UserError(f"unknown material '{msg.material}' (known: {known})")
-    material = materials[msg.material]
-    if msg.mu_override != 0.0:
-        # Looks like the catalogue material (same name for vision) but has another friction.
-        if not (math.isfinite(msg.mu_override) and 0.0 < msg.mu_override <= 3.0):
-            raise UserError(f"mu_override must be in (0, 3] (or 0 for none), got {msg.mu_override}")
-        ratio = material.mu_dynamic / material.mu_static
-        material = Material(material.name, msg.mu_override, msg.mu_override * ratio,
-                            material.density_kg_m3, f"{material.source} (mu overridden)")
-    d = {"material": material,
-         "size_m": (msg.size_m.x, msg.size_m.y, msg.size_m.z),
-         "surface_angle_deg": math.degrees(msg.surface_angle_rad),
-         "com_offset_m": (msg.com_offset_m.x, msg.com_offset_m.y, msg.com_offset_m.z),
-         "visual_id": msg.visual_id or material.name}
-    if msg.mass_kg == 0.0:
-        d["mass_kg"], d["density_kg_m3"] = None, material.density_kg_m3
-    else:
-        d["mass_kg"] = msg.mass_kg  # negative or NaN: rejected by the spec's validation
-    return ObjectSpec.from_dict(d, materials)
 
 
 class SimNode(Node):
@@ -141,9 +122,13 @@ class SimNode(Node):
                                   seed=int(gp("seed").value))
         self.rng = np.random.default_rng(int(gp("seed").value))
         shape = (self.n, skin.rows, skin.cols)
-        kinds = {"normal_n": np.float32, "shear_x_n": np.float32, "shear_y_n": np.float32,
-                 "contact": np.uint8, "slipping": np.uint8}
-        self._buf = {d: {k: np.zeros(shape, dtype) for k, dtype in kinds.items()}
+        # one tick's samples per digit, filled step by step and published at its end
+        kinds = {"normal_n": (shape, np.float32), "shear_x_n": (shape, np.float32),
+                 "shear_y_n": (shape, np.float32), "contact": (shape, bool),
+                 "slipping": (shape, bool), "slip_share": (self.n, np.float32),
+                 "contact_normal_n": (self.n, np.float64),
+                 "tangential_n": ((self.n, 2), np.float64)}
+        self._buf = {d: {k: np.zeros(sh, dtype) for k, (sh, dtype) in kinds.items()}
                      for d in DIGITS}
         self.command = GripCommand()
         self.tick = 0
@@ -155,7 +140,9 @@ class SimNode(Node):
                            for d in DIGITS}
         self.pub_wrench = {d: self.create_publisher(WrenchStamped, topics.wrench(d), q)
                            for d in DIGITS}
-        self.pub_pose = self.create_publisher(PoseStamped, topics.OBJECT_POSE, q)
+        self.pub_taxel_truth = {d: self.create_publisher(TaxelGroundTruth, topics.taxel_truth(d),
+                                                         q) for d in DIGITS}
+        self.pub_object_truth = self.create_publisher(ObjectGroundTruth, topics.OBJECT_TRUTH, q)
         self.pub_clock = self.create_publisher(Clock, "/clock", 10)
         self.pub_percept = self.create_publisher(ObjectPercept, topics.PERCEPT, topics.LATCHED_QOS)
         self.pub_reset = self.create_publisher(Header, topics.SCENE_RESET, topics.LATCHED_QOS)
@@ -193,25 +180,20 @@ class SimNode(Node):
         self.tick = 0
         self.command = GripCommand()
         self._last_answer = None  # no controller engaged yet in this scene
-        stamp = to_time(state.t)
-        self.pub_reset.publish(Header(stamp=stamp, frame_id=spec.visual_id))
-        self.pub_percept.publish(self._percept(spec, state, stamp))
+        self.pub_reset.publish(Header(stamp=to_time(state.t), frame_id=spec.visual_id))
+        self.pub_percept.publish(self._percept(spec, state, state.t))
 
-    def _percept(self, spec: ObjectSpec, state: StepResult, stamp: Time) -> ObjectPercept:
+    def _percept(self, spec: ObjectSpec, state: StepResult, stamp: float) -> ObjectPercept:
         noise = self.get_parameter("percept.size_noise_m").value
         size = np.asarray(spec.size_m) + (self.rng.normal(0.0, noise, 3) if noise > 0 else 0.0)
         size = np.maximum(size, 1e-3)
-        msg = ObjectPercept(visual_id=spec.visual_id,
-                            material=(spec.material.name
-                                      if self.get_parameter("percept.recognize_material").value
-                                      else "unknown"),
-                            surface_angle_rad=math.radians(spec.surface_angle_deg))
-        msg.header.stamp = stamp
-        msg.header.frame_id = "world"
-        msg.size_m.x, msg.size_m.y, msg.size_m.z = (float(s) for s in size)
-        msg.position_m.x, msg.position_m.y, msg.position_m.z = (
-            float(c) for c in state.object_position)
-        return msg
+        recognized = self.get_parameter("percept.recognize_material").value
+        percept = Percept(visual_id=spec.visual_id,
+                          material=spec.material.name if recognized else "unknown",
+                          size_m=tuple(float(s) for s in size),
+                          surface_angle_rad=math.radians(spec.surface_angle_deg),
+                          position_m=tuple(float(c) for c in state.object_position))
+        return percept_to_msg(percept, stamp)
 
     def _on_reset_scene(self, req: ResetScene.Request,
                         res: ResetScene.Response) -> ResetScene.Response:
@@ -281,36 +263,37 @@ class SimNode(Node):
                 buf["shear_y_n"][i] = frame.shear_y_n
                 buf["contact"][i] = frame.contact
                 buf["slipping"][i] = frame.slipping
-        self._publish(state, to_time(t0), to_time(state.t))
+                buf["slip_share"][i] = state.slip_fraction[d]
+                buf["contact_normal_n"][i] = state.contact_normal_n[d]
+                buf["tangential_n"][i] = state.contact_tangential_n[d]
+        self._publish(state, t0)
         self.tick += 1
 
-    def _publish(self, state: StepResult, first: Time, last: Time) -> None:
-        cfg = self.world.skin_cfg
+    def _publish(self, state: StepResult, first: float) -> None:
+        """The tick's sensing, then its ground truth, then the clock."""
+        cfg, last = self.world.skin_cfg, state.t
         for d in DIGITS:
             buf = self._buf[d]
-            msg = TaxelArray(digit=d, tick=self.tick, rows=cfg.rows, cols=cfg.cols,
-                             pitch_m=cfg.pitch_m, sample_period_s=self.dt, num_samples=self.n)
-            msg.header.stamp, msg.header.frame_id = first, f"{d}_pad"
-            msg.normal_n = to_field(buf["normal_n"], np.float32)
-            msg.shear_x_n = to_field(buf["shear_x_n"], np.float32)
-            msg.shear_y_n = to_field(buf["shear_y_n"], np.float32)
-            msg.contact = to_field(buf["contact"], np.uint8)
-            msg.slipping = to_field(buf["slipping"], np.uint8)
-            self.pub_taxels[d].publish(msg)
-            w = state.wrench[d]
-            wmsg = WrenchStamped()
-            wmsg.header.stamp, wmsg.header.frame_id = last, "world"
-            f, tq = wmsg.wrench.force, wmsg.wrench.torque
-            f.x, f.y, f.z = (float(x) for x in w.force)
-            tq.x, tq.y, tq.z = (float(x) for x in w.torque)
-            self.pub_wrench[d].publish(wmsg)
-        pose = PoseStamped()
-        pose.header.stamp, pose.header.frame_id = last, "world"
-        p, o = pose.pose.position, pose.pose.orientation
-        p.x, p.y, p.z = (float(x) for x in state.object_position)
-        o.x, o.y, o.z, o.w = (float(x) for x in state.object_orientation)
-        self.pub_pose.publish(pose)
-        self.pub_clock.publish(Clock(clock=last))
+            self.pub_taxels[d].publish(taxels_to_msg(TaxelBlock(
+                digit=d, tick=self.tick, stamp=first, pitch_m=cfg.pitch_m,
+                sample_period_s=self.dt, normal_n=buf["normal_n"], shear_x_n=buf["shear_x_n"],
+                shear_y_n=buf["shear_y_n"])))
+            self.pub_wrench[d].publish(wrench_to_msg(state.wrench[d], last))
+        for d in DIGITS:
+            buf = self._buf[d]
+            self.pub_taxel_truth[d].publish(taxel_truth_to_msg(TaxelTruth(
+                digit=d, tick=self.tick, stamp=first, sample_period_s=self.dt,
+                contact=buf["contact"], slipping=buf["slipping"], slip_share=buf["slip_share"],
+                normal_n=buf["contact_normal_n"], tangential_n=buf["tangential_n"])))
+        spec = self.world.spec
+        faces = spec.face_materials
+        self.pub_object_truth.publish(object_truth_to_msg(ObjectTruth(
+            tick=self.tick, stamp=last,
+            pose=Pose(state.object_position, state.object_orientation),
+            table_contact=state.object_table_contact, table_normal_n=state.table_normal_n,
+            mu_static={d: faces[d].mu_static for d in DIGITS},
+            mu_dynamic={d: faces[d].mu_dynamic for d in DIGITS}, mass_kg=spec.mass)))
+        self.pub_clock.publish(Clock(clock=to_time(last)))
 
     def destroy_node(self) -> None:
         """Disconnect PyBullet before the node goes."""

@@ -37,7 +37,22 @@ def wrench(digit: str) -> str:
     return f"fingertip/{digit}/wrench"
 
 
-OBJECT_POSE = "object/pose"            # geometry_msgs/PoseStamped, ground truth
+GROUND_TRUTH_PREFIX = "sim/ground_truth"
+
+
+def taxel_truth(digit: str) -> str:
+    """TaxelGroundTruth of one digit (contact/slip flags, true forces): ground truth."""
+    return f"{GROUND_TRUTH_PREFIX}/{digit}/taxels"
+
+
+OBJECT_TRUTH = f"{GROUND_TRUTH_PREFIX}/object"   # ObjectGroundTruth (pose, table, mu, mass)
+#: Ground truth is what the simulator knows and a real hand does not: which taxels
+#: touch and slip, where the object is, its friction and mass. Only the recorder,
+#: dataset generation and scoring (the demo's summary, tests) may subscribe to
+#: ``sim/ground_truth/...``; estimators and controllers must infer these from the
+#: sensing topics (test/nodes/test_ground_truth_isolation.py checks the graph).
+GROUND_TRUTH_READERS = ("recorder_node",)
+
 PERCEPT = "vision/percept"             # dexgrip_interfaces/ObjectPercept
 GRIP_COMMAND = "grip/command"          # dexgrip_interfaces/GripCommand
 SCENE_RESET = "sim/scene_reset"        # std_msgs/Header: stamp = sim time of the reset

@@ -9,6 +9,8 @@ find_package(geometry_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TaxelArray.msg"
+  "msg/TaxelGroundTruth.msg"
+  "msg/ObjectGroundTruth.msg"
   "msg/AfferentSpikes.msg"
   "msg/FrictionEstimate.msg"
   "msg/SlipEstimate.msg"

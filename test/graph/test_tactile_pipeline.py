@@ -4,7 +4,7 @@ import numpy as np
 from dexgrip_interfaces.msg import AfferentSpikes, GripCommand, TaxelArray
 
 from dexgrip_ros import topics
-from dexgrip_ros.msgutil import from_field
+from dexgrip_ros.msgconv import from_field
 
 TICKS = 40  # 0.4 s of sim time at 10 steps per tick
 

@@ -16,8 +16,6 @@ msg = TaxelArray(digit="thumb", rows=3, cols=19, pitch_m=1e-3, sample_period_s=1
 msg.normal_n = [0.01 * i for i in range(57)]
 msg.shear_x_n = [0.0] * 57
 msg.shear_y_n = [-0.001 * i for i in range(57)]
-msg.contact = bytes([i % 2 for i in range(57)])
-msg.slipping = bytes(57)
 deadline = time.monotonic() + 30
 while time.monotonic() < deadline:
     pub.publish(msg)
@@ -37,4 +35,4 @@ def test_taxel_array_between_processes(graph):
     msg = received[0]
     assert (msg.digit, msg.rows, msg.cols) == ("thumb", 3, 19)
     assert len(msg.normal_n) == 57 and abs(msg.normal_n[10] - 0.1) < 1e-6
-    assert list(msg.contact[:4]) == [0, 1, 0, 1]
+    assert abs(msg.shear_y_n[3] + 0.003) < 1e-9 and msg.shear_x_n[3] == 0.0

@@ -11,7 +11,7 @@ from std_msgs.msg import Header
 from dexgrip_ros import topics
 from dexgrip_ros.afferent_node import AfferentNode
 from dexgrip_ros.errors import UserError
-from dexgrip_ros.msgutil import from_field, to_field
+from dexgrip_ros.msgconv import from_field, to_field
 
 ROWS, COLS, N = 3, 19, 10  # 10 samples of 1 ms per message
 
@@ -25,8 +25,6 @@ def taxel_msg(k, normal, digit="thumb", rows=ROWS, cols=COLS, t=None):
     msg.normal_n = to_field(np.broadcast_to(normal, shape), np.float32)
     msg.shear_x_n = to_field(np.zeros(shape), np.float32)
     msg.shear_y_n = to_field(np.zeros(shape), np.float32)
-    msg.contact = to_field(np.ones(shape), np.uint8)
-    msg.slipping = to_field(np.zeros(shape), np.uint8)
     return msg
 
 

@@ -1,36 +1,56 @@
-"""sim_node in-process: lockstep handshake, streams, reset_scene, bad input."""
+"""sim_node in-process: lockstep handshake, streams with known values, ground truth,
+reset_scene, bad input."""
 
 import math
 
 import numpy as np
 import pytest
-from dexgrip_interfaces.msg import GripCommand, ObjectPercept, TaxelArray
+from dexgrip_interfaces.msg import (
+    GripCommand,
+    ObjectGroundTruth,
+    ObjectPercept,
+    TaxelArray,
+    TaxelGroundTruth,
+)
 from dexgrip_interfaces.srv import ResetScene
-from geometry_msgs.msg import PoseStamped, WrenchStamped
+from geometry_msgs.msg import WrenchStamped
+from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Header
 
 from dexgrip_ros import topics
+from dexgrip_ros.core.objects import DEFAULT_SIZE_M
 from dexgrip_ros.errors import UserError
-from dexgrip_ros.msgutil import from_field, seconds
+from dexgrip_ros.msgconv import (
+    from_field,
+    object_truth_from_msg,
+    seconds,
+    taxel_truth_from_msg,
+    taxels_from_msg,
+    wrench_from_msg,
+)
 from dexgrip_ros.sim_node import SimNode
 
 N = 10  # samples per tick
 
 
-@pytest.fixture
-def lockstep(ros):
+def start_lockstep(ros, rows=3, cols=19):
     sim = ros.add(SimNode(context=ros.context, parameter_overrides=[
         Parameter("lockstep", value=True), Parameter("samples_per_tick", value=N),
-        Parameter("rows", value=3), Parameter("cols", value=19)]))
+        Parameter("rows", value=rows), Parameter("cols", value=cols)]))
+    # the scorer: it may read ground truth (topics.GROUND_TRUTH_READERS)
     peer = ros.add(Node("controller", context=ros.context))
-    got = {"thumb": [], "finger": [], "pose": [], "wrench": [], "percept": [], "reset": []}
+    got = {"thumb": [], "finger": [], "object": [], "wrench": [], "percept": [], "reset": []}
     for d in topics.DIGITS:
+        got[f"truth_{d}"], got[f"wrench_{d}"] = [], []
         peer.create_subscription(TaxelArray, topics.taxels(d), got[d].append, topics.STREAM_QOS)
-    peer.create_subscription(PoseStamped, topics.OBJECT_POSE, got["pose"].append,
-                             topics.STREAM_QOS)
-    peer.create_subscription(WrenchStamped, topics.wrench("thumb"), got["wrench"].append,
+        peer.create_subscription(TaxelGroundTruth, topics.taxel_truth(d), got[f"truth_{d}"].append,
+                                 topics.STREAM_QOS)
+        peer.create_subscription(WrenchStamped, topics.wrench(d), got[f"wrench_{d}"].append,
+                                 topics.STREAM_QOS)
+    got["wrench"] = got["wrench_thumb"]
+    peer.create_subscription(ObjectGroundTruth, topics.OBJECT_TRUTH, got["object"].append,
                              topics.STREAM_QOS)
     peer.create_subscription(ObjectPercept, topics.PERCEPT, got["percept"].append,
                              topics.LATCHED_QOS)
@@ -40,6 +60,11 @@ def lockstep(ros):
     assert ros.spin_until(lambda: cmd.get_subscription_count() > 0 and got["percept"]
                           and got["reset"])
     return sim, peer, cmd, got
+
+
+@pytest.fixture
+def lockstep(ros):
+    return start_lockstep(ros)
 
 
 def command(tick, grip=0.0, load=0.0):
@@ -61,12 +86,16 @@ def test_lockstep_advances_only_on_answers(ros, lockstep):
     last = msgs[-1]
     assert (last.rows, last.cols, last.num_samples) == (3, 19, N)
     normal = from_field(last.normal_n, np.float32).reshape(N, 3, 19)
-    contact = from_field(last.contact, np.uint8).reshape(N, 3, 19)
+    assert ros.spin_until(lambda: len(got["truth_thumb"]) == 30 and len(got["object"]) == 30)
+    truth = got["truth_thumb"][-1]
+    assert (truth.tick, truth.header.stamp) == (last.tick, last.header.stamp)
+    assert (truth.rows, truth.cols, truth.num_samples) == (3, 19, N)
+    contact = from_field(truth.contact, np.uint8).reshape(N, 3, 19)
     assert normal.sum(axis=(1, 2))[-1] > 0.5, "a 2 N grip presses the pad after 0.3 s"
     assert contact[-1].any()
     assert np.all(normal[:, contact[-1] == 0] < 5e-3), "free taxels read only sensor noise"
     assert np.all(normal >= -5e-3)
-    assert got["pose"] and got["wrench"]
+    assert [m.tick for m in got["object"]] == list(range(30)) and got["wrench"]
     percept = got["percept"][0]
     assert percept.material == "plastic" and math.isclose(percept.size_m.y, 0.04)
 
@@ -151,5 +180,87 @@ def test_look_alike_object_with_other_friction(ros, lockstep):
 
 
 def test_samples_per_tick_range_enforced(ros):
-    with pytest.raises(Exception, match="samples_per_tick"):
+    with pytest.raises(InvalidParameterValueException,
+                       match="samples_per_tick out of range. Min: 1, Max: 1000, value: 0"):
         SimNode(context=ros.context, parameter_overrides=[Parameter("samples_per_tick", value=0)])
+
+
+def run_ticks(ros, cmd, got, ticks, grip, load):
+    start = len(got["thumb"])
+    for k in range(start, start + ticks):
+        cmd.publish(command(k, grip=grip, load=load))
+        assert ros.spin_until(lambda k=k: len(got["thumb"]) == len(got["finger"]) == k + 1)
+    end = start + ticks
+    assert ros.spin_until(lambda: len(got["object"]) == end and all(
+        len(got[f"{kind}_{d}"]) == end for kind in ("truth", "wrench") for d in topics.DIGITS))
+    last = {d: taxels_from_msg(got[d][-1]) for d in topics.DIGITS}
+    truth = {d: [taxel_truth_from_msg(m) for m in got[f"truth_{d}"][start:]]
+             for d in topics.DIGITS}
+    wrench = {d: wrench_from_msg(got[f"wrench_{d}"][-1]) for d in topics.DIGITS}
+    objects = [object_truth_from_msg(m) for m in got["object"][start:]]
+    return last, truth, wrench, objects
+
+
+def test_press_load_lift_and_slip_give_known_values(ros):
+    """Known commands, known answers: taxel sums = contact wrench = the commanded forces,
+    shear along the pad's x axis (up the face) with the signs of docs/SIM.md's frame,
+    the object's height from its pose, slip in the ground truth when the grip gives way.
+
+    Full 19 x 19 pads, so the taxels cover the whole contact and sum to its force.
+    """
+    sim, _, cmd, got = start_lockstep(ros, rows=19, cols=19)
+    spec = sim.world.spec
+    assert spec.size_m == DEFAULT_SIZE_M and spec.material.mu_static == 0.6
+    half = spec.size_m[2] / 2
+
+    # 1. a 3 N press, no load: normal = grip, no shear, the object rests on the table
+    last, truth, wrench, objects = run_ticks(ros, cmd, got, 30, grip=3.0, load=0.0)
+    for d, side in (("thumb", -1.0), ("finger", 1.0)):
+        b = last[d]
+        assert b.normal_n[-1].sum() == pytest.approx(3.0, rel=0.01), d
+        assert abs(b.shear_x_n[-1].sum()) < 0.01 and abs(b.shear_y_n[-1].sum()) < 0.01, d
+        # the object pushes each pad outwards along the grip axis: thumb -y, finger +y
+        assert wrench[d].force == pytest.approx([0.0, side * 3.0, 0.0], abs=0.01), d
+        assert truth[d][-1].normal_n[-1] == pytest.approx(3.0, rel=0.01)
+        assert truth[d][-1].slip_share[-1] == 0.0
+    z_rest = objects[-1].pose.position[2]
+    assert z_rest == pytest.approx(half, abs=1e-4)
+    assert objects[-1].table_contact and objects[-1].table_normal_n == pytest.approx(
+        spec.weight_n, rel=0.01)
+    assert objects[-1].mass_kg == pytest.approx(spec.mass)
+    assert objects[-1].mu_static == {"thumb": 0.6, "finger": 0.6}
+
+    # 2. 0.5 N of load on each digit, the object still on the table: the object's friction
+    # on each pad points down the face, i.e. along -x of the taxel frame (x = up the face)
+    last, truth, wrench, objects = run_ticks(ros, cmd, got, 20, grip=3.0, load=0.5)
+    for d in topics.DIGITS:
+        b = last[d]
+        shear_x, shear_y = b.shear_x_n[-1].sum(), b.shear_y_n[-1].sum()
+        assert shear_x == pytest.approx(-0.5, abs=0.02), (d, shear_x, shear_y)
+        assert abs(shear_y) < 0.01, (d, shear_x, shear_y)
+        f = wrench[d].force
+        # the wrench is the taxels' total force: vertical = shear x, grip axis = normal
+        assert f[2] == pytest.approx(shear_x, abs=0.01) and abs(f[0]) < 0.01
+        assert abs(f[1]) == pytest.approx(b.normal_n[-1].sum(), rel=0.01)
+        assert truth[d][-1].tangential_n[-1] == pytest.approx([shear_x, shear_y], abs=0.01)
+    assert objects[-1].table_contact
+    assert objects[-1].table_normal_n == pytest.approx(spec.weight_n - 1.0, abs=0.02)
+
+    # 3. 1.5 N each: more than half the weight, the object rises off the table
+    last, truth, wrench, objects = run_ticks(ros, cmd, got, 20, grip=3.0, load=1.5)
+    z = np.array([o.pose.position[2] for o in objects])
+    assert z[-1] > z_rest + 5e-3 and np.all(np.diff(z) > -1e-5), z
+    assert not objects[-1].table_contact and objects[-1].table_normal_n == 0.0
+    for d in topics.DIGITS:      # carried: each pad holds half the weight
+        assert wrench[d].force[2] == pytest.approx(-spec.weight_n / 2, rel=0.02)
+
+    # 4. the grip gives way under the load (0.8 N x mu 0.6 < 1.5 N): the pads slip
+    last, truth, wrench, objects = run_ticks(ros, cmd, got, 3, grip=0.8, load=1.5)
+    for d in topics.DIGITS:
+        share = np.concatenate([t.slip_share for t in truth[d]])
+        assert share.max() == 1.0, (d, share)
+        for t in truth[d]:       # the share is the flags' count
+            n_contact = t.contact.sum(axis=(1, 2))
+            n_slip = (t.slipping & t.contact).sum(axis=(1, 2))
+            assert np.allclose(t.slip_share, n_slip / np.maximum(n_contact, 1), atol=1e-6)
+        assert truth[d][-1].slipping[-1].sum() == truth[d][-1].contact[-1].sum() > 20

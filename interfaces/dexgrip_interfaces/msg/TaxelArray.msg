@@ -1,7 +1,10 @@
-# Taxel forces of one fingertip pad, for one or more consecutive samples.
+# Taxel forces of one fingertip pad, for one or more consecutive samples: what a
+# tactile sensor measures, nothing more. Contact and slip are for estimators to infer;
+# the simulator's answers are on sim/ground_truth/<digit>/taxels (TaxelGroundTruth).
 #
 # The pad is a rows x cols grid at pitch_m spacing, centred on the fingertip apex.
-# Pad frame: x along the columns, y along the rows, z the pad's outward normal
+# Pad frame: x along the columns (up the grip face: the load direction), y along the
+# rows, z the pad's outward normal
 # (towards the object). Forces are those the object exerts on each taxel.
 # Arrays are flattened row-major per sample:
 #   index = (sample * rows + row) * cols + col,  length = num_samples * rows * cols.
@@ -19,5 +22,3 @@ float32[] normal_n            # normal force per taxel [N], compressive positive
                               # either sign
 float32[] shear_x_n           # tangential force along pad x [N]
 float32[] shear_y_n           # tangential force along pad y [N]
-uint8[] contact               # 1 where the taxel touches the object, else 0
-uint8[] slipping              # ground truth: 1 where the contact is sliding, else 0

@@ -1,0 +1,426 @@
+"""The one place where messages and the project's core types meet.
+
+Every message type dexgrip defines (and the standard ones it uses) has its
+conversion here, ``<kind>_to_msg`` and ``<kind>_from_msg``; nodes, the demo and
+tools call these and never take messages apart themselves. ``*_from_msg`` return
+validated core values or raise :class:`~dexgrip_ros.errors.UserError` with a
+one-line reason (a node logs it and drops the message).
+
+=====================  =========================================================
+message                core type
+=====================  =========================================================
+TaxelArray             :class:`core.sensing.TaxelBlock` (samples, rows, cols)
+TaxelGroundTruth       :class:`core.truth.TaxelTruth`
+ObjectGroundTruth      :class:`core.truth.ObjectTruth`
+AfferentSpikes         ``(digit, core.sensing.UnitTable, afferents.SpikeBlock)``
+WrenchStamped          :class:`core.sensing.Wrench`
+geometry_msgs/Pose     :class:`core.sensing.Pose`
+GripCommand            :class:`core.command.GripCommand` (+ the lockstep tick)
+ObjectSpec             :class:`core.objects.ObjectSpec` (needs the material catalogue)
+ObjectPercept          :class:`core.sensing.ObjectPercept`
+MaterialRecord         :class:`memory.MaterialRecord`
+LastObject             :class:`memory.LastObject`
+=====================  =========================================================
+
+Numeric arrays: rosidl's Python messages store sequences as ``array.array``;
+:func:`to_field` and :func:`from_field` go through bytes, which avoids a
+Python-level loop over every element.
+"""
+
+from __future__ import annotations
+
+import array
+import math
+import weakref
+from collections.abc import Mapping
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from dexgrip_interfaces.msg import AfferentSpikes, ObjectGroundTruth, TaxelArray, TaxelGroundTruth
+from dexgrip_interfaces.msg import GripCommand as GripCommandMsg
+from dexgrip_interfaces.msg import LastObject as LastObjectMsg
+from dexgrip_interfaces.msg import MaterialRecord as MaterialRecordMsg
+from dexgrip_interfaces.msg import ObjectPercept as ObjectPerceptMsg
+from dexgrip_interfaces.msg import ObjectSpec as ObjectSpecMsg
+from geometry_msgs.msg import Pose as PoseMsg
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+
+from dexgrip_ros.core.command import GripCommand
+from dexgrip_ros.core.constants import DIGITS
+from dexgrip_ros.core.materials import MU_MAX as MAX_MU_OVERRIDE
+from dexgrip_ros.core.materials import Material
+from dexgrip_ros.core.objects import ObjectSpec
+from dexgrip_ros.core.sensing import (
+    MAX_SAMPLES,
+    ObjectPercept,
+    Pose,
+    TaxelBlock,
+    UnitTable,
+    Wrench,
+    check_digit,
+    check_grid,
+    check_positive,
+)
+from dexgrip_ros.core.truth import ObjectTruth, TaxelTruth
+from dexgrip_ros.errors import UserError
+from dexgrip_ros.memory import LastObject, MaterialRecord
+
+_TYPECODES = {np.dtype(np.float32): "f", np.dtype(np.float64): "d",
+              np.dtype(np.uint8): "B", np.dtype(np.uint32): "I", np.dtype(np.int32): "i"}
+
+
+def to_field(values: np.ndarray, dtype: type) -> array.array:
+    """A numpy array as the ``array.array`` a rosidl field of ``dtype`` expects."""
+    dt = np.dtype(dtype)
+    out = array.array(_TYPECODES[dt])
+    out.frombytes(np.ascontiguousarray(values, dtype=dt).tobytes())
+    return out
+
+
+def to_time(seconds: float) -> Time:
+    """Seconds (sim or wall time) as a ``builtin_interfaces/Time``, to the nanosecond."""
+    # whole seconds first: seconds * 1e9 of a wall-clock time (~1.7e18) is only good
+    # to a few hundred ns in float64
+    sec = math.floor(seconds)
+    nanosec = int(round((seconds - sec) * 1e9))
+    if nanosec >= 1_000_000_000:
+        sec, nanosec = sec + 1, nanosec - 1_000_000_000
+    return Time(sec=int(sec), nanosec=nanosec)
+
+
+def seconds(t: Time) -> float:
+    """A ``builtin_interfaces/Time`` (e.g. ``header.stamp``) in seconds."""
+    return t.sec + t.nanosec * 1e-9
+
+
+def from_field(values, dtype: type) -> np.ndarray:
+    """A rosidl array field (``array.array``, bytes or list) as a numpy array.
+
+    No copy where the field's item size matches ``dtype``.
+    """
+    dt = np.dtype(dtype)
+    if isinstance(values, array.array) and values.itemsize == dt.itemsize:
+        return np.frombuffer(values, dtype=dt) if len(values) else np.zeros(0, dt)
+    if isinstance(values, (bytes, bytearray)):
+        return np.frombuffer(values, dtype=np.uint8).astype(dt, copy=False)
+    return np.asarray(values, dtype=dt)
+
+
+# -- tactile ------------------------------------------------------------------------
+def _grid(msg, what: str) -> tuple[int, int, int]:
+    n, rows, cols = int(msg.num_samples), int(msg.rows), int(msg.cols)
+    check_grid(n, rows, cols, what)
+    return n, rows, cols
+
+
+def _sized(msg, name: str, size: int, dtype: type, what: str) -> np.ndarray:
+    values = getattr(msg, name)
+    if len(values) != size:
+        raise UserError(f"{what}: {name} has {len(values)} values, expected {size}")
+    return from_field(values, dtype)
+
+
+def taxels_to_msg(block: TaxelBlock) -> TaxelArray:
+    """A taxel block as the TaxelArray the simulator publishes (frame ``<digit>_pad``)."""
+    msg = TaxelArray(digit=block.digit, tick=int(block.tick), rows=block.rows, cols=block.cols,
+                     pitch_m=float(block.pitch_m), sample_period_s=float(block.sample_period_s),
+                     num_samples=block.samples)
+    msg.header.stamp, msg.header.frame_id = to_time(block.stamp), f"{block.digit}_pad"
+    msg.normal_n = to_field(block.normal_n, np.float32)
+    msg.shear_x_n = to_field(block.shear_x_n, np.float32)
+    msg.shear_y_n = to_field(block.shear_y_n, np.float32)
+    return msg
+
+
+def taxels_from_msg(msg: TaxelArray) -> TaxelBlock:
+    """A TaxelArray as a validated :class:`TaxelBlock` (no copy of the force arrays).
+
+    Raises UserError (one line) on a bad grid or sample count, array lengths that
+    do not match it, a non-finite value, an unknown digit or a bad pitch/period.
+    """
+    n, rows, cols = _grid(msg, "TaxelArray")
+    shape, size = (n, rows, cols), n * rows * cols
+    what = "TaxelArray (num_samples*rows*cols)"
+    return TaxelBlock(digit=msg.digit, tick=int(msg.tick), stamp=seconds(msg.header.stamp),
+                      pitch_m=msg.pitch_m, sample_period_s=msg.sample_period_s,
+                      normal_n=_sized(msg, "normal_n", size, np.float32, what).reshape(shape),
+                      shear_x_n=_sized(msg, "shear_x_n", size, np.float32, what).reshape(shape),
+                      shear_y_n=_sized(msg, "shear_y_n", size, np.float32, what).reshape(shape))
+
+
+def taxel_truth_to_msg(truth: TaxelTruth) -> TaxelGroundTruth:
+    """The simulator's contact truth of one pad (``sim/ground_truth/<digit>/taxels``)."""
+    n, rows, cols = truth.contact.shape
+    msg = TaxelGroundTruth(digit=truth.digit, tick=int(truth.tick), rows=rows, cols=cols,
+                           sample_period_s=float(truth.sample_period_s), num_samples=n)
+    msg.header.stamp, msg.header.frame_id = to_time(truth.stamp), f"{truth.digit}_pad"
+    msg.contact = to_field(truth.contact, np.uint8)
+    msg.slipping = to_field(truth.slipping, np.uint8)
+    msg.slip_share = to_field(truth.slip_share, np.float32)
+    msg.contact_normal_n = to_field(truth.normal_n, np.float64)
+    msg.tangential_x_n = to_field(truth.tangential_n[:, 0], np.float64)
+    msg.tangential_y_n = to_field(truth.tangential_n[:, 1], np.float64)
+    return msg
+
+
+def taxel_truth_from_msg(msg: TaxelGroundTruth) -> TaxelTruth:
+    """A TaxelGroundTruth as a validated :class:`TaxelTruth` (UserError if malformed)."""
+    n, rows, cols = _grid(msg, "TaxelGroundTruth")
+    shape, size = (n, rows, cols), n * rows * cols
+    what = "TaxelGroundTruth"
+    flags = {k: _sized(msg, k, size, np.uint8, what).reshape(shape) for k in
+             ("contact", "slipping")}
+    for k, v in flags.items():
+        if v.size and v.max() > 1:
+            raise UserError(f"{what}: {k} flags must be 0 or 1, got {int(v.max())}")
+    tangential = np.stack([_sized(msg, "tangential_x_n", n, np.float64, what),
+                           _sized(msg, "tangential_y_n", n, np.float64, what)], axis=1)
+    return TaxelTruth(digit=msg.digit, tick=int(msg.tick), stamp=seconds(msg.header.stamp),
+                      sample_period_s=msg.sample_period_s, contact=flags["contact"] == 1,
+                      slipping=flags["slipping"] == 1,
+                      slip_share=_sized(msg, "slip_share", n, np.float32, what),
+                      normal_n=_sized(msg, "contact_normal_n", n, np.float64, what),
+                      tangential_n=tangential)
+
+
+# -- spikes ---------------------------------------------------------------------------
+_UNIT_FIELDS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _unit_fields(units: UnitTable) -> tuple[array.array, array.array, array.array]:
+    """The unit table's three message fields, converted once per table (it is constant
+    for a population, and every message of the stream carries it).
+    """
+    fields = _UNIT_FIELDS.get(units)
+    if fields is None:
+        fields = (to_field(units.unit_class, np.uint8), to_field(units.x_m, np.float32),
+                  to_field(units.y_m, np.float32))
+        _UNIT_FIELDS[units] = fields
+    return fields
+
+
+def spikes_to_msg(digit: str, units: UnitTable, block) -> AfferentSpikes:
+    """One processed block of the afferent model (:class:`afferents.SpikeBlock`) with its
+    population's unit table as AfferentSpikes; stamp = the block's ``t0``.
+    """
+    check_digit(digit, "AfferentSpikes")
+    if block.n_units != len(units):
+        raise UserError(f"AfferentSpikes: block has {block.n_units} units, table {len(units)}")
+    msg = AfferentSpikes(digit=digit, bin_width_s=float(block.dt), num_bins=int(block.n_bins))
+    msg.header.stamp, msg.header.frame_id = to_time(block.t0), f"{digit}_pad"
+    msg.unit_class, msg.unit_x_m, msg.unit_y_m = _unit_fields(units)
+    msg.spike_unit = to_field(block.unit_index, np.uint32)
+    msg.spike_bin = to_field(block.bin_index, np.uint32)
+    return msg
+
+
+def spikes_from_msg(msg: AfferentSpikes):
+    """AfferentSpikes as ``(digit, UnitTable, SpikeBlock)``; UserError if malformed
+    (unit table lengths, spike indices out of the table or the bins, bad bin width).
+    """
+    from dexgrip_ros.afferents.model import SpikeBlock  # the model (numba) only when used
+
+    what = "AfferentSpikes"
+    check_digit(msg.digit, what)
+    dt = check_positive(msg.bin_width_s, f"{what}: bin_width_s")
+    n_bins = int(msg.num_bins)
+    if not 1 <= n_bins <= MAX_SAMPLES:
+        raise UserError(f"{what}: num_bins must be in [1, {MAX_SAMPLES}], got {n_bins}")
+    n = len(msg.unit_class)
+    units = UnitTable(from_field(msg.unit_class, np.uint8),
+                      _sized(msg, "unit_x_m", n, np.float32, what),
+                      _sized(msg, "unit_y_m", n, np.float32, what))
+    unit = from_field(msg.spike_unit, np.uint32)
+    bins = _sized(msg, "spike_bin", unit.size, np.uint32, what + " (one per spike_unit)")
+    if unit.size and (unit.max() >= n or bins.max() >= n_bins):
+        raise UserError(f"{what}: spike indices out of range (unit < {n}, bin < {n_bins} "
+                        f"expected, got {int(unit.max())}, {int(bins.max())})")
+    block = SpikeBlock(unit_index=unit, bin_index=bins, n_bins=n_bins, n_units=n,
+                       t0=seconds(msg.header.stamp), dt=dt)
+    return msg.digit, units, block
+
+
+# -- wrench, pose, object truth -------------------------------------------------------
+def wrench_to_msg(w: Wrench, stamp: float, frame_id: str = "world") -> WrenchStamped:
+    """A fingertip wrench (force of the object on the digit) as WrenchStamped."""
+    msg = WrenchStamped()
+    msg.header.stamp, msg.header.frame_id = to_time(stamp), frame_id
+    f, t = msg.wrench.force, msg.wrench.torque
+    f.x, f.y, f.z = (float(x) for x in w.force)
+    t.x, t.y, t.z = (float(x) for x in w.torque)
+    return msg
+
+
+def wrench_from_msg(msg: WrenchStamped) -> Wrench:
+    """WrenchStamped as a validated :class:`Wrench` (UserError on NaN/inf)."""
+    f, t = msg.wrench.force, msg.wrench.torque
+    return Wrench(np.array((f.x, f.y, f.z)), np.array((t.x, t.y, t.z)))
+
+
+def pose_to_msg(pose: Pose) -> PoseMsg:
+    """A pose as geometry_msgs/Pose (quaternion x, y, z, w)."""
+    msg = PoseMsg()
+    p, o = msg.position, msg.orientation
+    p.x, p.y, p.z = (float(x) for x in pose.position)
+    o.x, o.y, o.z, o.w = (float(x) for x in pose.orientation)
+    return msg
+
+
+def pose_from_msg(msg: PoseMsg | PoseStamped) -> Pose:
+    """geometry_msgs/Pose (or PoseStamped) as a validated :class:`Pose`."""
+    if isinstance(msg, PoseStamped):
+        msg = msg.pose
+    p, o = msg.position, msg.orientation
+    return Pose(np.array((p.x, p.y, p.z)), np.array((o.x, o.y, o.z, o.w)))
+
+
+def object_truth_to_msg(truth: ObjectTruth) -> ObjectGroundTruth:
+    """The object's ground truth as ObjectGroundTruth (``sim/ground_truth/object``)."""
+    msg = ObjectGroundTruth(tick=int(truth.tick), pose=pose_to_msg(truth.pose),
+                            table_contact=bool(truth.table_contact),
+                            table_normal_n=float(truth.table_normal_n),
+                            mass_kg=float(truth.mass_kg))
+    msg.header.stamp, msg.header.frame_id = to_time(truth.stamp), "world"
+    for d in DIGITS:
+        setattr(msg, f"mu_static_{d}", float(truth.mu_static[d]))
+        setattr(msg, f"mu_dynamic_{d}", float(truth.mu_dynamic[d]))
+    return msg
+
+
+def object_truth_from_msg(msg: ObjectGroundTruth) -> ObjectTruth:
+    """ObjectGroundTruth as a validated :class:`ObjectTruth`."""
+    return ObjectTruth(tick=int(msg.tick), stamp=seconds(msg.header.stamp),
+                       pose=pose_from_msg(msg.pose), table_contact=msg.table_contact,
+                       table_normal_n=msg.table_normal_n,
+                       mu_static={d: getattr(msg, f"mu_static_{d}") for d in DIGITS},
+                       mu_dynamic={d: getattr(msg, f"mu_dynamic_{d}") for d in DIGITS},
+                       mass_kg=msg.mass_kg)
+
+
+# -- commands, objects, vision ---------------------------------------------------------
+def command_from_msg(msg: GripCommandMsg) -> GripCommand:
+    """GripCommand message → validated core command (UserError on NaN, range, ...).
+
+    The message's ``tick`` is the lockstep handshake's, read by the simulator itself.
+    """
+    v = msg.arm_velocity_mps
+    return GripCommand(grip_force_n=msg.grip_force_n, load_force_thumb_n=msg.load_force_thumb_n,
+                       load_force_finger_n=msg.load_force_finger_n,
+                       arm_velocity_mps=(v.x, v.y, v.z)).validate()
+
+
+def command_to_msg(cmd: GripCommand, tick: int) -> GripCommandMsg:
+    """A core command for lockstep tick ``tick`` as the message (validated first)."""
+    cmd.validate()
+    if int(tick) < 0:
+        raise UserError(f"GripCommand: tick must be >= 0, got {tick}")
+    msg = GripCommandMsg(tick=int(tick), grip_force_n=float(cmd.grip_force_n),
+                         load_force_thumb_n=float(cmd.load_force_thumb_n),
+                         load_force_finger_n=float(cmd.load_force_finger_n))
+    v = msg.arm_velocity_mps
+    v.x, v.y, v.z = (float(x) for x in cmd.arm_velocity_mps)
+    return msg
+
+
+def spec_from_msg(msg: ObjectSpecMsg, materials: Mapping[str, Material]) -> ObjectSpec:
+    """ResetScene's ObjectSpec message → validated core spec (SpecError/UserError)."""
+    if msg.material not in materials:
+        known = ", ".join(sorted(materials))
+        raise UserError(f"unknown material '{msg.material}' (known: {known})")
+    material = materials[msg.material]
+    if msg.mu_override != 0.0:
+        # Looks like the catalogue material (same name for vision) but has another friction.
+        if not (math.isfinite(msg.mu_override) and 0.0 < msg.mu_override <= MAX_MU_OVERRIDE):
+            raise UserError(f"mu_override must be in (0, {MAX_MU_OVERRIDE:g}] (or 0 for none), "
+                            f"got {msg.mu_override}")
+        ratio = material.mu_dynamic / material.mu_static
+        material = Material(material.name, msg.mu_override, msg.mu_override * ratio,
+                            material.density_kg_m3, f"{material.source} (mu overridden)")
+    d = {"material": material,
+         "size_m": (msg.size_m.x, msg.size_m.y, msg.size_m.z),
+         "surface_angle_deg": math.degrees(msg.surface_angle_rad),
+         "com_offset_m": (msg.com_offset_m.x, msg.com_offset_m.y, msg.com_offset_m.z),
+         "visual_id": msg.visual_id or material.name}
+    if msg.mass_kg == 0.0:
+        d["mass_kg"], d["density_kg_m3"] = None, material.density_kg_m3
+    else:
+        d["mass_kg"] = msg.mass_kg  # negative or NaN: rejected by the spec's validation
+    return ObjectSpec.from_dict(d, materials)
+
+
+def spec_to_msg(spec: ObjectSpec, materials: Mapping[str, Material]) -> ObjectSpecMsg:
+    """A core spec as the ObjectSpec message that :func:`spec_from_msg` turns back into it.
+
+    The message names a catalogue material (friction other than the catalogue's goes in
+    ``mu_override``) and one material for both faces; a spec it cannot express (a
+    material not in ``materials``, different face materials) is a UserError. The spec's
+    ``name`` is not carried.
+    """
+    spec.validate()
+    m = spec.material
+    if m.name not in materials:
+        raise UserError(f"spec_to_msg: material '{m.name}' is not in the catalogue "
+                        f"(known: {', '.join(sorted(materials))})")
+    if spec.material_finger is not None and spec.material_finger != m:
+        raise UserError("spec_to_msg: the ObjectSpec message carries one material for both "
+                        f"faces, got {m.name} and {spec.material_finger.name}")
+    catalogue = materials[m.name]
+    by_density = spec.mass_kg is None and spec.density_kg_m3 in (None, catalogue.density_kg_m3)
+    msg = ObjectSpecMsg(visual_id=spec.visual_id, material=m.name,
+                        mass_kg=0.0 if by_density else float(spec.mass),
+                        surface_angle_rad=math.radians(spec.surface_angle_deg),
+                        mu_override=(0.0 if m.mu_static == catalogue.mu_static
+                                     else float(m.mu_static)))
+    msg.size_m.x, msg.size_m.y, msg.size_m.z = (float(s) for s in spec.size_m)
+    msg.com_offset_m.x, msg.com_offset_m.y, msg.com_offset_m.z = (
+        float(c) for c in spec.com_offset_m)
+    return msg
+
+
+def percept_to_msg(p: ObjectPercept, stamp: float) -> ObjectPerceptMsg:
+    """What vision reports, as ObjectPercept (frame ``world``)."""
+    msg = ObjectPerceptMsg(visual_id=p.visual_id, material=p.material,
+                           surface_angle_rad=float(p.surface_angle_rad))
+    msg.header.stamp, msg.header.frame_id = to_time(stamp), "world"
+    msg.size_m.x, msg.size_m.y, msg.size_m.z = p.size_m
+    msg.position_m.x, msg.position_m.y, msg.position_m.z = p.position_m
+    return msg
+
+
+def percept_from_msg(msg: ObjectPerceptMsg) -> ObjectPercept:
+    """ObjectPercept message as the validated core percept."""
+    s, c = msg.size_m, msg.position_m
+    return ObjectPercept(visual_id=msg.visual_id, material=msg.material,
+                         size_m=(s.x, s.y, s.z), surface_angle_rad=msg.surface_angle_rad,
+                         position_m=(c.x, c.y, c.z))
+
+
+# -- memory ----------------------------------------------------------------------------
+def record_to_msg(rec: MaterialRecord) -> MaterialRecordMsg:
+    """Long-term memory record → message."""
+    return MaterialRecordMsg(material=rec.material, density_kg_m3=float(rec.density_kg_m3),
+                             force_ratio=float(rec.force_ratio), friction=float(rec.friction),
+                             lift_count=int(rec.lift_count), last_update=to_time(rec.last_update))
+
+
+def record_from_msg(msg: MaterialRecordMsg) -> MaterialRecord:
+    """Message → long-term memory record (validated by the store)."""
+    return MaterialRecord(material=msg.material, density_kg_m3=msg.density_kg_m3,
+                          force_ratio=msg.force_ratio, friction=msg.friction,
+                          lift_count=msg.lift_count, last_update=seconds(msg.last_update))
+
+
+def last_object_to_msg(obj: LastObject) -> LastObjectMsg:
+    """Short-term memory → message."""
+    return LastObjectMsg(visual_id=obj.visual_id, material=obj.material,
+                         force_ratio_thumb=float(obj.force_ratio_thumb),
+                         force_ratio_finger=float(obj.force_ratio_finger),
+                         weight_n=float(obj.weight_n), stamp=to_time(obj.stamp))
+
+
+def last_object_from_msg(msg: LastObjectMsg) -> LastObject:
+    """Message → short-term memory (validated by the store; the store sets the stamp)."""
+    return LastObject(visual_id=msg.visual_id, material=msg.material,
+                      force_ratio_thumb=msg.force_ratio_thumb,
+                      force_ratio_finger=msg.force_ratio_finger, weight_n=msg.weight_n,
+                      stamp=seconds(msg.stamp))

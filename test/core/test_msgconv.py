@@ -1,0 +1,351 @@
+"""msgconv: every message <-> core conversion round-trips field by field; bad input is
+a one-line UserError."""
+
+import math
+
+import numpy as np
+import pytest
+from builtin_interfaces.msg import Time
+from dexgrip_interfaces.msg import GripCommand as GripCommandMsg
+from dexgrip_interfaces.msg import (
+    ObjectGroundTruth,
+    TaxelArray,
+    TaxelGroundTruth,
+)
+from dexgrip_interfaces.msg import ObjectPercept as ObjectPerceptMsg
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+
+from dexgrip_ros import msgconv as mc
+from dexgrip_ros.afferents.model import SpikeBlock
+from dexgrip_ros.core.command import GripCommand
+from dexgrip_ros.core.materials import Material, load_materials
+from dexgrip_ros.core.objects import ObjectSpec
+from dexgrip_ros.core.sensing import ObjectPercept, Pose, TaxelBlock, UnitTable, Wrench
+from dexgrip_ros.core.truth import ObjectTruth, TaxelTruth
+from dexgrip_ros.errors import UserError
+from dexgrip_ros.memory import LastObject, MaterialRecord
+
+RNG = np.random.default_rng(7)
+S, R, C = 4, 3, 5   # samples, rows, cols: all different, so a swapped axis shows
+
+
+@pytest.mark.parametrize("t", [0.0, 1e-3, 2.5, 1797169337.038806728, 3.9999999999])
+def test_time_roundtrip_to_the_nanosecond(t):
+    stamp = mc.to_time(t)
+    assert 0 <= stamp.nanosec < 1_000_000_000
+    assert abs(mc.seconds(stamp) - t) < 1e-9 * max(1.0, t) + 1e-9
+
+
+def test_rounding_up_to_a_full_second_carries():
+    stamp = mc.to_time(4.9999999999)
+    assert (stamp.sec, stamp.nanosec) == (5, 0)
+
+
+def test_fields_roundtrip_through_a_message():
+    msg = TaxelArray()
+    values = np.linspace(-1, 1, 57, dtype=np.float32)
+    msg.normal_n = mc.to_field(values, np.float32)
+    assert np.array_equal(mc.from_field(msg.normal_n, np.float32), values)
+    flags = TaxelGroundTruth()
+    flags.contact = mc.to_field(values > 0, np.uint8)
+    assert np.array_equal(mc.from_field(flags.contact, np.uint8), (values > 0).astype(np.uint8))
+
+
+def taxel_block(**kw):
+    f = {k: RNG.normal(0, 1, (S, R, C)).astype(np.float32)
+         for k in ("normal_n", "shear_x_n", "shear_y_n")}
+    f.update(digit="finger", tick=17, stamp=12.345678901, pitch_m=1.25e-3,
+             sample_period_s=5e-4)
+    f.update(kw)
+    return TaxelBlock(**f)
+
+
+def test_taxels_roundtrip_every_field():
+    block = taxel_block()
+    msg = mc.taxels_to_msg(block)
+    assert (msg.digit, msg.tick, msg.rows, msg.cols, msg.num_samples) == ("finger", 17, R, C, S)
+    assert (msg.pitch_m, msg.sample_period_s) == (1.25e-3, 5e-4)
+    assert msg.header.frame_id == "finger_pad"
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (12, 345678901)
+    # row-major per sample: index = (sample * rows + row) * cols + col
+    assert msg.shear_y_n[(2 * R + 1) * C + 3] == block.shear_y_n[2, 1, 3]
+    back = mc.taxels_from_msg(msg)
+    assert (back.digit, back.tick, back.pitch_m, back.sample_period_s) == ("finger", 17,
+                                                                           1.25e-3, 5e-4)
+    assert abs(back.stamp - 12.345678901) < 1e-9
+    assert (back.samples, back.rows, back.cols) == (S, R, C)
+    for k in ("normal_n", "shear_x_n", "shear_y_n"):
+        got = getattr(back, k)
+        assert got.dtype == np.float32 and np.array_equal(got, getattr(block, k)), k
+
+
+@pytest.mark.parametrize("change, match", [
+    (lambda m: setattr(m, "rows", 0), "samples x rows x cols"),
+    (lambda m: setattr(m, "num_samples", 20000), "samples x rows x cols"),
+    (lambda m: setattr(m, "cols", 65), "samples x rows x cols"),
+    (lambda m: setattr(m, "shear_x_n", m.shear_x_n[:-1]), "shear_x_n has 59 values, expected 60"),
+    (lambda m: m.normal_n.__setitem__(7, float("nan")), "normal_n must be finite"),
+    (lambda m: m.shear_y_n.__setitem__(0, float("inf")), "shear_y_n must be finite"),
+    (lambda m: setattr(m, "digit", "toe"), "digit must be one of thumb, finger"),
+    (lambda m: setattr(m, "pitch_m", 0.0), "pitch_m must be > 0"),
+    (lambda m: setattr(m, "sample_period_s", float("nan")), "sample_period_s must be finite"),
+])
+def test_bad_taxel_arrays_are_user_errors(change, match):
+    msg = mc.taxels_to_msg(taxel_block())
+    change(msg)
+    with pytest.raises(UserError, match=match):
+        mc.taxels_from_msg(msg)
+
+
+def test_taxel_block_checks_shapes():
+    with pytest.raises(UserError, match=r"shear_x_n has shape \(4, 3, 4\)"):
+        taxel_block(shear_x_n=np.zeros((S, R, C - 1)))
+    with pytest.raises(UserError, match="must be \\(samples, rows, cols\\)"):
+        taxel_block(normal_n=np.zeros((S, R * C)))
+
+
+def taxel_truth(**kw):
+    f = dict(digit="thumb", tick=3, stamp=0.031, sample_period_s=1e-3,
+             contact=RNG.random((S, R, C)) > 0.3, slipping=RNG.random((S, R, C)) > 0.6,
+             slip_share=np.array([0.0, 0.25, 0.5, 1.0]), normal_n=np.array([0.0, 1.5, 2.5, 3.0]),
+             tangential_n=np.array([[0.0, 0.0], [0.4, -0.1], [0.8, 0.2], [1.2, -0.3]]))
+    f.update(kw)
+    return TaxelTruth(**f)
+
+
+def test_taxel_truth_roundtrip_every_field():
+    truth = taxel_truth()
+    msg = mc.taxel_truth_to_msg(truth)
+    assert (msg.digit, msg.tick, msg.rows, msg.cols, msg.num_samples) == ("thumb", 3, R, C, S)
+    assert msg.sample_period_s == 1e-3 and msg.header.frame_id == "thumb_pad"
+    assert list(msg.tangential_x_n) == [0.0, 0.4, 0.8, 1.2]
+    assert list(msg.tangential_y_n) == [0.0, -0.1, 0.2, -0.3]
+    back = mc.taxel_truth_from_msg(msg)
+    assert (back.digit, back.tick, back.sample_period_s) == ("thumb", 3, 1e-3)
+    assert abs(back.stamp - 0.031) < 1e-12
+    assert back.contact.dtype == bool and np.array_equal(back.contact, truth.contact)
+    assert np.array_equal(back.slipping, truth.slipping)
+    assert np.array_equal(back.slip_share, truth.slip_share.astype(np.float32))
+    assert np.array_equal(back.normal_n, truth.normal_n)
+    assert np.array_equal(back.tangential_n, truth.tangential_n)
+
+
+def test_bad_taxel_truth_is_a_user_error():
+    msg = mc.taxel_truth_to_msg(taxel_truth())
+    msg.slip_share = msg.slip_share[:-1]
+    with pytest.raises(UserError, match="slip_share has 3 values, expected 4"):
+        mc.taxel_truth_from_msg(msg)
+    msg = mc.taxel_truth_to_msg(taxel_truth())
+    msg.slipping[0] = 2
+    with pytest.raises(UserError, match="slipping flags must be 0 or 1"):
+        mc.taxel_truth_from_msg(msg)
+    with pytest.raises(UserError, match="slip_share must lie in"):
+        taxel_truth(slip_share=np.array([0.0, 0.5, 1.5, 0.0]))
+
+
+def units():
+    return UnitTable(np.array([0, 1, 2, 3, 0], np.uint8), np.arange(5, dtype=np.float32) * 1e-3,
+                     -np.arange(5, dtype=np.float32) * 2e-3)
+
+
+def test_spikes_roundtrip_every_field():
+    table = units()
+    block = SpikeBlock(unit_index=np.array([0, 4, 2, 2], np.int64),
+                       bin_index=np.array([0, 0, 3, 9], np.int64), n_bins=10, n_units=5,
+                       t0=1.25, dt=1e-3)
+    msg = mc.spikes_to_msg("thumb", table, block)
+    assert (msg.digit, msg.num_bins, msg.bin_width_s) == ("thumb", 10, 1e-3)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (1, 250_000_000)
+    assert list(msg.unit_class) == [0, 1, 2, 3, 0] and msg.FA_II == 2
+    digit, table2, back = mc.spikes_from_msg(msg)
+    assert digit == "thumb"
+    for k in ("unit_class", "x_m", "y_m"):
+        assert np.array_equal(getattr(table2, k), getattr(table, k)), k
+    assert np.array_equal(back.unit_index, block.unit_index)
+    assert np.array_equal(back.bin_index, block.bin_index)
+    assert (back.n_bins, back.n_units, back.t0, back.dt) == (10, 5, 1.25, 1e-3)
+    assert np.allclose(back.times(), [1.25, 1.25, 1.253, 1.259])
+
+
+def test_bad_spikes_are_user_errors():
+    block = SpikeBlock(np.array([1]), np.array([2]), 4, 5, 0.0, 1e-3)
+    msg = mc.spikes_to_msg("finger", units(), block)
+    msg.spike_unit = mc.to_field(np.array([5]), np.uint32)
+    with pytest.raises(UserError, match="spike indices out of range"):
+        mc.spikes_from_msg(msg)
+    msg = mc.spikes_to_msg("finger", units(), block)
+    msg.unit_x_m = msg.unit_x_m[:3]
+    with pytest.raises(UserError, match="unit_x_m has 3 values, expected 5"):
+        mc.spikes_from_msg(msg)
+    with pytest.raises(UserError, match="block has 4 units, table 5"):
+        mc.spikes_to_msg("finger", units(), SpikeBlock(np.array([1]), np.array([2]), 4, 4,
+                                                         0.0, 1e-3))
+
+
+def test_wrench_roundtrip_every_field():
+    w = Wrench(np.array([0.1, -2.5, 3.0]), np.array([-0.01, 0.02, 0.03]))
+    msg = mc.wrench_to_msg(w, 2.0005)
+    assert isinstance(msg, WrenchStamped) and msg.header.frame_id == "world"
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (2, 500_000)
+    assert (msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z) == (0.1, -2.5, 3.0)
+    assert (msg.wrench.torque.x, msg.wrench.torque.y, msg.wrench.torque.z) == (-0.01, 0.02, 0.03)
+    back = mc.wrench_from_msg(msg)
+    assert np.array_equal(back.force, w.force) and np.array_equal(back.torque, w.torque)
+    msg.wrench.torque.y = float("nan")
+    with pytest.raises(UserError, match="wrench: torque must be finite"):
+        mc.wrench_from_msg(msg)
+
+
+def test_pose_roundtrip_and_checks():
+    q = np.array([0.1, -0.2, 0.3, 0.0])
+    q[3] = math.sqrt(1 - q @ q)
+    pose = Pose(np.array([0.01, -0.02, 0.04]), q)
+    msg = mc.pose_to_msg(pose)
+    assert (msg.position.x, msg.position.y, msg.position.z) == (0.01, -0.02, 0.04)
+    assert (msg.orientation.x, msg.orientation.y, msg.orientation.z,
+            msg.orientation.w) == tuple(q)
+    stamped = PoseStamped(pose=msg)
+    for m in (msg, stamped):
+        back = mc.pose_from_msg(m)
+        assert np.array_equal(back.position, pose.position)
+        assert np.array_equal(back.orientation, q)
+    msg.orientation.w = 0.5
+    with pytest.raises(UserError, match="unit quaternion"):
+        mc.pose_from_msg(msg)
+
+
+def object_truth(**kw):
+    f = dict(tick=9, stamp=0.09, pose=Pose(np.array([0.0, 0.001, 0.045]),
+                                           np.array([0.0, 0.0, 0.0, 1.0])),
+             table_contact=True, table_normal_n=1.23, mu_static={"thumb": 0.6, "finger": 0.4},
+             mu_dynamic={"thumb": 0.5, "finger": 0.3}, mass_kg=0.2)
+    f.update(kw)
+    return ObjectTruth(**f)
+
+
+def test_object_truth_roundtrip_every_field():
+    truth = object_truth()
+    msg = mc.object_truth_to_msg(truth)
+    assert isinstance(msg, ObjectGroundTruth) and msg.header.frame_id == "world"
+    assert (msg.tick, msg.table_contact, msg.table_normal_n, msg.mass_kg) == (9, True, 1.23, 0.2)
+    assert (msg.mu_static_thumb, msg.mu_static_finger) == (0.6, 0.4)
+    assert (msg.mu_dynamic_thumb, msg.mu_dynamic_finger) == (0.5, 0.3)
+    assert msg.pose.position.z == 0.045
+    back = mc.object_truth_from_msg(msg)
+    assert (back.tick, back.table_contact, back.table_normal_n, back.mass_kg) == (9, True,
+                                                                                  1.23, 0.2)
+    assert abs(back.stamp - 0.09) < 1e-12
+    assert back.mu_static == truth.mu_static and back.mu_dynamic == truth.mu_dynamic
+    assert np.array_equal(back.pose.position, truth.pose.position)
+    assert np.array_equal(back.pose.orientation, truth.pose.orientation)
+    msg.mass_kg = 0.0
+    with pytest.raises(UserError, match="mass_kg must be > 0"):
+        mc.object_truth_from_msg(msg)
+    with pytest.raises(UserError, match="mu_static needs one value per digit"):
+        object_truth(mu_static={"thumb": 0.6})
+
+
+def test_command_roundtrip_every_field():
+    cmd = GripCommand(grip_force_n=3.5, load_force_thumb_n=-1.25, load_force_finger_n=2.0,
+                      arm_velocity_mps=(0.01, -0.02, 0.1))
+    msg = mc.command_to_msg(cmd, tick=42)
+    assert (msg.tick, msg.grip_force_n, msg.load_force_thumb_n,
+            msg.load_force_finger_n) == (42, 3.5, -1.25, 2.0)
+    v = msg.arm_velocity_mps
+    assert (v.x, v.y, v.z) == (0.01, -0.02, 0.1)
+    assert mc.command_from_msg(msg) == cmd
+
+
+@pytest.mark.parametrize("field, value, match", [
+    ("grip_force_n", float("nan"), "grip_force_n must be finite"),
+    ("grip_force_n", -1.0, "grip_force_n must be >= 0"),
+    ("load_force_finger_n", 80.0, "load_force_finger_n=80 N exceeds"),
+])
+def test_bad_commands_are_user_errors(field, value, match):
+    msg = GripCommandMsg(tick=0)
+    setattr(msg, field, value)
+    with pytest.raises(UserError, match=match):
+        mc.command_from_msg(msg)
+    with pytest.raises(UserError, match=match):
+        mc.command_to_msg(GripCommand(**{field: value}), tick=0)
+
+
+def test_spec_roundtrip_every_field():
+    materials = load_materials()
+    wood = materials["wood"]
+    spec = ObjectSpec.from_dict({"material": "wood", "mass_kg": 0.25, "size_m": (0.05, 0.04,
+                                                                                   0.07),
+                                 "surface_angle_deg": 5.0, "com_offset_m": (0.001, 0.0, -0.01),
+                                 "visual_id": "pine"}, materials)
+    msg = mc.spec_to_msg(spec, materials)
+    assert (msg.material, msg.visual_id, msg.mass_kg, msg.mu_override) == ("wood", "pine",
+                                                                           0.25, 0.0)
+    assert (msg.size_m.x, msg.size_m.y, msg.size_m.z) == (0.05, 0.04, 0.07)
+    assert math.isclose(msg.surface_angle_rad, math.radians(5.0))
+    assert (msg.com_offset_m.x, msg.com_offset_m.y, msg.com_offset_m.z) == (0.001, 0.0, -0.01)
+    back = mc.spec_from_msg(msg, materials)
+    assert back.material == wood and back.material_finger is None
+    assert (back.mass, back.size_m, back.com_offset_m, back.visual_id) == (
+        0.25, (0.05, 0.04, 0.07), (0.001, 0.0, -0.01), "pine")
+    assert math.isclose(back.surface_angle_deg, 5.0)
+    # a look-alike with other friction travels as mu_override; density-based mass as 0
+    slick = Material("wood", 0.3, 0.3 * wood.mu_dynamic / wood.mu_static, wood.density_kg_m3,
+                     "test")
+    spec2 = ObjectSpec(material=slick, mass_kg=None).validate()
+    msg2 = mc.spec_to_msg(spec2, materials)
+    assert (msg2.mu_override, msg2.mass_kg) == (0.3, 0.0)
+    back2 = mc.spec_from_msg(msg2, materials)
+    assert back2.material.mu_static == 0.3
+    assert math.isclose(back2.material.mu_dynamic, slick.mu_dynamic)
+    assert math.isclose(back2.mass, spec2.mass)
+
+
+def test_bad_specs_are_user_errors():
+    materials = load_materials()
+    spec = ObjectSpec.from_dict({"material": "wood"}, materials)
+    msg = mc.spec_to_msg(spec, materials)
+    msg.material = "unobtainium"
+    with pytest.raises(UserError, match="unknown material 'unobtainium' \\(known: "):
+        mc.spec_from_msg(msg, materials)
+    msg = mc.spec_to_msg(spec, materials)
+    msg.mu_override = 5.0
+    with pytest.raises(UserError, match="mu_override must be in \\(0, 3\\]"):
+        mc.spec_from_msg(msg, materials)
+    msg = mc.spec_to_msg(spec, materials)
+    msg.mass_kg = -1.0
+    with pytest.raises(UserError, match="mass_kg must be in"):
+        mc.spec_from_msg(msg, materials)
+    two = ObjectSpec.from_dict({"material": "wood", "material_finger": "suede"}, materials)
+    with pytest.raises(UserError, match="one material for both faces, got wood and suede"):
+        mc.spec_to_msg(two, materials)
+
+
+def test_percept_roundtrip_every_field():
+    p = ObjectPercept(visual_id="box", material="unknown", size_m=(0.05, 0.041, 0.08),
+                      surface_angle_rad=0.1, position_m=(0.0, 0.002, 0.04))
+    msg = mc.percept_to_msg(p, 0.5)
+    assert isinstance(msg, ObjectPerceptMsg) and msg.header.frame_id == "world"
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (0, 500_000_000)
+    assert (msg.visual_id, msg.material, msg.surface_angle_rad) == ("box", "unknown", 0.1)
+    assert (msg.size_m.x, msg.size_m.y, msg.size_m.z) == (0.05, 0.041, 0.08)
+    assert (msg.position_m.x, msg.position_m.y, msg.position_m.z) == (0.0, 0.002, 0.04)
+    assert mc.percept_from_msg(msg) == p
+    msg.size_m.y = 0.0
+    with pytest.raises(UserError, match="size_m must be 3 positive numbers"):
+        mc.percept_from_msg(msg)
+
+
+def test_memory_records_roundtrip_every_field():
+    rec = MaterialRecord("suede", 350.0, 1.25, 0.8, 3, 1700000000.5)
+    msg = mc.record_to_msg(rec)
+    assert (msg.material, msg.density_kg_m3, msg.force_ratio, msg.friction,
+            msg.lift_count) == ("suede", 350.0, 1.25, 0.8, 3)
+    assert msg.last_update == Time(sec=1700000000, nanosec=500_000_000)
+    assert mc.record_from_msg(msg) == rec
+    obj = LastObject("box", "wood", 1.5, 1.6, 1.96, 1700000001.25)
+    msg = mc.last_object_to_msg(obj)
+    assert (msg.visual_id, msg.material, msg.force_ratio_thumb, msg.force_ratio_finger,
+            msg.weight_n) == ("box", "wood", 1.5, 1.6, 1.96)
+    assert msg.stamp == Time(sec=1700000001, nanosec=250_000_000)
+    assert mc.last_object_from_msg(msg) == obj
+
