@@ -188,8 +188,9 @@ _UNIT_FIELDS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def _unit_fields(units: UnitTable) -> tuple[array.array, array.array, array.array]:
-    """The unit table's three message fields, converted once per table (it is constant
-    for a population, and every message of the stream carries it).
+    """The unit table's three message fields, converted once per table.
+
+    The table is constant for a population, and every message of the stream carries it.
     """
     fields = _UNIT_FIELDS.get(units)
     if fields is None:
@@ -200,8 +201,9 @@ def _unit_fields(units: UnitTable) -> tuple[array.array, array.array, array.arra
 
 
 def spikes_to_msg(digit: str, units: UnitTable, block) -> AfferentSpikes:
-    """One processed block of the afferent model (:class:`afferents.SpikeBlock`) with its
-    population's unit table as AfferentSpikes; stamp = the block's ``t0``.
+    """A block of the afferent model's spikes with its population's unit table.
+
+    ``block`` is an :class:`afferents.SpikeBlock`; the message's stamp is its ``t0``.
     """
     check_digit(digit, "AfferentSpikes")
     if block.n_units != len(units):
@@ -215,8 +217,10 @@ def spikes_to_msg(digit: str, units: UnitTable, block) -> AfferentSpikes:
 
 
 def spikes_from_msg(msg: AfferentSpikes):
-    """AfferentSpikes as ``(digit, UnitTable, SpikeBlock)``; UserError if malformed
-    (unit table lengths, spike indices out of the table or the bins, bad bin width).
+    """AfferentSpikes as ``(digit, UnitTable, SpikeBlock)``.
+
+    UserError if malformed: unit table lengths, spike indices out of the table or the
+    bins, a bad bin width or count.
     """
     from dexgrip_ros.afferents.model import SpikeBlock  # the model (numba) only when used
 
@@ -257,9 +261,12 @@ def wrench_from_msg(msg: WrenchStamped) -> Wrench:
     return Wrench(np.array((f.x, f.y, f.z)), np.array((t.x, t.y, t.z)))
 
 
-def pose_to_msg(pose: Pose) -> PoseMsg:
-    """A pose as geometry_msgs/Pose (quaternion x, y, z, w)."""
-    msg = PoseMsg()
+def pose_to_msg(pose: Pose, msg: PoseMsg | None = None) -> PoseMsg:
+    """A pose as geometry_msgs/Pose (quaternion x, y, z, w).
+
+    Fills ``msg`` if given (the pose inside a larger message: one construction less).
+    """
+    msg = PoseMsg() if msg is None else msg
     p, o = msg.position, msg.orientation
     p.x, p.y, p.z = (float(x) for x in pose.position)
     o.x, o.y, o.z, o.w = (float(x) for x in pose.orientation)
@@ -276,11 +283,11 @@ def pose_from_msg(msg: PoseMsg | PoseStamped) -> Pose:
 
 def object_truth_to_msg(truth: ObjectTruth) -> ObjectGroundTruth:
     """The object's ground truth as ObjectGroundTruth (``sim/ground_truth/object``)."""
-    msg = ObjectGroundTruth(tick=int(truth.tick), pose=pose_to_msg(truth.pose),
-                            table_contact=bool(truth.table_contact),
+    msg = ObjectGroundTruth(tick=int(truth.tick), table_contact=bool(truth.table_contact),
                             table_normal_n=float(truth.table_normal_n),
                             mass_kg=float(truth.mass_kg))
     msg.header.stamp, msg.header.frame_id = to_time(truth.stamp), "world"
+    pose_to_msg(truth.pose, msg.pose)
     for d in DIGITS:
         setattr(msg, f"mu_static_{d}", float(truth.mu_static[d]))
         setattr(msg, f"mu_dynamic_{d}", float(truth.mu_dynamic[d]))

@@ -16,6 +16,7 @@ import os
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 _DOMAIN_LOCK = None
@@ -48,3 +49,25 @@ def pytest_configure(config: pytest.Config) -> None:
 @pytest.fixture
 def ros_domain_id() -> int:
     return int(os.environ["ROS_DOMAIN_ID"])
+
+
+def _check_png(path: Path, width: int, height: int, min_ink: float = 0.02) -> None:
+    """``path`` decodes as a ``width`` x ``height`` PNG with something drawn on it.
+
+    "Drawn": at least ``min_ink`` of the pixels are not background white, and they
+    are not all one colour (a blank or a single-colour image fails).
+    """
+    import matplotlib.image
+
+    img = matplotlib.image.imread(path)
+    assert img.shape[:2] == (height, width), (path, img.shape)
+    rgb = img[..., :3]
+    ink = rgb.min(axis=2) < 0.9
+    assert ink.mean() >= min_ink, f"{path}: only {ink.mean():.1%} of the pixels are drawn"
+    assert len(np.unique(rgb[ink].round(2), axis=0)) > 3, f"{path}: a single colour"
+
+
+@pytest.fixture
+def check_png():
+    """The figure check: ``check_png(path, width_px, height_px)``."""
+    return _check_png

@@ -118,9 +118,10 @@ class TaxelBlock:
 
 @dataclass(frozen=True, eq=False)   # compared (and hashed) by identity: one per population
 class UnitTable:
-    """The afferent units of one digit: class code (``afferents.params``: FA_I = 0,
-    SA_I = 1, FA_II = 2, SA_II = 3, uint8) and receptive-field centre on the pad
-    (``x_m``, ``y_m``, float32, m), one entry per unit, in the population's order.
+    """The afferent units of one digit, one entry per unit in the population's order.
+
+    ``unit_class``: class code (``afferents.params``: FA_I = 0, SA_I = 1, FA_II = 2,
+    SA_II = 3), uint8; ``x_m``, ``y_m``: receptive-field centre on the pad (m), float32.
     """
 
     unit_class: np.ndarray
@@ -153,8 +154,9 @@ class UnitTable:
 
 @dataclass(frozen=True)
 class Wrench:
-    """Force (N) and torque (N m) the object exerts on a digit; world frame, the
-    torque about the pad's sphere centre. Float64 arrays of 3.
+    """Force (N) and torque (N m) the object exerts on a digit.
+
+    World frame, the torque about the pad's sphere centre; float64 arrays of 3.
     """
 
     force: np.ndarray
@@ -193,9 +195,10 @@ class Pose:
 
 @dataclass(frozen=True)
 class ObjectPercept:
-    """What vision reports: appearance class, recognised material (or "unknown"),
-    bounding-box size (m, 3), taper of the grip faces (rad, + narrowing upwards),
-    and the object's centre (m, world frame).
+    """What vision reports about the object to grasp.
+
+    Appearance class, recognised material (or "unknown"), bounding-box size (m, 3),
+    taper of the grip faces (rad, + narrowing upwards), the object's centre (m, world).
     """
 
     visual_id: str

@@ -16,7 +16,9 @@ def test_node_executables_where_ros2_run_looks():
     for name in ("memory_node", "sim_node", "afferent_node"):
         exe = libdir / name
         assert exe.is_file() and os.access(exe, os.X_OK), exe
-        assert exe.read_text().startswith(f"#!{sys.executable}") or "python" in exe.read_text()
+        lines = exe.read_text().splitlines()
+        assert lines[0] == f"#!{sys.executable}", (exe, lines[0])   # this venv's Python
+        assert f"from dexgrip_ros.{name} import main" in lines, (exe, lines)
 
 
 def test_ament_index_lists_both_packages():

@@ -5,7 +5,7 @@ import subprocess
 import sys
 
 
-def test_demo_lifts_and_plots(tmp_path):
+def test_demo_lifts_and_plots(tmp_path, check_png):
     png = tmp_path / "lift.png"
     proc = subprocess.run([sys.executable, "-m", "dexgrip_ros.demo", "--plot", str(png)],
                           capture_output=True, text=True, timeout=240)
@@ -16,4 +16,7 @@ def test_demo_lifts_and_plots(tmp_path):
     assert height > 15.0
     assert abs(float(weight.group(1)) - float(weight.group(2))) < 0.1 * float(weight.group(2))
     assert "short-term memory holds wood_block" in proc.stdout
-    assert png.stat().st_size > 10_000
+    # scoring reads the ground truth: the scripted lift's loading phase slips at the rim
+    share = float(re.search(r"peak slipping share ([\d.]+)", proc.stdout).group(1))
+    assert 0.0 < share <= 1.0
+    check_png(png, 900, 1000, min_ink=0.05)   # 9 x 10 in at 100 dpi

@@ -188,9 +188,9 @@ def test_signature_counts_are_seeded(run):
         assert not np.array_equal(other.spikes[d], run.spikes[d])
 
 
-def test_figure(run, tmp_path):
+def test_figure(run, tmp_path, check_png):
     p = ex.plot_signatures(run, tmp_path / "sig.png")
-    assert p.exists() and p.stat().st_size > 20_000
+    check_png(p, 990, 1100, min_ink=0.05)   # 9 x 10 in at 110 dpi, seven panels
 
 
 # ------------------------------------------------------------- friction signature
@@ -229,23 +229,33 @@ def test_fa_ii_sees_the_table_contact_transient_only_with_tangential_weights(run
     r = ex.simulate_signatures(seed=0, record=run.record, params=orig)
     win = around(run, "table_contact", before=0.005, after=0.02)
     assert r.counts(win)["FA_II"] < run.counts(win)["FA_II"]
-    assert run.populations["finger"].class_slice(FA_II).stop - \
-        run.populations["finger"].class_slice(FA_II).start == 1
-    assert SA_I != SA_II
+    pop = run.populations["finger"]
+    assert pop.class_slice(FA_II).stop - pop.class_slice(FA_II).start == 1
+    # the class slices the counts use hold exactly the units of their class
+    for code in (FA_I, SA_I, FA_II, SA_II):
+        assert set(pop.unit_class[pop.class_slice(code)].tolist()) == {code}, code
 
 
 def test_liftoff_sweep_detects_the_default_box_and_reports_the_others():
     """`dexgrip experiment liftoff`: per object, FA-II after lift-off and in loading."""
+    from dexgrip_ros.afferents.params import AfferentParams
+
     res = ex.run_liftoff_sweep(masses=(0.2,), materials=("plastic", "silk"))
     assert res["cases"] == 2 and res["window_s"] == ex.LIFTOFF_WINDOW_S
     for r in res["runs"]:
         assert set(r) >= {"mass_kg", "material", "mu_static", "t_liftoff_s", "fa_ii_after",
                           "fa_ii_loading", "first_spike_latency_s", "detected"}
-        assert r["detected"] == (min(r["fa_ii_after"].values()) > 0
-                                 and r["fa_ii_loading"] == 0)
+        # both boxes: FA-II fires on both digits after lift-off, never while loading
+        assert min(r["fa_ii_after"].values()) >= 1 and r["fa_ii_loading"] == 0, r
+        assert r["detected"] is True
         assert 0.0 <= r["first_spike_latency_s"] < ex.LIFTOFF_WINDOW_S
-    plastic = res["runs"][0]
-    assert plastic["material"] == "plastic" and plastic["detected"]
+    assert [r["material"] for r in res["runs"]] == ["plastic", "silk"] and res["detected"] == 2
+    # FA-II silenced: the box still lifts off, but nothing signals it
+    deaf = AfferentParams().with_class("FA_II", threshold=1e9)
+    res = ex.run_liftoff_sweep(masses=(0.2,), materials=("plastic",), params=deaf)
+    r = res["runs"][0]
+    assert r["t_liftoff_s"] is not None and r["fa_ii_after"] == {"thumb": 0, "finger": 0}
+    assert r["detected"] is False and res["detected"] == 0
 
 
 def test_liftoff_sweep_rejects_unknown_materials():

@@ -26,22 +26,23 @@ def test_press_json(capsys):
     assert len(d["profile_shear_x_n"][0]) == d["cols"]
 
 
-def test_slip_ramp_json_fields(capsys, tmp_path):
+def test_slip_ramp_json_fields(capsys, tmp_path, check_png):
     png = tmp_path / "ramp.png"
     rc, out = run(["experiment", "slip-ramp", "--mu", "0.5", "--normal", "2", "--steps", "60",
                    "--json", "--plot", str(png)], capsys)
     d = json.loads(out)
     assert {"q_over_mu_p", "slip_fraction"} <= set(d["steps"][0])
-    assert png.stat().st_size > 1000
+    check_png(png, 660, 495)   # 6 x 4.5 in at 110 dpi
 
 
-def test_scripted_lift_json_and_figure(capsys, tmp_path):
+def test_scripted_lift_json_and_figure(capsys, tmp_path, check_png):
     png = tmp_path / "lift.png"
     rc, out = run(["experiment", "scripted-lift", "--json", "--plot", str(png)], capsys)
     d = json.loads(out)
     names = [e["name"] for e in d["events"]]
     assert rc == 0 and names[:3] == ["contact", "loading", "liftoff"] and "release" in names
-    assert d["max_object_lift_m"] > 0.015 and png.stat().st_size > 10_000
+    assert d["max_object_lift_m"] > 0.015
+    check_png(png, 990, 770)   # 9 x 7 in at 110 dpi
 
 
 def test_same_ratio_summary(capsys):
