@@ -31,7 +31,7 @@ from std_msgs.msg import Header
 from dexgrip_ros import topics
 from dexgrip_ros.afferents.model import AfferentPopulation
 from dexgrip_ros.afferents.params import CLASS_NAMES, AfferentParams
-from dexgrip_ros.core.sensing import UnitTable
+from dexgrip_ros.core.sensing import TaxelBlock, UnitTable
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.msgconv import seconds, spikes_to_msg, taxels_from_msg
 from dexgrip_ros.nodeutil import ParameterValidator, float_param, int_param, run_node
@@ -107,21 +107,23 @@ class AfferentNode(Node):
         self.get_logger().info("afferent parameters changed: populations rebuild on next reset")
 
     # -- streams -----------------------------------------------------------------
-    def _population(self, digit: str, index: int, msg: TaxelArray) -> AfferentPopulation:
+    def _population(self, index: int, taxels: TaxelBlock) -> AfferentPopulation:
+        digit = taxels.digit
         pop = self.populations.get(digit)
         if pop is None:
             seed = int(self.get_parameter("seed").value) * 2 + index
-            pop = AfferentPopulation(int(msg.rows), int(msg.cols), pitch_m=float(msg.pitch_m),
-                                     dt=float(msg.sample_period_s), params=self.params,
+            pop = AfferentPopulation(taxels.rows, taxels.cols, pitch_m=float(taxels.pitch_m),
+                                     dt=float(taxels.sample_period_s), params=self.params,
                                      seed=seed)
             self.populations[digit] = pop
             self._units[digit] = UnitTable.from_units(pop.units)  # constant per population
             self.get_logger().info(
-                f"{digit}: {pop.n_units} afferent units on a {msg.rows}x{msg.cols} grid, "
-                f"dt {msg.sample_period_s * 1e3:g} ms")
-        elif abs(pop.dt - msg.sample_period_s) > 1e-12 or abs(pop.pitch_m - msg.pitch_m) > 1e-12:
+                f"{digit}: {pop.n_units} afferent units on a {taxels.rows}x{taxels.cols} grid, "
+                f"dt {taxels.sample_period_s * 1e3:g} ms")
+        elif (abs(pop.dt - taxels.sample_period_s) > 1e-12
+              or abs(pop.pitch_m - taxels.pitch_m) > 1e-12):
             raise UserError(f"sample period or pitch changed mid-stream "
-                            f"({msg.sample_period_s:g} s, {msg.pitch_m:g} m)")
+                            f"({taxels.sample_period_s:g} s, {taxels.pitch_m:g} m)")
         return pop
 
     def _on_taxels(self, digit: str, index: int, msg: TaxelArray) -> None:
@@ -129,7 +131,7 @@ class AfferentNode(Node):
             if msg.digit != digit:
                 raise UserError(f"message for digit '{msg.digit}' on the {digit} topic")
             taxels = taxels_from_msg(msg)
-            pop = self._population(digit, index, msg)
+            pop = self._population(index, taxels)
             block = pop.process(taxels.normal_n, taxels.shear_x_n, taxels.shear_y_n,
                                 t0=taxels.stamp)
         except UserError as exc:
