@@ -53,6 +53,25 @@ def check_positive(value: float, what: str) -> float:
     return v
 
 
+def check_stream(what: str, digit: str, tick: int, stamp: float,
+                 sample_period_s: float, grid: np.ndarray) -> tuple[int, int, int]:
+    """Check the common part of a per-digit block; return its (samples, rows, cols).
+
+    Digit, tick >= 0, finite stamp, period > 0, and ``grid`` (its first array) of
+    shape ``(samples, rows, cols)`` within bounds.
+    """
+    check_digit(digit, what)
+    if int(tick) < 0:
+        raise UserError(f"{what}: tick must be >= 0, got {tick}")
+    finite_number(stamp, f"{what}: stamp")
+    check_positive(sample_period_s, f"{what}: sample_period_s")
+    shape = np.shape(grid)
+    if len(shape) != 3:
+        raise UserError(f"{what}: arrays must be (samples, rows, cols), got shape {shape}")
+    check_grid(*shape, what)
+    return shape
+
+
 def check_finite(values: np.ndarray, what: str) -> None:
     """Every entry finite, else a UserError naming the first bad one."""
     ok = np.isfinite(values)
@@ -86,16 +105,9 @@ class TaxelBlock:
     shear_y_n: np.ndarray
 
     def __post_init__(self) -> None:
-        check_digit(self.digit, "taxel block")
-        if int(self.tick) < 0:
-            raise UserError(f"taxel block: tick must be >= 0, got {self.tick}")
-        finite_number(self.stamp, "taxel block: stamp")
+        shape = check_stream("taxel block", self.digit, self.tick, self.stamp,
+                             self.sample_period_s, self.normal_n)
         check_positive(self.pitch_m, "taxel block: pitch_m")
-        check_positive(self.sample_period_s, "taxel block: sample_period_s")
-        shape = np.shape(self.normal_n)
-        if len(shape) != 3:
-            raise UserError(f"taxel block: normal_n must be (samples, rows, cols), got {shape}")
-        check_grid(*shape, "taxel block")
         for name in ("normal_n", "shear_x_n", "shear_y_n"):
             a = np.asarray(getattr(self, name), dtype=np.float32)
             if a.shape != shape:

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dexgrip_ros.core.constants import DIGITS
-from dexgrip_ros.core.sensing import Pose, check_digit, check_finite, check_grid, check_positive
+from dexgrip_ros.core.sensing import Pose, check_finite, check_positive, check_stream
 from dexgrip_ros.errors import UserError, finite_number
 
 
@@ -42,15 +42,8 @@ class TaxelTruth:
     tangential_n: np.ndarray
 
     def __post_init__(self) -> None:
-        check_digit(self.digit, "taxel truth")
-        if int(self.tick) < 0:
-            raise UserError(f"taxel truth: tick must be >= 0, got {self.tick}")
-        finite_number(self.stamp, "taxel truth: stamp")
-        check_positive(self.sample_period_s, "taxel truth: sample_period_s")
-        shape = np.shape(self.contact)
-        if len(shape) != 3:
-            raise UserError(f"taxel truth: contact must be (samples, rows, cols), got {shape}")
-        check_grid(*shape, "taxel truth")
+        shape = check_stream("taxel truth", self.digit, self.tick, self.stamp,
+                             self.sample_period_s, self.contact)
         n = shape[0]
         for name, want, dtype in (("contact", shape, bool), ("slipping", shape, bool),
                                   ("slip_share", (n,), np.float32),

@@ -100,7 +100,7 @@ def test_bad_taxel_arrays_are_user_errors(change, match):
 def test_taxel_block_checks_shapes():
     with pytest.raises(UserError, match=r"shear_x_n has shape \(4, 3, 4\)"):
         taxel_block(shear_x_n=np.zeros((S, R, C - 1)))
-    with pytest.raises(UserError, match="must be \\(samples, rows, cols\\)"):
+    with pytest.raises(UserError, match="arrays must be \\(samples, rows, cols\\)"):
         taxel_block(normal_n=np.zeros((S, R * C)))
 
 
