@@ -279,20 +279,25 @@ class SimNode(Node):
                 sample_period_s=self.dt, normal_n=buf["normal_n"], shear_x_n=buf["shear_x_n"],
                 shear_y_n=buf["shear_y_n"])))
             self.pub_wrench[d].publish(wrench_to_msg(state.wrench[d], last))
+        # Ground truth costs about 0.1 ms a tick to build; the streams are volatile, so
+        # with no reader matched nothing is lost by not building it.
         for d in DIGITS:
+            if self.pub_taxel_truth[d].get_subscription_count() == 0:
+                continue
             buf = self._buf[d]
             self.pub_taxel_truth[d].publish(taxel_truth_to_msg(TaxelTruth(
                 digit=d, tick=self.tick, stamp=first, sample_period_s=self.dt,
                 contact=buf["contact"], slipping=buf["slipping"], slip_share=buf["slip_share"],
                 normal_n=buf["contact_normal_n"], tangential_n=buf["tangential_n"])))
-        spec = self.world.spec
-        faces = spec.face_materials
-        self.pub_object_truth.publish(object_truth_to_msg(ObjectTruth(
-            tick=self.tick, stamp=last,
-            pose=Pose(state.object_position, state.object_orientation),
-            table_contact=state.object_table_contact, table_normal_n=state.table_normal_n,
-            mu_static={d: faces[d].mu_static for d in DIGITS},
-            mu_dynamic={d: faces[d].mu_dynamic for d in DIGITS}, mass_kg=spec.mass)))
+        if self.pub_object_truth.get_subscription_count() > 0:
+            spec = self.world.spec
+            faces = spec.face_materials
+            self.pub_object_truth.publish(object_truth_to_msg(ObjectTruth(
+                tick=self.tick, stamp=last,
+                pose=Pose(state.object_position, state.object_orientation),
+                table_contact=state.object_table_contact, table_normal_n=state.table_normal_n,
+                mu_static={d: faces[d].mu_static for d in DIGITS},
+                mu_dynamic={d: faces[d].mu_dynamic for d in DIGITS}, mass_kg=spec.mass)))
         self.pub_clock.publish(Clock(clock=to_time(last)))
 
     def destroy_node(self) -> None:
