@@ -7,7 +7,8 @@ Publishes, per control tick of ``samples_per_tick`` physics steps:
                                slipping share and true contact forces per step
   ``sim/ground_truth/object``  ObjectGroundTruth: pose, table contact, true mu, mass
   ``/clock``                   rosgraph_msgs/Clock, sim time
-Ground truth is for the recorder, datasets and scoring only (``topics.py``).
+Ground truth is for the recorder, datasets and scoring only (``topics.py``); it is
+built only while a reader is matched.
 and, latched on every scene reset, ``vision/percept`` (ObjectPercept: what the
 simulated vision module sees) and ``sim/scene_reset`` (std_msgs/Header).
 Subscribes to ``grip/command`` (GripCommand). Serves ``sim/reset_scene``

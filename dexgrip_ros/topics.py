@@ -8,6 +8,10 @@ QoS: tactile streams are *reliable* with a deep queue. In lockstep mode the
 simulator waits for the controller, so a dropped sample would stall or skew
 the loop; in free-running mode the depth bounds the latency instead.
 Scene resets are latched (transient local) so late joiners still reset.
+
+Ground truth (``sim/ground_truth/...``) is what the simulator knows and a real
+hand does not. Only the recorder, dataset generation and scoring may subscribe
+to it; an estimator or controller that did would be reading the answer.
 """
 
 from __future__ import annotations
@@ -41,16 +45,21 @@ GROUND_TRUTH_PREFIX = "sim/ground_truth"
 
 
 def taxel_truth(digit: str) -> str:
-    """TaxelGroundTruth of one digit (contact/slip flags, true forces): ground truth."""
+    """TaxelGroundTruth of one digit (contact/slip flags, true contact forces).
+
+    Ground truth: for the recorder, datasets and scoring only (:data:`GROUND_TRUTH_READERS`).
+    """
     return f"{GROUND_TRUTH_PREFIX}/{digit}/taxels"
 
 
-OBJECT_TRUTH = f"{GROUND_TRUTH_PREFIX}/object"   # ObjectGroundTruth (pose, table, mu, mass)
-#: Ground truth is what the simulator knows and a real hand does not: which taxels
-#: touch and slip, where the object is, its friction and mass. Only the recorder,
-#: dataset generation and scoring (the demo's summary, tests) may subscribe to
-#: ``sim/ground_truth/...``; estimators and controllers must infer these from the
-#: sensing topics (test/nodes/test_ground_truth_isolation.py checks the graph).
+#: ObjectGroundTruth (pose, table contact, true mu per face, mass). Ground truth: for
+#: the recorder, datasets and scoring only.
+OBJECT_TRUTH = f"{GROUND_TRUTH_PREFIX}/object"
+#: The nodes that may subscribe to ``sim/ground_truth/...`` besides scoring (the
+#: demo's summary, test peers): the recorder, which also feeds dataset generation.
+#: Estimators and controllers infer contact, slip, pose and friction from the
+#: sensing topics instead; test/nodes/test_ground_truth_isolation.py lists the
+#: graph's subscribers and fails on any other reader.
 GROUND_TRUTH_READERS = ("recorder_node",)
 
 PERCEPT = "vision/percept"             # dexgrip_interfaces/ObjectPercept
