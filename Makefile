@@ -32,7 +32,7 @@ test-graph: setup
 	@$(PY) -m pytest test/graph
 
 lint: setup
-	@$(PY) -m ruff check dexgrip_ros test tools
+	@$(PY) -m ruff check dexgrip_ros test tools launch
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .ruff_cache

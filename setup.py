@@ -27,6 +27,7 @@ DATA_FILES = [
     ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
     (f"share/{PACKAGE}", ["package.xml"]),
     (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
+    (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.py"))),
 ]
 
 if __name__ == "__main__":  # setuptools and colcon both run this file as __main__

@@ -19,6 +19,8 @@ from dexgrip_ros.errors import UserError
 
 # Parts that contribute experiments / benchmarks, in the order they are listed.
 PARTS = ("dexgrip_ros.sim", "dexgrip_ros.afferents")
+# Modules that add top-level sub-commands through ``register(sub)``, in help order.
+COMMANDS = ("dexgrip_ros.memory.cli", "dexgrip_ros.launch")
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -41,9 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
 
-    from dexgrip_ros.memory import cli as memory_cli
-
-    memory_cli.register(sub)
+    for name in COMMANDS:
+        importlib.import_module(name).register(sub)
 
     experiment = sub.add_parser("experiment", help="run one of the thesis's simulated experiments")
     experiments = experiment.add_subparsers(dest="experiment", metavar="NAME",

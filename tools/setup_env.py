@@ -173,7 +173,7 @@ def main() -> None:
     iface_key = digest(files_under(INTERFACES), req_key)
     stage("interfaces", iface_key, build_interfaces)
     pkg_inputs = [ROOT / "setup.py", ROOT / "setup.cfg", ROOT / "package.xml",
-                  *files_under(ROOT / "resource", ROOT / "config")]
+                  *files_under(ROOT / "resource", ROOT / "config", ROOT / "launch")]
     stage("package", digest(pkg_inputs, iface_key), install_package)
     write_ament_hook()
     log("ready")

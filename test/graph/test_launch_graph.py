@@ -1,0 +1,58 @@
+"""`dexgrip launch` brings up the real graph and takes it down without orphans."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+from dexgrip_ros.launch import GRAPH
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+def test_launch_starts_every_node_and_sigterm_leaves_no_orphan(graph, tmp_path):
+    params = tmp_path / "params.yaml"
+    params.write_text("sim_node:\n  ros__parameters:\n    lockstep: true\n"
+                      "memory_node:\n  ros__parameters:\n"
+                      f"    database: {tmp_path / 'mem.sqlite3'}\n")
+    proc = subprocess.Popen([sys.executable, "-m", "dexgrip_ros.launch", "--params", str(params),
+                             "--log-dir", str(tmp_path / "logs")],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=os.environ)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+    reader.start()
+    try:
+        names = {e.name for e in GRAPH}
+        assert graph.spin_until(lambda: names <= set(graph.node.get_node_names()), 30.0), \
+            graph.node.get_node_names()
+        # the nodes run with the file's parameters: sim_node is in lockstep
+        assert graph.spin_until(lambda: any("[sim_node]" in x and "lockstep" in x
+                                            for x in lines), 10.0), "".join(lines)
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(40)
+        reader.join(5)
+    out = "".join(lines)
+    assert proc.returncode == 0, out
+    pids = [int(p) for p in re.findall(r"\[launch\] started \w+ \(pid (\d+)\)", out)]
+    assert len(pids) == len(GRAPH), out
+    assert not any(_alive(p) for p in pids)
+    stopped = re.findall(r"\[launch\] stopped (\w+) \(exit code (-?\d+)\)", out)
+    assert [n for n, _ in stopped] == ["sim_node", "afferent_node", "memory_node"], out
+    assert all(code == "0" for _, code in stopped), out
+    assert (tmp_path / "logs" / "sim_node.log").read_text().strip()
