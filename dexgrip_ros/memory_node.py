@@ -76,14 +76,17 @@ class MemoryNode(Node):
             "memory_weight": self._check_weight,
         })
         path = self.get_parameter("database").value
-        self.store: MemoryStore = MemoryStore(path, self.get_parameter("memory_weight").value)
+        # exclusive: a second memory_node on this file refuses to start, instead of
+        # applying every request a second time
+        self.store: MemoryStore = MemoryStore(path, self.get_parameter("memory_weight").value,
+                                              exclusive=True)
         self.add_post_set_parameters_callback(self._on_params_set)
         self.create_service(LookupMaterial, "memory/lookup_material", self._lookup)
         self.create_service(UpdateMaterial, "memory/update_material", self._update)
         self.create_service(GetLastObject, "memory/get_last_object", self._get_last)
         self.create_service(SetLastObject, "memory/set_last_object", self._set_last)
         self.get_logger().info(
-            f"memory at {self.store.path} ({len(self.store.materials())} materials, "
+            f"memory at {self.store.path} ({self.store.count()} materials, "
             f"k={self.store.memory_weight})")
 
     @staticmethod
@@ -126,7 +129,12 @@ class MemoryNode(Node):
 
     def _get_last(self, req: GetLastObject.Request,
                   res: GetLastObject.Response) -> GetLastObject.Response:
-        obj = self.store.last_object()
+        try:
+            obj = self.store.last_object()
+        except UserError as exc:      # the response has no message field: say it in the log
+            self.get_logger().warning(f"get_last_object failed: {exc}")
+            res.found = False
+            return res
         res.found = obj is not None
         if obj is not None:
             res.last_object = last_to_msg(obj)

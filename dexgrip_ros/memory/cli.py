@@ -35,10 +35,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _open(args: argparse.Namespace, must_exist: bool = True) -> MemoryStore:
+    """The store; read-only (never creating or changing a file) unless importing."""
     path = args.database or default_memory_database()
     if must_exist and not Path(path).exists():
         raise UserError(f"no memory database at {path} (run memory_node or import one)")
-    return MemoryStore(path)
+    return MemoryStore(path, readonly=must_exist)
 
 
 def _fmt_time(stamp: float) -> str:

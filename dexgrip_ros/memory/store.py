@@ -9,14 +9,26 @@ visually identical materials, the memory converges to the most frequent one.
 Durability: the database runs in WAL mode with ``synchronous=FULL`` and every
 update is one ``BEGIN IMMEDIATE`` transaction, so an update acknowledged to a
 caller survives a crash (SIGKILL) of the process. Files that are not ours are
-never overwritten: a foreign SQLite file, a corrupt file or a newer schema
-raises :class:`MemoryDatabaseError` on open.
+never overwritten: a foreign SQLite file, a corrupt file, a newer schema, a
+file with our id but another table layout, or one we could not write raises
+:class:`MemoryDatabaseError` on open. A new file is created readable by its
+user only (0600).
+
+Concurrency: SQLite serialises writers; a write lock held by another process
+for longer than :data:`BUSY_TIMEOUT_S` gives :class:`MemoryBusyError` (the
+store stays usable). The memory *node* opens its file ``exclusive``: an
+advisory lock on ``<file>.lock`` for as long as it serves, so a second node on
+the same file refuses to start instead of applying every request twice.
+Read-only users (``dexgrip memory list|show|export``) open with
+``readonly=True`` and never create or change a file.
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
 import math
+import os
 import sqlite3
 import time
 from collections.abc import Iterator
@@ -32,6 +44,21 @@ SCHEMA_VERSION = 1
 APPLICATION_ID = int.from_bytes(b"DXGM", "big")
 DEFAULT_MEMORY_WEIGHT = 0.95
 K_MIN, K_MAX = 0.9, 1.0
+#: How long a write waits for another connection's write lock (s).
+BUSY_TIMEOUT_S = 10.0
+#: Latest storable time stamp (s since the epoch): builtin_interfaces/Time.sec is an
+#: int32, so a later time could not be served in a MaterialRecord or LastObject message.
+MAX_STAMP_S = 2**31 - 1
+#: Largest lift count: MaterialRecord.lift_count is a uint32.
+MAX_LIFT_COUNT = 2**32 - 1
+
+#: Column names of each table, as the schema below creates them (checked on open).
+_COLUMNS = {
+    "materials": ("name", "density_kg_m3", "force_ratio", "friction", "lift_count",
+                  "last_update"),
+    "last_object": ("slot", "visual_id", "material", "force_ratio_thumb", "force_ratio_finger",
+                    "weight_n", "stamp"),
+}
 
 _SCHEMA = """
 CREATE TABLE materials (
@@ -58,6 +85,10 @@ class MemoryDatabaseError(UserError):
     """The database file cannot be used (corrupt, foreign, newer schema, unwritable)."""
 
 
+class MemoryBusyError(UserError):
+    """Another process holds the database's write lock for too long; nothing was written."""
+
+
 class RecordError(UserError, ValueError):
     """A record or an observation is invalid (NaN, non-positive value, empty name)."""
 
@@ -77,11 +108,22 @@ def blend(old: float, last: float, k: float) -> float:
 def _positive(name: str, value: Any, allow_zero: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise RecordError(f"{name} must be a number, got {value!r}")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:                     # an int beyond the float range
+        raise RecordError(f"{name} must be finite, got {value}") from None
     if not math.isfinite(value):
         raise RecordError(f"{name} must be finite, got {value}")
     if value < 0 or (value == 0 and not allow_zero):
         raise RecordError(f"{name} must be {'>= 0' if allow_zero else '> 0'}, got {value}")
+    return value
+
+
+def _stamp(name: str, value: Any) -> float:
+    value = _positive(name, value, allow_zero=True)
+    if value > MAX_STAMP_S:
+        raise RecordError(f"{name} must be at most {MAX_STAMP_S} s (year 2038, the int32 "
+                          f"seconds of builtin_interfaces/Time), got {value:g}")
     return value
 
 
@@ -110,17 +152,25 @@ class MaterialRecord:
     last_update: float = 0.0
 
     def validated(self, observation: bool = False) -> MaterialRecord:
-        """Return a checked copy, or raise :class:`RecordError` naming the bad field."""
-        count = self.lift_count
+        """Return a checked copy, or raise :class:`RecordError` naming the bad field.
+
+        An *observation* (one lift's values) carries no count and no time of its
+        own: ``lift_count`` and ``last_update`` are ignored (returned as 0), as
+        UpdateMaterial documents.
+        """
+        count, stamp = (0, 0.0) if observation else (self.lift_count, self.last_update)
         if isinstance(count, bool) or not isinstance(count, int) or count < 0:
             raise RecordError(f"lift_count must be a non-negative integer, got {count!r}")
+        if count > MAX_LIFT_COUNT:
+            raise RecordError(f"lift_count must be at most {MAX_LIFT_COUNT} (uint32), "
+                              f"got {count}")
         return MaterialRecord(
             material=_name("material", self.material),
             density_kg_m3=_positive("density_kg_m3", self.density_kg_m3, allow_zero=observation),
             force_ratio=_positive("force_ratio", self.force_ratio),
             friction=_positive("friction", self.friction),
             lift_count=count,
-            last_update=_positive("last_update", self.last_update, allow_zero=True),
+            last_update=_stamp("last_update", stamp),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -146,46 +196,123 @@ class LastObject:
             force_ratio_thumb=_positive("force_ratio_thumb", self.force_ratio_thumb),
             force_ratio_finger=_positive("force_ratio_finger", self.force_ratio_finger),
             weight_n=_positive("weight_n", self.weight_n),
-            stamp=_positive("stamp", self.stamp, allow_zero=True),
+            stamp=_stamp("stamp", self.stamp),
         )
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
 
+def _sql_error(exc: sqlite3.Error, path: Path) -> UserError:
+    """An SQLite error as the one-line error a caller reports."""
+    text = str(exc)
+    if isinstance(exc, sqlite3.OperationalError) and ("locked" in text or "busy" in text):
+        return MemoryBusyError(f"memory database {path} is locked by another process "
+                               f"(waited {BUSY_TIMEOUT_S:g} s); nothing was written")
+    if "full" in text:
+        return MemoryDatabaseError(f"memory database {path}: the disk is full; "
+                                   "nothing was written")
+    return MemoryDatabaseError(f"memory database {path}: {text}")
+
+
 @contextmanager
-def _transaction(db: sqlite3.Connection) -> Iterator[None]:
-    """One write transaction: taken at once (IMMEDIATE), committed or rolled back."""
-    db.execute("BEGIN IMMEDIATE")
+def _transaction(db: sqlite3.Connection, path: Path) -> Iterator[None]:
+    """One write transaction: taken at once (IMMEDIATE), committed or rolled back.
+
+    SQLite errors (a lock held elsewhere, a full disk) leave nothing written and
+    come out as :class:`UserError`.
+    """
+    try:
+        db.execute("BEGIN IMMEDIATE")
+    except sqlite3.Error as exc:
+        raise _sql_error(exc, path) from None
     try:
         yield
-    except BaseException:
-        db.execute("ROLLBACK")
+        db.execute("COMMIT")
+    except BaseException as exc:
+        if db.in_transaction:
+            db.execute("ROLLBACK")
+        if isinstance(exc, sqlite3.Error):
+            raise _sql_error(exc, path) from None
         raise
-    db.execute("COMMIT")
 
 
 class MemoryStore:
     """The memory database. One instance per process; not thread-safe."""
 
-    def __init__(self, path: str | Path, memory_weight: float = DEFAULT_MEMORY_WEIGHT) -> None:
+    def __init__(self, path: str | Path, memory_weight: float = DEFAULT_MEMORY_WEIGHT,
+                 exclusive: bool = False, readonly: bool = False) -> None:
+        """Open (or create) the memory at ``path``.
+
+        ``exclusive``: hold ``<path>.lock`` while open (the memory node: one server
+        per file). ``readonly``: never create or change the file (inspection tools).
+        """
         self.path = Path(path).expanduser()
         self.memory_weight = validate_memory_weight(memory_weight)
-        self._db = self._open()
+        self.readonly = bool(readonly)
+        self._db: sqlite3.Connection | None = None
+        self._lock = self._take_lock() if exclusive else None
+        try:
+            self._db = self._open()
+        except BaseException:
+            self._release_lock()
+            raise
 
     # -- opening -----------------------------------------------------------------
+    def _take_lock(self):
+        """The advisory lock that makes this store the file's only server."""
+        lock_path = self.path.with_name(self.path.name + ".lock")
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o600)
+        except OSError as exc:
+            raise MemoryDatabaseError(f"cannot create lock file {lock_path}: "
+                                      f"{exc.strerror}") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+            os.close(fd)
+            raise MemoryDatabaseError(
+                f"memory database {self.path} is already served by process {holder} "
+                "(one memory_node per file)") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        return fd
+
+    def _release_lock(self) -> None:
+        if self._lock is not None:
+            os.close(self._lock)   # closing the descriptor releases the flock
+            self._lock = None
+
     def _open(self) -> sqlite3.Connection:
         path = self.path
         if path.exists() and not path.is_file():
             raise MemoryDatabaseError(f"memory database {path} is not a regular file")
         fresh = not path.exists() or path.stat().st_size == 0
-        if fresh:
+        if self.readonly:
+            if not path.exists():
+                raise MemoryDatabaseError(f"no memory database at {path}")
+            if fresh:
+                raise MemoryDatabaseError(f"memory database {path} is empty (no schema yet)")
+        elif fresh:
             try:
                 path.parent.mkdir(parents=True, exist_ok=True)
+                os.close(os.open(path, os.O_WRONLY | os.O_CREAT, 0o600))
             except OSError as exc:
-                raise MemoryDatabaseError(f"cannot create {path.parent}: {exc.strerror}") from None
+                raise MemoryDatabaseError(f"cannot create {path}: {exc.strerror}") from None
+        else:
+            for what, where in (("file", path), ("directory", path.parent)):
+                if not os.access(where, os.W_OK):
+                    raise MemoryDatabaseError(
+                        f"memory database {what} {where} is not writable (the memory needs "
+                        "to write the file and its -wal/-shm files beside it)")
         try:
-            db = sqlite3.connect(path, isolation_level=None, timeout=10.0)
+            if self.readonly:
+                db = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True,
+                                     isolation_level=None, timeout=BUSY_TIMEOUT_S)
+            else:
+                db = sqlite3.connect(path, isolation_level=None, timeout=BUSY_TIMEOUT_S)
         except sqlite3.Error as exc:
             raise MemoryDatabaseError(f"cannot open memory database {path}: {exc}") from None
         try:
@@ -193,8 +320,9 @@ class MemoryStore:
                 self._create(db)
             else:
                 self._check(db)
-            db.execute("PRAGMA journal_mode=WAL")
-            db.execute("PRAGMA synchronous=FULL")
+            if not self.readonly:
+                db.execute("PRAGMA journal_mode=WAL")
+                db.execute("PRAGMA synchronous=FULL")
             db.execute("PRAGMA foreign_keys=ON")
         except MemoryDatabaseError:
             db.close()
@@ -206,9 +334,8 @@ class MemoryStore:
                 "refusing to overwrite it") from None
         return db
 
-    @staticmethod
-    def _create(db: sqlite3.Connection) -> None:
-        with _transaction(db):  # (executescript would commit on its own)
+    def _create(self, db: sqlite3.Connection) -> None:
+        with _transaction(db, self.path):  # (executescript would commit on its own)
             for statement in _SCHEMA.split(";"):
                 if statement.strip():
                     db.execute(statement)
@@ -231,16 +358,32 @@ class MemoryStore:
         result = db.execute("PRAGMA quick_check").fetchone()[0]
         if result != "ok":
             raise MemoryDatabaseError(f"memory database {self.path} failed its check: {result}")
+        for table, columns in _COLUMNS.items():
+            found = tuple(row[1] for row in db.execute(f"PRAGMA table_info({table})"))
+            if found != columns:
+                raise MemoryDatabaseError(
+                    f"memory database {self.path} has another table layout than schema "
+                    f"version {version} ({table}: {', '.join(found) or 'missing'}); "
+                    "refusing to use it")
 
     def close(self) -> None:
-        """Checkpoint the WAL and close the file."""
+        """Checkpoint the WAL, close the file, release the serving lock."""
         if self._db is not None:
-            try:
-                self._db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
-            except sqlite3.Error:
-                pass
+            if not self.readonly:
+                try:
+                    self._db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+                except sqlite3.Error:
+                    pass
             self._db.close()
             self._db = None
+        self._release_lock()
+
+    def _query(self, sql: str, args: tuple = ()) -> list[tuple]:
+        """Run a read; SQLite errors come out as one-line UserErrors."""
+        try:
+            return self._db.execute(sql, args).fetchall()
+        except sqlite3.Error as exc:
+            raise _sql_error(exc, self.path) from None
 
     def __enter__(self) -> MemoryStore:
         return self
@@ -251,17 +394,21 @@ class MemoryStore:
     # -- long-term memory --------------------------------------------------------
     def lookup(self, material: str) -> MaterialRecord | None:
         """The record of ``material``, or None if it has never been stored."""
-        row = self._db.execute(
+        rows = self._query(
             "SELECT name, density_kg_m3, force_ratio, friction, lift_count, last_update "
-            "FROM materials WHERE name = ?", (_name("material", material),)).fetchone()
-        return MaterialRecord(*row) if row else None
+            "FROM materials WHERE name = ?", (_name("material", material),))
+        return MaterialRecord(*rows[0]).validated() if rows else None
+
+    def count(self) -> int:
+        """How many materials the long-term memory holds."""
+        return int(self._query("SELECT COUNT(*) FROM materials")[0][0])
 
     def materials(self) -> list[MaterialRecord]:
         """All records, sorted by material name."""
-        rows = self._db.execute(
+        rows = self._query(
             "SELECT name, density_kg_m3, force_ratio, friction, lift_count, last_update "
-            "FROM materials ORDER BY name").fetchall()
-        return [MaterialRecord(*row) for row in rows]
+            "FROM materials ORDER BY name")
+        return [MaterialRecord(*row).validated() for row in rows]
 
     def update(self, observed: MaterialRecord, now: float | None = None) -> MaterialRecord:
         """Fold one lift's observation into the record of its material (§4.8).
@@ -271,9 +418,9 @@ class MemoryStore:
         record. The change is durable when this returns.
         """
         obs = observed.validated(observation=True)
-        stamp = time.time() if now is None else _positive("now", now, allow_zero=True)
+        stamp = _stamp("now", time.time() if now is None else now)
         k = self.memory_weight
-        with _transaction(self._db):
+        with _transaction(self._db, self.path):
             old = self.lookup(obs.material)
             if old is None:
                 if obs.density_kg_m3 == 0:
@@ -287,7 +434,7 @@ class MemoryStore:
                 new = MaterialRecord(obs.material, density,
                                      blend(old.force_ratio, obs.force_ratio, k),
                                      blend(old.friction, obs.friction, k),
-                                     old.lift_count + 1, stamp)
+                                     min(old.lift_count + 1, MAX_LIFT_COUNT), stamp)
             self._write(new)
         return new
 
@@ -304,18 +451,18 @@ class MemoryStore:
     # -- short-term memory -------------------------------------------------------
     def last_object(self) -> LastObject | None:
         """The last object stored, or None."""
-        row = self._db.execute(
+        rows = self._query(
             "SELECT visual_id, material, force_ratio_thumb, force_ratio_finger, weight_n, stamp "
-            "FROM last_object WHERE slot = 1").fetchone()
-        return LastObject(*row) if row else None
+            "FROM last_object WHERE slot = 1")
+        return LastObject(*rows[0]).validated() if rows else None
 
     def set_last_object(self, obj: LastObject, now: float | None = None) -> LastObject:
         """Replace the short-term memory; returns what was stored."""
         checked = obj.validated()
-        stamp = time.time() if now is None else now
+        stamp = _stamp("now", time.time() if now is None else now)
         stored = LastObject(checked.visual_id, checked.material, checked.force_ratio_thumb,
                             checked.force_ratio_finger, checked.weight_n, stamp)
-        with _transaction(self._db):
+        with _transaction(self._db, self.path):
             self._write_last(stored)
         return stored
 
@@ -352,13 +499,17 @@ class MemoryStore:
         """Replace the records of the materials in a JSON export; all or nothing."""
         path = Path(path)
         try:
-            doc = json.loads(path.read_text())
+            doc = json.loads(path.read_bytes().decode("utf-8"))
         except FileNotFoundError:
             raise UserError(f"no such file: {path}") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise UserError(f"cannot read {path}: {exc}") from None
+        except OSError as exc:
+            raise UserError(f"cannot read {path}: {exc.strerror}") from None
+        except UnicodeDecodeError as exc:
+            raise UserError(f"{path} is not UTF-8 text (byte {exc.start})") from None
         except json.JSONDecodeError as exc:
             raise UserError(f"{path} is not valid JSON (line {exc.lineno}: {exc.msg})") from None
+        except RecursionError:
+            raise UserError(f"{path} is nested too deeply to be a memory export") from None
         if not isinstance(doc, dict) or doc.get("format") != "dexgrip-memory":
             raise UserError(f"{path} is not a dexgrip memory export")
         if doc.get("schema_version") != SCHEMA_VERSION:
@@ -369,6 +520,8 @@ class MemoryStore:
             raise UserError(f"{path}: 'materials' must be a list")
         records = []
         for i, item in enumerate(items):
+            if not isinstance(item, dict):
+                raise UserError(f"{path}: materials[{i}] must be an object")
             try:
                 records.append(MaterialRecord(**item).validated())
             except TypeError:
@@ -377,11 +530,13 @@ class MemoryStore:
                 raise UserError(f"{path}: materials[{i}]: {exc}") from None
         last = None
         if doc.get("last_object") is not None:
+            if not isinstance(doc["last_object"], dict):
+                raise UserError(f"{path}: last_object must be an object or null")
             try:
                 last = LastObject(**doc["last_object"]).validated()
             except (TypeError, RecordError) as exc:
                 raise UserError(f"{path}: last_object: {exc}") from None
-        with _transaction(self._db):  # records and last object together, or nothing
+        with _transaction(self._db, self.path):  # records and last object together, or nothing
             for rec in records:
                 self._write(rec)
             if last is not None:
