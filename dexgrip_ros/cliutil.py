@@ -59,15 +59,78 @@ def emit(args: argparse.Namespace, result: dict[str, Any], summary: str) -> None
 
 
 def plot_path(args: argparse.Namespace) -> Path | None:
-    """The validated ``--plot`` path (parent directory created), or None."""
+    """The validated ``--plot`` path (parent directory created), or None.
+
+    Checked before the work starts, so a long experiment never ends in a
+    traceback because its figure cannot be written.
+    """
     path = getattr(args, "plot", None)
     if path is None:
         return None
     path = Path(path)
     if path.suffix.lower() != ".png":
         raise UserError(f"--plot expects a .png path, got '{path}'")
-    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"--plot {path}: cannot create {path.parent} ({exc.strerror})") from None
+    existed = path.exists()
+    try:                      # the one sure test: create (or open) the file now
+        with open(path, "ab"):
+            pass
+    except OSError as exc:
+        raise UserError(f"--plot {path}: cannot write there ({exc.strerror})") from None
+    if not existed:
+        path.unlink()
     return path
+
+
+def save_figure(fig, path: str | Path, dpi: int = 110) -> Path:
+    """Lay out, write as PNG and close a matplotlib figure; UserError if it can't be written."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    try:
+        fig.tight_layout()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=dpi)
+    except OSError as exc:
+        raise UserError(f"cannot write figure {path}: {exc.strerror or exc}") from None
+    finally:
+        plt.close(fig)
+    return path
+
+
+#: Largest seed the CLI accepts: the nodes' ``seed`` parameters are int32.
+SEED_MAX = 2**31 - 1
+
+
+def seed_arg(text: str) -> int:
+    """Argparse type of a ``--seed``: an integer in 0..SEED_MAX."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got '{text}'") from None
+    if not 0 <= value <= SEED_MAX:
+        raise argparse.ArgumentTypeError(f"expected an integer in 0..{SEED_MAX}, got '{text}'")
+    return value
+
+
+def bounded(kind: type, lo: float, hi: float, lo_open: bool = False):
+    """Argparse type: a ``kind`` (int or float) in [lo, hi] (or (lo, hi] with ``lo_open``)."""
+    low = f"({lo:g}" if lo_open else f"[{lo:g}"
+
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except (ValueError, OverflowError):
+            raise argparse.ArgumentTypeError(f"expected a number in {low}, {hi:g}], "
+                                             f"got '{text}'") from None
+        if not (value > lo if lo_open else value >= lo) or not value <= hi:  # NaN fails too
+            raise argparse.ArgumentTypeError(f"expected a number in {low}, {hi:g}], "
+                                             f"got '{text}'")
+        return value
+    return parse
 
 
 def progress(iterable: Iterable[T], total: int | None = None, desc: str = "") -> Iterator[T]:

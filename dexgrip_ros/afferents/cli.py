@@ -4,20 +4,10 @@ from __future__ import annotations
 
 import argparse
 
-from dexgrip_ros.cliutil import add_output_args, emit, plot_path
+from dexgrip_ros.cliutil import add_output_args, bounded, emit, plot_path, seed_arg
 from dexgrip_ros.errors import UserError
 
 _CLASSES = ("FA_I", "SA_I", "FA_II", "SA_II")
-
-
-def _seed(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got '{text}'") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got '{text}'")
-    return v
 
 
 def _int_list(text: str) -> list[int]:
@@ -31,24 +21,12 @@ def _int_list(text: str) -> list[int]:
     return vals
 
 
-def _positive(kind):
-    def parse(text: str):
-        try:
-            v = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number > 0, got '{text}'") from None
-        if not v > 0:
-            raise argparse.ArgumentTypeError(f"expected a number > 0, got '{text}'")
-        return v
-    return parse
-
-
 def register_experiments(subparsers) -> None:
     p = subparsers.add_parser(
         "afferent-signatures",
         help="afferent spike counts per event of the scripted lift with a slip (Table 2.1)")
     add_output_args(p)
-    p.add_argument("--seed", type=_seed, default=0, help="simulator and noise seed (default 0)")
+    p.add_argument("--seed", type=seed_arg, default=0, help="simulator and noise seed (default 0)")
     p.set_defaults(func=cmd_signatures)
     p = subparsers.add_parser(
         "liftoff", help="does FA-II signal lift-off? spikes after it and during loading, "
@@ -59,7 +37,7 @@ def register_experiments(subparsers) -> None:
     p.add_argument("--material", default="silk,plastic,sandpaper",
                    help="comma-separated material names from config/materials.yaml "
                         "(default silk,plastic,sandpaper)")
-    p.add_argument("--seed", type=_seed, default=0, help="simulator and noise seed (default 0)")
+    p.add_argument("--seed", type=seed_arg, default=0, help="simulator and noise seed (default 0)")
     p.set_defaults(func=cmd_liftoff)
 
 
@@ -69,11 +47,11 @@ def register_benches(subparsers) -> None:
     add_output_args(p, plot=False)
     p.add_argument("--units", type=_int_list, default=None,
                    help="comma-separated population sizes (default 1000,17000,100000)")
-    p.add_argument("--duration", type=_positive(float), default=0.5,
-                   help="simulated seconds per repeat (default 0.5)")
-    p.add_argument("--block", type=_positive(int), default=10,
+    p.add_argument("--duration", type=bounded(float, 0.0, 3600.0, lo_open=True), default=0.5,
+                   help="simulated seconds per repeat, up to 3600 (default 0.5)")
+    p.add_argument("--block", type=bounded(int, 1, 10_000), default=10,
                    help="samples per process() call, like a node message (default 10)")
-    p.add_argument("--repeats", type=_positive(int), default=5,
+    p.add_argument("--repeats", type=bounded(int, 1, 1000), default=5,
                    help="repeats, sizes timed in turn within each (median, default 5)")
     p.set_defaults(func=cmd_bench)
 

@@ -25,6 +25,7 @@ from dexgrip_ros.afferents.model import (
     AfferentParams,
     AfferentPopulation,
 )
+from dexgrip_ros.cliutil import save_figure
 
 EVENT_NAMES = ("contact", "loading", "liftoff", "hold", "slip", "table_contact", "release")
 #: Counting windows start this much before the detected event: the simulator
@@ -224,12 +225,7 @@ def plot_signatures(run: SignatureRun, path: str | Path, digit: str = "finger",
     axes[-1].set_xlim(t[0], t[-1])
     fig.suptitle(f"Simulated afferent responses during a grip-lift with a slip ({digit}, "
                  f"seed {run.seed})", y=0.995, fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def run_press_responses(mus=(0.2, 0.5, 1.0), seeds=(0, 1, 2), increments: int = 100,
@@ -358,8 +354,4 @@ def plot_liftoff_sweep(result: dict[str, Any], path: str | Path) -> Path:
     ax.set_title(f"FA-II at lift-off, scripted lift (seed {result['seed']}): "
                  f"{result['detected']} of {result['cases']} detected")
     ax.legend(fontsize=7, loc="upper left", ncols=3)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=120)

@@ -6,7 +6,7 @@ import argparse
 
 import numpy as np
 
-from dexgrip_ros.cliutil import add_output_args, emit, parse_float_list, plot_path
+from dexgrip_ros.cliutil import add_output_args, emit, parse_float_list, plot_path, seed_arg
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.sim.skin import SkinConfig
 
@@ -18,7 +18,7 @@ def _grid_args(p: argparse.ArgumentParser, default: SkinConfig) -> None:
                    help=f"taxel columns per pad (default {default.cols})")
     p.add_argument("--pitch-mm", type=float, default=default.pitch_m * 1e3,
                    help=f"taxel pitch in mm (default {default.pitch_m * 1e3:g})")
-    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
+    p.add_argument("--seed", type=seed_arg, default=0, help="seed of the sensor noise (default 0)")
 
 
 def _skin(args: argparse.Namespace) -> SkinConfig:

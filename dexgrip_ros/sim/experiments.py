@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from dexgrip_ros.cliutil import save_figure
 from dexgrip_ros.core.command import GripCommand
 from dexgrip_ros.core.constants import DIGITS, GRAVITY_MPS2
 from dexgrip_ros.core.materials import MU_MAX, Material
@@ -250,17 +251,6 @@ def _fig():
     return plt
 
 
-def _save(fig, path: str | Path) -> Path:
-    """Lay out, write as PNG and close a figure."""
-    import matplotlib.pyplot as plt
-
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
 def plot_press(results: dict[str, Any] | list[dict[str, Any]], path: str | Path) -> Path:
     """Central-line normal and shear profiles at the final increment, one line per mu."""
     plt = _fig()
@@ -278,7 +268,7 @@ def plot_press(results: dict[str, Any] | list[dict[str, Any]], path: str | Path)
     for a in ax:
         a.grid(alpha=0.3)
         a.legend()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_slip_ramp(results: dict[str, Any] | list[dict[str, Any]], path: str | Path) -> Path:
@@ -296,7 +286,7 @@ def plot_slip_ramp(results: dict[str, Any] | list[dict[str, Any]], path: str | P
            ylim=(0, 1.02), title="Incipient slip (MDR skin)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_same_ratio(result: dict[str, Any], path: str | Path) -> Path:
@@ -314,7 +304,7 @@ def plot_same_ratio(result: dict[str, Any], path: str | Path) -> Path:
     for a in ax:
         a.grid(alpha=0.3)
         a.legend()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_lift(rec, path: str | Path) -> Path:
@@ -341,4 +331,4 @@ def plot_lift(rec, path: str | Path) -> Path:
     for a in ax:
         a.grid(alpha=0.3)
     fig.suptitle("Scripted lift (events detected from the simulated state)")
-    return _save(fig, path)
+    return save_figure(fig, path)
