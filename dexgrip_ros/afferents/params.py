@@ -53,13 +53,22 @@ class AfferentParamError(UserError, ValueError):
     """An afferent model parameter is invalid."""
 
 
-def _finite_nonneg(name: str, value: Any) -> float:
+#: Upper bound of every gain, weight and threshold. The kernel computes in float32
+#: (largest value 3.4e38): gain x weight x intensity must stay far inside it, or a
+#: class silently stops firing. The largest default, FA-II's gain, is 2.6e7.
+PARAM_MAX = 1e10
+
+
+def _finite_nonneg(name: str, value: Any, hi: float = PARAM_MAX) -> float:
     try:
         v = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise AfferentParamError(f"{name}: expected a number, got {value!r}") from None
     if not math.isfinite(v) or v < 0:
         raise AfferentParamError(f"{name}: expected a finite number >= 0, got {value!r}")
+    if v > hi:
+        raise AfferentParamError(f"{name}: expected at most {hi:g} (the model computes in "
+                                 f"float32), got {v:g}")
     return v
 
 
