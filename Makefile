@@ -11,7 +11,7 @@ export MPLBACKEND := Agg
 # The skin's matrix products are tiny: a second BLAS thread only spins on the other core.
 export OPENBLAS_NUM_THREADS := 1
 
-.PHONY: setup demo test test-core test-nodes test-graph lint clean figures
+.PHONY: setup demo test test-core test-nodes test-graph fuzz lint clean figures
 
 setup:
 	@python3 tools/setup_env.py
@@ -30,6 +30,11 @@ test-nodes: setup
 
 test-graph: setup
 	@$(PY) -m pytest test/graph
+
+# The fuzz tier at full size: 10 000 hostile messages per topic and requests per
+# service for every node (make test runs a fast seeded subset of the same tests).
+fuzz: setup
+	@DEXGRIP_FUZZ_N=10000 $(PY) -m pytest test/fuzz
 
 lint: setup
 	@$(PY) -m ruff check dexgrip_ros test tools

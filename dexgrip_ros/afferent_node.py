@@ -137,7 +137,8 @@ class AfferentNode(Node):
             self.get_logger().info(
                 f"{digit}: {pop.n_units} afferent units on a {msg.rows}x{msg.cols} grid, "
                 f"dt {msg.sample_period_s * 1e3:g} ms")
-        elif abs(pop.dt - msg.sample_period_s) > 1e-12 or abs(pop.pitch_m - msg.pitch_m) > 1e-12:
+        elif not (abs(pop.dt - msg.sample_period_s) <= 1e-12
+                  and abs(pop.pitch_m - msg.pitch_m) <= 1e-12):   # NaN fails too
             raise UserError(f"sample period or pitch changed mid-stream "
                             f"({msg.sample_period_s:g} s, {msg.pitch_m:g} m)")
         return pop

@@ -53,6 +53,15 @@ UNIT_DTYPE = np.dtype([("cls", np.int8), ("x_m", np.float64), ("y_m", np.float64
 #: noise around zero (a 0.2 mN tactile sensor's; the simulator's own floor is
 #: 10 nN) and clipped to 0; anything more negative is rejected as bad input.
 NEG_TOL_N = 5e-3
+#: Bounds of a population's input grid and sampling, checked before anything is
+#: allocated (a stream's first message defines the population, so they are what a
+#: hostile first message could ask for). Grid: the simulator's pads have at most
+#: 29 x 29 taxels; 64 per side leaves room for real sensors. Pitch: 10 µm to 10 cm.
+#: dt: 10 µs (a 100 kHz sensor) to 10 ms; the FA-II band also bounds dt from above
+#: through its Nyquist check.
+MAX_GRID_SIDE = 64
+PITCH_RANGE_M = (1e-5, 0.1)
+DT_MIN_S, DT_MAX_S = 1e-5, 1e-2
 _REF_DT = 1e-3  # intensity noise is specified for 1 ms samples
 
 
@@ -130,13 +139,17 @@ class AfferentPopulation:
                  layout: AfferentLayout | None = None,
                  negative_tolerance_n: float = NEG_TOL_N) -> None:
         for name, v in (("rows", rows), ("cols", cols)):
-            if isinstance(v, bool) or int(v) != v or v < 1:
-                raise AfferentParamError(f"{name}: expected an integer >= 1, got {v!r}")
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) \
+                    or not 1 <= v <= MAX_GRID_SIDE:
+                raise AfferentParamError(f"{name}: expected an integer in 1..{MAX_GRID_SIDE}, "
+                                         f"got {v!r}")
         self.rows, self.cols = int(rows), int(cols)
-        if not (isinstance(pitch_m, (int, float)) and math.isfinite(pitch_m) and pitch_m > 0):
-            raise AfferentParamError(f"pitch_m: expected a finite number > 0, got {pitch_m!r}")
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
-            raise AfferentParamError(f"dt: expected a finite number > 0, got {dt!r}")
+        if not (isinstance(pitch_m, (int, float)) and PITCH_RANGE_M[0] <= pitch_m
+                <= PITCH_RANGE_M[1]):
+            raise AfferentParamError(f"pitch_m: expected {PITCH_RANGE_M[0]:g}..{PITCH_RANGE_M[1]:g}"
+                                     f" m, got {pitch_m!r}")
+        if not (isinstance(dt, (int, float)) and DT_MIN_S <= dt <= DT_MAX_S):
+            raise AfferentParamError(f"dt: expected {DT_MIN_S:g}..{DT_MAX_S:g} s, got {dt!r}")
         self.pitch_m, self.dt = float(pitch_m), float(dt)
         self.params = params if params is not None else AfferentParams()
         if not isinstance(self.params, AfferentParams):
