@@ -120,8 +120,8 @@ class AfferentNode(Node):
             self.get_logger().info(
                 f"{digit}: {pop.n_units} afferent units on a {taxels.rows}x{taxels.cols} grid, "
                 f"dt {taxels.sample_period_s * 1e3:g} ms")
-        elif (abs(pop.dt - taxels.sample_period_s) > 1e-12
-              or abs(pop.pitch_m - taxels.pitch_m) > 1e-12):
+        elif not (abs(pop.dt - taxels.sample_period_s) <= 1e-12
+                  and abs(pop.pitch_m - taxels.pitch_m) <= 1e-12):   # NaN fails too
             raise UserError(f"sample period or pitch changed mid-stream "
                             f"({taxels.sample_period_s:g} s, {taxels.pitch_m:g} m)")
         return pop
