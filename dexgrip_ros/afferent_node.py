@@ -72,6 +72,11 @@ class AfferentNode(Node):
                 lambda msg, d=digit, k=i: self._on_taxels(d, k, msg), topics.STREAM_QOS)
         self.create_subscription(Header, topics.SCENE_RESET, self._on_reset, topics.LATCHED_QOS)
         self.rejected = 0
+        #: Taxel messages that never arrived, per digit: a jump in the simulator's tick
+        #: counter (a reliable queue that overflowed under load drops the oldest
+        #: samples silently; here they are counted and reported).
+        self.lost: dict[str, int] = dict.fromkeys(topics.DIGITS, 0)
+        self._last_tick: dict[str, int] = {}
 
     def _warm_up(self) -> None:
         """Compile (or load from numba's cache) the model's kernels before subscribing.
@@ -139,11 +144,25 @@ class AfferentNode(Node):
             self.get_logger().warning(f"{digit}: taxel message dropped: {exc}",
                                       throttle_duration_sec=1.0)
             return
+        self._count_lost(digit, taxels.tick)
         self.publishers_[digit].publish(spikes_to_msg(digit, self._units[digit], block))
+
+    def _count_lost(self, digit: str, tick: int) -> None:
+        last = self._last_tick.get(digit)
+        self._last_tick[digit] = tick
+        if last is not None and tick > last + 1:
+            missing = tick - last - 1
+            self.lost[digit] += missing
+            self.get_logger().warning(
+                f"{digit}: {missing} taxel message(s) lost before tick {tick} "
+                f"({self.lost[digit]} since the scene reset; a queue overflowed?)",
+                throttle_duration_sec=1.0)
 
     def _on_reset(self, msg: Header) -> None:
         # Rebuilt from the next message, with the current parameters.
         self.populations.clear()
+        self._last_tick.clear()
+        self.lost = dict.fromkeys(topics.DIGITS, 0)
         self.get_logger().info(f"scene reset at t = {seconds(msg.stamp):.3f} s")
 
 

@@ -108,3 +108,21 @@ def test_parameters_validated(ros):
     assert not res.successful
     assert node.set_parameters([Parameter("SA_I.threshold", value=0.1)])[0].successful
     assert node.params.sa_i.threshold == 0.1
+
+
+def test_lost_messages_are_counted_from_tick_jumps_and_reset_with_the_scene(ros, graph):
+    node, peer, pub, got = graph
+    for k in (0, 1, 2, 5, 6, 9):
+        msg = taxel_msg(k, 0.0)
+        msg.tick = k
+        pub.publish(msg)
+    assert ros.spin_until(lambda: len(got) == 6)
+    assert node.lost == {"thumb": 4, "finger": 0}       # ticks 3, 4, 7, 8 never came
+    reset = peer.create_publisher(Header, topics.SCENE_RESET, topics.LATCHED_QOS)
+    reset.publish(Header())
+    assert ros.spin_until(lambda: node.lost["thumb"] == 0)
+    msg = taxel_msg(0, 0.0)
+    msg.tick = 40                                        # a new scene starts anywhere
+    pub.publish(msg)
+    assert ros.spin_until(lambda: len(got) == 7)
+    assert node.lost["thumb"] == 0
