@@ -37,6 +37,7 @@ from dexgrip_ros.afferents.params import (
     AfferentParams,
     ClassParams,
 )
+from dexgrip_ros.core.sensing import MAX_GRID
 from dexgrip_ros.errors import UserError
 
 __all__ = [
@@ -55,11 +56,11 @@ UNIT_DTYPE = np.dtype([("cls", np.int8), ("x_m", np.float64), ("y_m", np.float64
 NEG_TOL_N = 5e-3
 #: Bounds of a population's input grid and sampling, checked before anything is
 #: allocated (a stream's first message defines the population, so they are what a
-#: hostile first message could ask for). Grid: the simulator's pads have at most
-#: 29 x 29 taxels; 64 per side leaves room for real sensors. Pitch: 10 µm to 10 cm.
-#: dt: 10 µs (a 100 kHz sensor) to 10 ms; the FA-II band also bounds dt from above
-#: through its Nyquist check.
-MAX_GRID_SIDE = 64
+#: hostile first message could ask for). Grid: the shared sensing bound
+#: (core.sensing.MAX_GRID per side). Pitch: 10 µm to 10 cm. dt: 10 µs (a 100 kHz
+#: sensor) to 10 ms; the FA-II band also bounds dt from above through its Nyquist
+#: check.
+MAX_GRID_SIDE = MAX_GRID
 PITCH_RANGE_M = (1e-5, 0.1)
 DT_MIN_S, DT_MAX_S = 1e-5, 1e-2
 _REF_DT = 1e-3  # intensity noise is specified for 1 ms samples

@@ -9,7 +9,7 @@ from typing import Any
 
 from dexgrip_ros.core.constants import GRAVITY_MPS2
 from dexgrip_ros.core.materials import Material
-from dexgrip_ros.errors import SpecError, finite_number
+from dexgrip_ros.errors import SpecError, finite_number, label
 
 ALPHA_MAX_DEG = 30.0
 MAX_SIZE_M = 0.3
@@ -123,6 +123,9 @@ class ObjectSpec:
         if not MIN_MASS_KG <= self.mass <= MAX_MASS_KG:
             raise SpecError(f"object spec: resulting mass {self.mass:g} kg outside "
                             f"[{MIN_MASS_KG:g}, {MAX_MASS_KG:g}] kg")
+        if self.visual_id != "":
+            label(self.visual_id, "object spec: visual_id", SpecError)
+        label(self.name, "object spec: name", SpecError)
         com = _vec3(self.com_offset_m, "com_offset_m")
         if any(abs(c) > s / 2 for c, s in zip(com, size, strict=True)):
             raise SpecError(f"object spec: com_offset_m {com} lies outside the object")

@@ -37,7 +37,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from dexgrip_ros.errors import UserError
+from dexgrip_ros.errors import UserError, label
 
 SCHEMA_VERSION = 1
 # PRAGMA application_id marking a dexgrip memory file: "DXGM" as a big-endian int32.
@@ -128,11 +128,7 @@ def _stamp(name: str, value: Any) -> float:
 
 
 def _name(field_name: str, value: Any) -> str:
-    if not isinstance(value, str) or not value.strip():
-        raise RecordError(f"{field_name} must be a non-empty string")
-    if value != value.strip() or any(ord(c) < 32 for c in value):
-        raise RecordError(f"{field_name} must not have surrounding spaces or control characters")
-    return value
+    return label(value, field_name, RecordError)
 
 
 @dataclass(frozen=True)

@@ -84,3 +84,10 @@ def test_grid_too_large_for_pad():
 def test_bad_commands_rejected(kw, match):
     with pytest.raises(UserError, match=match):
         GripCommand(**kw).validate()
+
+
+@pytest.mark.parametrize("visual_id", ["a\nb", "\x1b[31mred", " cup", "cup ", "x" * 129])
+def test_visual_ids_are_labels_a_person_can_read(visual_id):
+    """issue 12: control characters in visual_id were accepted (and logged raw)."""
+    with pytest.raises(SpecError, match="visual_id"):
+        ObjectSpec.from_dict({"material": "wood", "visual_id": visual_id}, load_materials())
