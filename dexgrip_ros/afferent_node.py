@@ -33,9 +33,18 @@ from dexgrip_ros.afferents.model import AfferentPopulation
 from dexgrip_ros.afferents.params import CLASS_NAMES, AfferentParams
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.msgutil import from_field, seconds, to_field
-from dexgrip_ros.nodeutil import ParameterValidator, float_param, int_param, run_node
+from dexgrip_ros.nodeutil import (
+    EndpointReporter,
+    ParameterValidator,
+    float_param,
+    int_param,
+    run_node,
+)
 
 _CLASS_FIELDS = ("gain", "threshold", "refractory_s")
+# The populations keep their state (filters, integrators) within a scene; a new
+# parameter set would tear it mid-stream, so changes apply when the scene resets.
+NEXT_RESET = "applies from the next sim/scene_reset (populations are rebuilt then)"
 
 
 def taxel_arrays(msg: TaxelArray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -57,19 +66,23 @@ def taxel_arrays(msg: TaxelArray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 class AfferentNode(Node):
     """Encodes each digit's taxel stream as afferent spike trains."""
 
+    NAME = "afferent_node"
+
     def __init__(self, **kwargs) -> None:
-        super().__init__("afferent_node", **kwargs)
+        # kwargs go to rclpy's Node (context, parameter_overrides, namespace, ...).
+        super().__init__(self.NAME, **kwargs)
         defaults = AfferentParams()
-        self.declare_parameter("seed", 0, int_param("noise seed", 0, 2**31 - 1))
+        self.declare_parameter("seed", 0, int_param(
+            f"noise seed (digit i draws from seed*2+i); {NEXT_RESET}", 0, 2**31 - 1))
         for code, name in CLASS_NAMES.items():
             cp = defaults.by_code(code)
             self.declare_parameter(f"{name}.gain", cp.gain, float_param(
-                f"{name} gain", unit="imp/s per intensity unit"))
+                f"{name} gain; {NEXT_RESET}", unit="imp/s per intensity unit"))
             self.declare_parameter(f"{name}.threshold", cp.threshold,
-                                   float_param(f"{name} intensity threshold"))
+                                   float_param(f"{name} intensity threshold; {NEXT_RESET}"))
             self.declare_parameter(f"{name}.refractory_s", cp.refractory_s, float_param(
-                f"{name} absolute refractory period (0 = off, as the original model)",
-                0.0, 0.1, unit="s"))
+                f"{name} absolute refractory period (0 = off, as the original model); "
+                f"{NEXT_RESET}", 0.0, 0.1, unit="s"))
         checks = {f"{n}.{f}": self._check_class_value(n, f)
                   for n in CLASS_NAMES.values() for f in _CLASS_FIELDS}
         ParameterValidator(self, checks)
@@ -87,6 +100,7 @@ class AfferentNode(Node):
                 lambda msg, d=digit, k=i: self._on_taxels(d, k, msg), topics.STREAM_QOS)
         self.create_subscription(Header, topics.SCENE_RESET, self._on_reset, topics.LATCHED_QOS)
         self.rejected = 0
+        EndpointReporter(self)
 
     def _warm_up(self) -> None:
         """Compile (or load from numba's cache) the model's kernels before subscribing.

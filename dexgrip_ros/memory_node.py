@@ -35,7 +35,13 @@ from dexgrip_ros.memory import (
     validate_memory_weight,
 )
 from dexgrip_ros.msgutil import seconds, to_time
-from dexgrip_ros.nodeutil import ParameterValidator, float_param, plain_param, run_node
+from dexgrip_ros.nodeutil import (
+    EndpointReporter,
+    ParameterValidator,
+    float_param,
+    plain_param,
+    run_node,
+)
 from dexgrip_ros.paths import default_memory_database
 
 
@@ -64,13 +70,17 @@ def last_to_msg(obj: LastObject) -> LastObjectMsg:
 class MemoryNode(Node):
     """Serves lookups and updates of the memory database."""
 
+    NAME = "memory_node"
+
     def __init__(self, **kwargs) -> None:
         # kwargs go to rclpy's Node (context, parameter_overrides, namespace, ...).
-        super().__init__("memory_node", **kwargs)
-        self.declare_parameter("database", str(default_memory_database()),
-                               plain_param("SQLite file of the memory", read_only=True))
+        super().__init__(self.NAME, **kwargs)
+        self.declare_parameter("database", str(default_memory_database()), plain_param(
+            "SQLite file of the memory; applies at start only (the file stays open)",
+            read_only=True))
         self.declare_parameter("memory_weight", DEFAULT_MEMORY_WEIGHT, float_param(
-            "k of friction_new = k*old + (1-k)*last (thesis 4.8), 0.9 < k < 1", 0.9, 1.0))
+            "k of friction_new = k*old + (1-k)*last (thesis 4.8), 0.9 < k < 1; applies to "
+            "the next update", 0.9, 1.0))
         ParameterValidator(self, {
             "database": lambda v: None if str(v).strip() else "must be a file path",
             "memory_weight": self._check_weight,
@@ -82,6 +92,7 @@ class MemoryNode(Node):
         self.create_service(UpdateMaterial, "memory/update_material", self._update)
         self.create_service(GetLastObject, "memory/get_last_object", self._get_last)
         self.create_service(SetLastObject, "memory/set_last_object", self._set_last)
+        EndpointReporter(self)
         self.get_logger().info(
             f"memory at {self.store.path} ({len(self.store.materials())} materials, "
             f"k={self.store.memory_weight})")

@@ -6,10 +6,12 @@ boilerplate in one place so each node's ``main()`` is a single call.
 
 from __future__ import annotations
 
+import gc
 import re
 import sys
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import rclpy
@@ -19,11 +21,13 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.context import Context
 from rclpy.exceptions import NameValidationException, ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from dexgrip_ros import topics
 from dexgrip_ros.errors import UserError
 
 # rcl appends C source locations (", at /project/src/...") to its messages.
@@ -67,12 +71,27 @@ def check_params_files(argv: Sequence[str]) -> str | None:
     return None
 
 
-#: Longest a spinning node waits in rcl_wait before Python gets to run (s).
+#: Longest a spinning executor waits before Python gets to run (s).
 SPIN_WAKE_S = 0.1
 
 
-def spin_interruptibly(node: Node, wake_s: float = SPIN_WAKE_S) -> None:
-    """``rclpy.spin(node)``, but back in Python at least every ``wake_s`` seconds.
+def make_executor(context: Context | None = None) -> Executor:
+    """The executor every dexgrip process spins: rclpy's EventsExecutor.
+
+    Why: the default SingleThreadedExecutor rebuilds its wait set in Python on
+    every wake-up; py-spy put 20-66 % of the graph's samples there. The events
+    executor (``rclpy.experimental``, callbacks queued by rcl in C++) runs our
+    nodes' subscriptions, services, timers and event handlers (QoS "matched"
+    events are Waitables) at 2-3x less overhead; see docs/BENCHMARKS.md, "Node graph".
+    It refuses guard conditions, which no dexgrip node uses.
+    """
+    from rclpy.experimental import EventsExecutor
+
+    return EventsExecutor(context=context)
+
+
+def spin_interruptibly(executor: Executor, wake_s: float = SPIN_WAKE_S) -> None:
+    """Spin ``executor`` until its context shuts down, back in Python every ``wake_s`` s.
 
     Why: a SIGINT is acted on by Python's handler, which only runs when the main
     thread executes Python code; rclpy wakes its wait set for it, but in the test
@@ -82,25 +101,40 @@ def spin_interruptibly(node: Node, wake_s: float = SPIN_WAKE_S) -> None:
     """
     if not (isinstance(wake_s, (int, float)) and 0.0 < wake_s <= 1.0):
         raise ValueError(f"spin_interruptibly: wake_s must be in (0, 1] s, got {wake_s!r}")
-    executor = rclpy.get_global_executor()
-    executor.add_node(node)
-    try:
-        while executor.context.ok():
-            executor.spin_once(timeout_sec=wake_s)
-    finally:
-        executor.remove_node(node)
+    while executor.context.ok():
+        executor.spin_once(timeout_sec=wake_s)
 
 
-def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
-    """Initialise rclpy, spin the node made by ``factory``, shut down cleanly.
+def freeze_startup_objects() -> None:
+    """Move every object alive after start-up out of the garbage collector's sight.
 
-    A node that cannot start (bad parameters, an unusable file) raises
-    :class:`UserError` from its constructor: that becomes one line on stderr
-    and exit code 1, never a traceback. Bad ROS arguments (for example a
-    malformed ``--params-file``) give exit code 2.
+    Why: importing rclpy, PyBullet, numba and matplotlib leaves some 10^5-10^6
+    long-lived objects; each full (generation-2) collection walks all of them, and
+    in one process one such collection took 78-133 ms in the middle of a lift. They
+    live as long as the process, so collecting them is wasted work (``gc.freeze``).
     """
-    from rclpy._rclpy_pybind11 import RCLError  # the C extension's error type
+    gc.collect()
+    gc.freeze()
 
+
+NodeFactory = Callable[[], Node]
+
+
+def run_nodes(factories: Sequence[NodeFactory], args: Sequence[str] | None = None,
+              executor_factory: Callable[[], Executor] = make_executor) -> int:
+    """The Jazzy ``main()`` idiom for one or several nodes sharing one executor.
+
+    ``rclpy.init``; make each node (in order; each factory is called with no
+    arguments, so a node class will do); add them all to one executor; spin until
+    SIGINT, SIGTERM or an external shutdown; destroy the nodes (in reverse order);
+    ``rclpy.try_shutdown``. A node that cannot start (bad parameters, an unusable
+    file) raises :class:`UserError` from its constructor: that becomes one line on
+    stderr and exit code 1, never a traceback. Bad ROS arguments (for example a
+    malformed ``--params-file``) give exit code 2.
+
+    rcl's errors reach Python as ``RuntimeError`` subclasses (rclpy documents its
+    calls as raising ``RuntimeError``; the concrete ``RCLError`` type is private).
+    """
     argv = list(sys.argv if args is None else args)
     problem = check_params_files(argv)
     if problem:
@@ -108,27 +142,42 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         return 2
     try:
         rclpy.init(args=argv)
-    except (RCLError, ValueError) as exc:
+    except (RuntimeError, ValueError) as exc:
         print(f"error: {rcl_error_line(exc)}", file=sys.stderr)
         return 2
-    node = None
+    nodes: list[Node] = []
+    executor = None
     code = 0
     try:
-        node = factory()
-        spin_interruptibly(node)
+        executor = executor_factory()
+        for factory in factories:
+            node = factory()
+            nodes.append(node)
+            executor.add_node(node)
+        freeze_startup_objects()
+        spin_interruptibly(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (UserError, RCLError, ParameterException, NameValidationException) as exc:
-        if isinstance(exc, RCLError) and not rclpy.ok():
+    except (UserError, RuntimeError, ParameterException, NameValidationException) as exc:
+        if isinstance(exc, RuntimeError) and not rclpy.ok():
             pass  # a callback raced the shutdown (SIGINT/SIGTERM): a clean stop
         else:
             print(f"error: {rcl_error_line(exc)}", file=sys.stderr)
             code = 1
     finally:
-        if node is not None:
+        for node in reversed(nodes):
+            if executor is not None:
+                executor.remove_node(node)
             node.destroy_node()
+        if executor is not None:
+            executor.shutdown()
         rclpy.try_shutdown()
     return code
+
+
+def run_node(factory: NodeFactory, args: Sequence[str] | None = None) -> int:
+    """:func:`run_nodes` for one node: the body of every node module's ``main()``."""
+    return run_nodes([factory], args)
 
 
 def float_param(description: str, lo: float | None = None, hi: float | None = None,
@@ -219,3 +268,133 @@ class Spinner:
                 return future.result()
             client.remove_pending_request(future)
         raise UserError(f"service {client.srv_name} did not answer within {timeout:g} s")
+
+
+# -- readiness: which endpoints have matched -------------------------------------------
+
+@dataclass(frozen=True)
+class Endpoint:
+    """One publisher or subscription of a node, and what it has matched.
+
+    ``peers`` are the fully qualified names of the nodes owning the QoS-compatible
+    opposite endpoints the node's graph shows on the topic (one entry per endpoint);
+    ``matched`` is how many of those the DDS endpoint itself has matched.
+    """
+
+    node: str
+    kind: str        # "publisher" or "subscription"
+    topic: str       # fully qualified
+    matched: int
+    peers: tuple[str, ...]
+
+    @property
+    def all_matched(self) -> bool:
+        """True when every peer the graph shows is matched (counts: DDS gives no names)."""
+        return self.matched >= len(self.peers)
+
+
+def node_fqn(name: str, namespace: str) -> str:
+    """``/ns/name`` from a node's name and namespace."""
+    return namespace.rstrip("/") + "/" + name
+
+
+_UNREPORTED = ("/parameter_events", "/rosout")
+
+
+def endpoint_status(node: Node) -> list[Endpoint]:
+    """Every publisher and subscription of ``node`` with its matched count and peers.
+
+    Why both sides: a sample published by a volatile writer reaches only readers
+    the *writer* has matched, and a reader drops samples of writers it has not
+    matched yet; a stream is ready only when both ends have matched each other.
+    """
+    me = node_fqn(node.get_name(), node.get_namespace())
+    skip = set(_UNREPORTED) | {node.resolve_topic_name(t) for t in
+                               (topics.GRAPH_PROBE, topics.GRAPH_ENDPOINTS)}
+    out = []
+
+    def peers(infos, compatible) -> tuple[str, ...]:
+        return tuple(sorted(node_fqn(i.node_name, i.node_namespace) for i in infos
+                            if compatible(i.qos_profile)))
+
+    for pub in node.publishers:
+        if pub.topic_name in skip:
+            continue
+        infos = node.get_subscriptions_info_by_topic(pub.topic_name)
+        out.append(Endpoint(me, "publisher", pub.topic_name, pub.get_subscription_count(),
+                            peers(infos, lambda q, p=pub: qos_matches(p.qos_profile, q))))
+    for sub in node.subscriptions:
+        if sub.topic_name in skip:
+            continue
+        infos = node.get_publishers_info_by_topic(sub.topic_name)
+        out.append(Endpoint(me, "subscription", sub.topic_name, sub.get_publisher_count(),
+                            peers(infos, lambda q, s=sub: qos_matches(q, s.qos_profile))))
+    return out
+
+
+def qos_matches(writer, reader) -> bool:
+    """Whether DDS would match a writer and a reader of these QoS profiles.
+
+    Only reliability and durability, the policies dexgrip sets (rclpy's
+    ``qos_check_compatible`` misreads the graph's "infinite" deadlines against a
+    local profile's "default" ones and calls every pair incompatible).
+    """
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    if (writer.reliability == ReliabilityPolicy.BEST_EFFORT
+            and reader.reliability == ReliabilityPolicy.RELIABLE):
+        return False
+    return not (writer.durability == DurabilityPolicy.VOLATILE
+                and reader.durability == DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def endpoints_to_msg(endpoints: Sequence[Endpoint], probe_id: str):
+    """Endpoints → ``diagnostic_msgs/DiagnosticArray`` (one status per endpoint).
+
+    status.name = topic, .message = kind, .hardware_id = owning node, values
+    ``matched`` (int) and ``peers`` (comma-separated node names), ``probe`` (the
+    probe's ``frame_id`` this answers).
+    """
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    msg = DiagnosticArray()
+    msg.header.frame_id = probe_id
+    for e in endpoints:
+        msg.status.append(DiagnosticStatus(
+            level=DiagnosticStatus.OK, name=e.topic, message=e.kind, hardware_id=e.node,
+            values=[KeyValue(key="matched", value=str(e.matched)),
+                    KeyValue(key="peers", value=",".join(e.peers))]))
+    return msg
+
+
+def endpoints_from_msg(msg) -> list[Endpoint]:
+    """The inverse of :func:`endpoints_to_msg`."""
+    out = []
+    for s in msg.status:
+        values = {kv.key: kv.value for kv in s.values}
+        peers = tuple(p for p in values.get("peers", "").split(",") if p)
+        out.append(Endpoint(s.hardware_id, s.message, s.name, int(values.get("matched", "0")),
+                            peers))
+    return out
+
+
+class EndpointReporter:
+    """Answers readiness probes (``graph/probe``) with :func:`endpoint_status`.
+
+    Every dexgrip node has one, so a client (the lockstep client, a launcher) can
+    check that named peers have matched each other *both ways* before it relies on
+    a volatile stream, which a count of subscribers cannot tell (a recorder or a
+    ``ros2 topic echo`` counts too). Costs nothing between probes.
+    """
+
+    def __init__(self, node: Node) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from std_msgs.msg import Header
+
+        self.node = node
+        self._pub = node.create_publisher(DiagnosticArray, topics.GRAPH_ENDPOINTS,
+                                          topics.PROBE_QOS)
+        node.create_subscription(Header, topics.GRAPH_PROBE, self._on_probe, topics.PROBE_QOS)
+
+    def _on_probe(self, msg) -> None:
+        self._pub.publish(endpoints_to_msg(endpoint_status(self.node), msg.frame_id))

@@ -34,6 +34,9 @@ from dexgrip_interfaces.msg import GripCommand as GripCommandMsg
 from dexgrip_interfaces.msg import ObjectPercept, TaxelArray
 from dexgrip_interfaces.srv import ResetScene
 from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock as RosClock
+from rclpy.clock_type import ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
@@ -46,6 +49,7 @@ from dexgrip_ros.core.objects import DEFAULT_MASS_KG, DEFAULT_SIZE_M, ObjectSpec
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.msgutil import to_field, to_time
 from dexgrip_ros.nodeutil import (
+    EndpointReporter,
     float_param,
     int_param,
     plain_param,
@@ -53,6 +57,8 @@ from dexgrip_ros.nodeutil import (
 )
 from dexgrip_ros.sim.skin import SkinConfig
 from dexgrip_ros.sim.world import GripperWorld, StepResult
+
+AT_START = "applies at start only; change the scene with sim/reset_scene"
 
 
 def command_from_msg(msg: GripCommandMsg) -> GripCommand:
@@ -91,8 +97,11 @@ def spec_from_msg(msg, materials: dict[str, Material]) -> ObjectSpec:
 class SimNode(Node):
     """Steps the world, publishes what the fingertips feel, applies grip commands."""
 
+    NAME = "sim_node"
+
     def __init__(self, **kwargs) -> None:
-        super().__init__("sim_node", **kwargs)
+        # kwargs go to rclpy's Node (context, parameter_overrides, namespace, ...).
+        super().__init__(self.NAME, **kwargs)
         d = SkinConfig()
         p = self.declare_parameter
         p("step_hz", 1000.0, float_param("physics step rate", 500.0, 10000.0, True, "Hz"))
@@ -100,8 +109,9 @@ class SimNode(Node):
                                             1, 1000, read_only=True))
         p("lockstep", False, plain_param("advance a tick only when the controller answered",
                                         read_only=True))
-        p("real_time_factor", 1.0, float_param("free-running speed, 0 = as fast as possible",
-                                               0.0, 1000.0))
+        p("real_time_factor", 1.0, float_param(
+            "free-running speed, 0 = as fast as possible (refused in lockstep mode, where "
+            "the controller sets the pace)", 0.0, 1000.0))
         p("lockstep_warn_s", 2.0, float_param("warn when lockstep waits longer than this",
                                               0.1, 3600.0, unit="s"))
         p("rows", d.rows, int_param("taxel rows per pad", 1, 29, read_only=True))
@@ -110,21 +120,28 @@ class SimNode(Node):
         p("pad_radius_m", d.radius_m, float_param("fingertip pad radius", 1e-3, 0.1, True, "m"))
         p("youngs_modulus_pa", d.E, float_param("pad Young's modulus", 1e3, 1e9, True, "Pa"))
         p("poisson_ratio", d.nu, float_param("pad Poisson ratio", 0.0, 0.5, True))
-        p("seed", 0, int_param("seed of the sensor and vision noise", 0, 2**31 - 1))
+        p("seed", 0, int_param(f"seed of the sensor and vision noise; {AT_START}", 0,
+                               2**31 - 1, read_only=True))
         p("gui", False, plain_param("open the PyBullet GUI", read_only=True))
         p("materials_file", "", plain_param("material catalogue YAML ('' = the package's)",
                                            read_only=True))
-        p("object.material", "plastic", plain_param("material of the object spawned at start"))
-        p("object.mass_kg", DEFAULT_MASS_KG, float_param("mass of the object spawned at start",
-                                                         0.0, 10.0, unit="kg"))
-        p("object.size_m", list(DEFAULT_SIZE_M), plain_param("box size x, y (grip), z [m]"))
-        p("object.surface_angle_deg", 0.0, float_param("taper of the grip faces", -30.0, 30.0,
-                                                       unit="deg"))
-        p("object.visual_id", "", plain_param("appearance class reported by vision"))
-        p("percept.size_noise_m", 0.0, float_param("std of vision's size error", 0.0, 0.05,
-                                                   unit="m"))
+        p("object.material", "plastic", plain_param(f"material of the first object; {AT_START}",
+                                                    read_only=True))
+        p("object.mass_kg", DEFAULT_MASS_KG, float_param(
+            f"mass of the first object (0 = from the density); {AT_START}", 0.0, 10.0,
+            read_only=True, unit="kg"))
+        p("object.size_m", list(DEFAULT_SIZE_M), plain_param(
+            f"first object's box size x, y (grip), z [m]; {AT_START}", read_only=True))
+        p("object.surface_angle_deg", 0.0, float_param(
+            f"taper of the first object's grip faces; {AT_START}", -30.0, 30.0, read_only=True,
+            unit="deg"))
+        p("object.visual_id", "", plain_param(
+            f"first object's appearance class reported by vision; {AT_START}", read_only=True))
+        p("percept.size_noise_m", 0.0, float_param(
+            "std of vision's size error; applies from the next scene reset", 0.0, 0.05, unit="m"))
         p("percept.recognize_material", True, plain_param(
-            "vision names the material (false: it reports 'unknown')"))
+            "vision names the material (false: it reports 'unknown'); applies from the next "
+            "scene reset"))
         gp = self.get_parameter
         try:
             skin = SkinConfig(rows=gp("rows").value, cols=gp("cols").value,
@@ -164,12 +181,17 @@ class SimNode(Node):
         self.create_service(ResetScene, topics.RESET_SCENE_SRV, self._on_reset_scene)
 
         self._reset(self._start_spec())
+        # The node's own timers run on the steady clock: with use_sim_time the node
+        # clock follows /clock, which this node itself publishes only when it ticks.
+        self._steady = RosClock(clock_type=ClockType.STEADY_TIME)
         if self.lockstep:
-            self.timer = self.create_timer(0.5, self._lockstep_watchdog)
+            self.timer = self.create_timer(0.5, self._lockstep_watchdog, clock=self._steady)
         else:
             self.timer = None
             self._schedule_free_running()
             self.add_post_set_parameters_callback(self._on_params_set)
+        self.add_on_set_parameters_callback(self._refuse_in_lockstep)
+        EndpointReporter(self)
         self.get_logger().info(
             f"{'lockstep' if self.lockstep else 'free-running'} at {1 / self.dt:g} Hz, "
             f"{self.n} steps per tick, pads {skin.rows}x{skin.cols} at {skin.pitch_m * 1e3:g} mm")
@@ -257,6 +279,13 @@ class SimNode(Node):
                 f"lockstep: waiting {waited:.1f} s for a GripCommand with tick {self.tick}",
                 throttle_duration_sec=5.0)
 
+    def _refuse_in_lockstep(self, params) -> SetParametersResult:
+        if self.lockstep and any(p.name == "real_time_factor" for p in params):
+            return SetParametersResult(
+                successful=False, reason="real_time_factor applies to free-running mode only; "
+                "in lockstep the controller's commands set the pace")
+        return SetParametersResult(successful=True)
+
     def _on_params_set(self, params) -> None:
         if any(p.name == "real_time_factor" for p in params):
             self._schedule_free_running()
@@ -266,7 +295,7 @@ class SimNode(Node):
         period = self.n * self.dt / rtf if rtf > 0 else 0.0
         if self.timer is not None:
             self.destroy_timer(self.timer)
-        self.timer = self.create_timer(max(period, 1e-4), self.run_tick)
+        self.timer = self.create_timer(max(period, 1e-4), self.run_tick, clock=self._steady)
 
     def run_tick(self) -> None:
         """Run ``samples_per_tick`` physics steps with the current command and publish."""

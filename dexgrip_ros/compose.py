@@ -1,0 +1,224 @@
+"""The node graph as one process (one executor, several nodes) or as processes, same code.
+
+Every dexgrip node class takes rclpy's Node keyword arguments (``context``,
+``parameter_overrides``, ...) and spins on whatever executor it is added to, so
+a graph is a list of :class:`NodeSpec` run either way:
+
+* composed: :func:`compose` builds the nodes in one context and adds them to one
+  :func:`~dexgrip_ros.nodeutil.make_executor` (rclpy's EventsExecutor), which the
+  caller spins (a lockstep client, a controller); :func:`run_composed` is the
+  Jazzy ``main()`` for such a process (``python -m dexgrip_ros.compose``).
+  Messages still go through DDS (rclpy has no intra-process path), but one
+  executor and no process switches make a lockstep tick 2-3x cheaper.
+* processes: :class:`NodeProcesses` starts ``python -m <node module>`` for each
+  spec with a params file of its parameters (the way a launcher would).
+
+``python -m dexgrip_ros.compose [--nodes sim_node,afferent_node,memory_node]
+[--ros-args --params-file graph.yaml]`` runs the graph composed; per-node
+parameters go in the params file under each node's name (``-p`` would set
+every node's parameter of that name).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+from dexgrip_ros.errors import UserError
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """A node class of the package and the parameters it starts with."""
+
+    cls: type
+    parameters: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def name(self) -> str:
+        """The node's name (``NAME`` of its class)."""
+        return self.cls.NAME
+
+    @property
+    def module(self) -> str:
+        """The module whose ``main()`` runs the node as a process."""
+        return self.cls.__module__
+
+    def factory(self, **kwargs):
+        """A no-argument callable making the node (``kwargs`` go to rclpy's Node)."""
+        from rclpy.parameter import Parameter
+
+        overrides = [Parameter(k, value=v) for k, v in self.parameters.items()]
+        return partial(self.cls, parameter_overrides=overrides, **kwargs)
+
+
+def node_classes() -> dict[str, type]:
+    """Every node of the package, by node name."""
+    from dexgrip_ros.afferent_node import AfferentNode
+    from dexgrip_ros.memory_node import MemoryNode
+    from dexgrip_ros.sim_node import SimNode
+
+    return {c.NAME: c for c in (SimNode, AfferentNode, MemoryNode)}
+
+
+def lockstep_graph(samples_per_tick: int = 10, database: str | os.PathLike | None = None,
+                   seed: int = 0) -> list[NodeSpec]:
+    """The demo's graph: lockstep sim_node, afferent_node, memory_node (if ``database``)."""
+    classes = node_classes()
+    specs = [NodeSpec(classes["sim_node"], {"lockstep": True,
+                                            "samples_per_tick": samples_per_tick,
+                                            "seed": seed}),
+             NodeSpec(classes["afferent_node"], {"seed": seed})]
+    if database is not None:
+        specs.append(NodeSpec(classes["memory_node"], {"database": str(database)}))
+    return specs
+
+
+class Composed:
+    """Nodes built in one context and added to one executor (see :func:`compose`)."""
+
+    def __init__(self, nodes: list, executor, context) -> None:
+        self.nodes, self.executor, self.context = nodes, executor, context
+
+    def node(self, name: str):
+        """The node called ``name``."""
+        return next(n for n in self.nodes if n.get_name() == name)
+
+    def close(self) -> None:
+        """Remove and destroy the nodes (in reverse order), shut the executor down."""
+        for node in reversed(self.nodes):
+            self.executor.remove_node(node)
+            node.destroy_node()
+        self.nodes = []
+        self.executor.shutdown()
+
+
+def compose(specs: Sequence[NodeSpec], context, executor=None) -> Composed:
+    """Build ``specs`` in ``context`` and add them to ``executor`` (default: a new one).
+
+    The caller initialised ``context`` and spins the executor; a node that cannot
+    start raises UserError, and the nodes built before it are destroyed.
+    """
+    from dexgrip_ros.nodeutil import freeze_startup_objects, make_executor
+
+    executor = make_executor(context) if executor is None else executor
+    graph = Composed([], executor, context)
+    try:
+        for spec in specs:
+            node = spec.factory(context=context)()
+            graph.nodes.append(node)
+            executor.add_node(node)
+    except BaseException:
+        graph.close()
+        raise
+    freeze_startup_objects()
+    return graph
+
+
+def run_composed(factories: Sequence, args: Sequence[str] | None = None) -> int:
+    """``main()`` of one process running several nodes on one executor.
+
+    ``factories`` are node classes or no-argument callables (``NodeSpec.factory()``);
+    exit codes and one-line errors as :func:`dexgrip_ros.nodeutil.run_nodes`.
+    """
+    from dexgrip_ros.nodeutil import run_nodes
+
+    return run_nodes([f.factory() if isinstance(f, NodeSpec) else f for f in factories], args)
+
+
+# -- the same graph as processes -----------------------------------------------------
+
+def _params_yaml(spec: NodeSpec) -> str:
+    import yaml
+
+    return yaml.safe_dump({spec.name: {"ros__parameters": dict(spec.parameters)}})
+
+
+class NodeProcesses:
+    """Each spec as ``python -m <module> --ros-args --params-file <its parameters>``."""
+
+    def __init__(self, specs: Sequence[NodeSpec], log_level: str = "warn",
+                 log_dir: Path | None = None) -> None:
+        self._tmp = tempfile.TemporaryDirectory(prefix="dexgrip-graph-")
+        self.dir = Path(self._tmp.name)
+        self.log_dir = log_dir
+        self.specs: list[NodeSpec] = []
+        self.procs: list[subprocess.Popen] = []
+        self.log_level = log_level
+        for spec in specs:
+            self.start(spec)
+
+    def start(self, spec: NodeSpec) -> subprocess.Popen:
+        """Start (or restart) one node's process."""
+        params = self.dir / f"{spec.name}-{len(self.procs)}.yaml"
+        params.write_text(_params_yaml(spec))
+        out = None
+        if self.log_dir is not None:
+            out = open(self.log_dir / f"{spec.name}-{len(self.procs)}.log", "wb")  # noqa: SIM115
+        proc = subprocess.Popen([sys.executable, "-m", spec.module, "--ros-args",
+                                 "--params-file", str(params), "--log-level", self.log_level],
+                                stdout=out, stderr=subprocess.STDOUT if out else None)
+        if out is not None:
+            out.close()
+        self.specs.append(spec)
+        self.procs.append(proc)
+        return proc
+
+    def check_alive(self) -> None:
+        """UserError naming every node process that has exited."""
+        dead = [f"{s.name} (exit code {p.returncode})"
+                for s, p in zip(self.specs, self.procs, strict=True) if p.poll() is not None]
+        if dead:
+            raise UserError("node process exited: " + ", ".join(dead))
+
+    def stop(self, name: str | None = None, timeout: float = 10.0) -> None:
+        """SIGINT the processes of node ``name`` (default: all), kill what is left."""
+        chosen = [p for s, p in zip(self.specs, self.procs, strict=True) if name in (None, s.name)]
+        for p in chosen:
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for p in chosen:
+            try:
+                p.wait(timeout)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+    def close(self) -> None:
+        """Stop every process and remove the params files."""
+        self.stop()
+        self._tmp.cleanup()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m dexgrip_ros.compose``: several nodes in one process."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
+    own = argv[:len(argv) - len(ros_args)]
+    classes = node_classes()
+    parser = argparse.ArgumentParser(prog="python -m dexgrip_ros.compose",
+                                     description=__doc__.split("\n\n")[0])
+    parser.add_argument("--nodes", default="sim_node,afferent_node,memory_node",
+                        help="comma-separated node names to run in this process "
+                             f"(of {', '.join(classes)}); parameters per node go in a "
+                             "--ros-args --params-file")
+    args = parser.parse_args(own)
+    names = [n.strip() for n in args.nodes.split(",") if n.strip()]
+    unknown = [n for n in names if n not in classes]
+    if unknown or not names:
+        parser.error(f"unknown node(s) {', '.join(unknown) or '(none)'}; "
+                     f"known: {', '.join(classes)}")
+    return run_composed([classes[n] for n in names], [sys.argv[0], *ros_args])
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
