@@ -2,10 +2,11 @@
 
 Now: a scripted lift through the node graph. ``sim_node`` (lockstep),
 ``afferent_node`` and ``memory_node`` run as separate processes; this process
-plays the controller: for every control tick it answers the simulator with
-the open-loop grip/load/arm profile of ``dexgrip_ros.sim.lift`` (the same
-one the benchmark and the afferent experiments use), collects the taxel and
-spike streams, and at the end stores what it measured (the object's weight in
+plays the controller through the lockstep client (``dexgrip_ros.lockstep``):
+for every control tick it answers the simulator with the open-loop
+grip/load/arm profile of ``dexgrip_ros.control.scripted`` (the same one the
+benchmarks and the afferent experiments use), collects the taxel and spike
+streams, reports the ticks' wall time (median, p99; start-up apart), and at the end stores what it measured (the object's weight in
 the hold) in the short-term memory, then reads it back after restarting the
 memory node. A figure of forces, height, slipping share and spike rasters is
 written to ``out/demo_lift.png``.
@@ -19,9 +20,6 @@ from __future__ import annotations
 import argparse
 import os
 import random
-import signal
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -33,62 +31,30 @@ from dexgrip_ros.errors import UserError
 ROOT_OUT = Path("out")
 
 
-def _proc(module: str, *args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", module, "--ros-args", *args,
-                             "--log-level", "warn"])
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-
-
 class Controller:
-    """The demo's ROS side: one node, its subscriptions, blocking helpers."""
+    """The demo's ROS side: one node, the lockstep client on it, blocking helpers.
+
+    ``taxels``, ``spikes`` (per digit) and ``poses`` are the client's streams.
+    """
 
     def __init__(self) -> None:
         import rclpy
-        from dexgrip_interfaces.msg import AfferentSpikes, GripCommand, TaxelArray
-        from geometry_msgs.msg import PoseStamped
-        from rclpy.executors import SingleThreadedExecutor
 
         from dexgrip_ros import topics
-        from dexgrip_ros.nodeutil import Spinner
+        from dexgrip_ros.lockstep import POSE_STREAM, LockstepClient, spike_stream, taxel_stream
+        from dexgrip_ros.nodeutil import make_executor
 
         self.rclpy, self.topics = rclpy, topics
         rclpy.init()
         self.node = rclpy.create_node("demo_controller")
-        self.taxels = {d: [] for d in topics.DIGITS}
-        self.spikes = {d: [] for d in topics.DIGITS}
-        self.poses: list = []
-        self.subscriptions = []
-        for d in topics.DIGITS:
-            self.subscriptions += [
-                self.node.create_subscription(TaxelArray, topics.taxels(d),
-                                              self.taxels[d].append, topics.STREAM_QOS),
-                self.node.create_subscription(AfferentSpikes, topics.spikes(d),
-                                              self.spikes[d].append, topics.STREAM_QOS)]
-        self.subscriptions.append(self.node.create_subscription(
-            PoseStamped, topics.OBJECT_POSE, self.poses.append, topics.STREAM_QOS))
-        self.cmd = self.node.create_publisher(GripCommand, topics.GRIP_COMMAND,
-                                              topics.COMMAND_QOS)
-        self.GripCommand = GripCommand
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(self.node)
-        self.spinner = Spinner(executor)
-
-    def spin_until(self, cond, timeout: float, what) -> None:
-        """Spin until ``cond()``; else exit naming ``what``.
-
-        ``what`` is a string, or a callable evaluated at the timeout (for messages
-        that report the state then).
-        """
-        if not self.spinner.spin_until(cond, timeout):
-            raise SystemExit(f"demo: timed out waiting for {what() if callable(what) else what}")
+        self.lockstep = LockstepClient(self.node, executor)
+        self.spinner = self.lockstep
+        received = self.lockstep.received
+        self.taxels = {d: received[taxel_stream(d)] for d in topics.DIGITS}
+        self.spikes = {d: received[spike_stream(d)] for d in topics.DIGITS}
+        self.poses = received[POSE_STREAM]
 
     def call(self, srv_type, name: str, request, timeout: float = 30.0):
         """Call a service; the demo's requests are idempotent, so they may be re-sent."""
@@ -101,47 +67,26 @@ class Controller:
             self.node.destroy_client(client)
 
     def close(self) -> None:
-        self.spinner.executor.shutdown()
+        self.spinner.executor.remove_node(self.node)
         self.node.destroy_node()
+        self.spinner.executor.shutdown()
         self.rclpy.try_shutdown()
 
 
 def run_lift(ctl: Controller, spec, samples_per_tick: int, dt: float) -> int:
-    """Drive the lockstep simulator tick by tick with the scripted profile."""
-    from dexgrip_ros.cliutil import progress
-    from dexgrip_ros.control.scripted import T_END, lift_command
+    """Drive the lockstep simulator tick by tick with the scripted profile.
 
-    topics = ctl.topics
-    # Every stream matched before the first tick: the streams are volatile, so a
-    # sample published before its reader matches is gone (and the lockstep never
-    # re-sends). Our own endpoints report matching; the afferent node's taxel
-    # readers we can only see in the graph.
-    ctl.spin_until(lambda: ctl.cmd.get_subscription_count() > 0
-                   and all(s.get_publisher_count() > 0 for s in ctl.subscriptions)
-                   and all(ctl.node.count_subscribers(topics.taxels(d)) >= 2
-                           for d in topics.DIGITS),
-                   30.0, "sim_node and afferent_node")
-    t_end = time.monotonic() + 1.0
-    ctl.spin_until(lambda: time.monotonic() > t_end, 2.0, "discovery")
-    ticks = int(round(T_END / (samples_per_tick * dt)))
-    for k in progress(range(ticks), total=ticks, desc="lift"):
-        c = lift_command(k * samples_per_tick * dt, spec)
-        msg = ctl.GripCommand(tick=k, grip_force_n=c.grip_force_n,
-                              load_force_thumb_n=c.load_force_thumb_n,
-                              load_force_finger_n=c.load_force_finger_n)
-        msg.arm_velocity_mps.x, msg.arm_velocity_mps.y, msg.arm_velocity_mps.z = (
-            float(v) for v in c.arm_velocity_mps)
-        ctl.cmd.publish(msg)
-        # the next tick only once both digits' taxels *and spikes* are in, as a closed
-        # loop would need them: the afferent node can then never fall more than one
-        # message behind the simulator (a stall of 100 messages, the streams' history,
-        # would lose samples for good)
-        ctl.spin_until(lambda k=k: all(len(ctl.taxels[d]) > k and len(ctl.spikes[d]) > k
-                                       for d in topics.DIGITS), 20.0,
-                       lambda k=k: f"tick {k} (" + ", ".join(
-                           f"{d} {len(ctl.taxels[d])} taxel / {len(ctl.spikes[d])} spike"
-                           for d in topics.DIGITS) + " messages)")
-    return ticks
+    The lockstep client sends tick 0 only once sim_node and afferent_node have
+    matched each other and this node both ways, and each next tick once both
+    digits' taxels *and spikes* of the last one are in, as a closed loop would need
+    them: the afferent node can then never fall behind the simulator.
+    """
+    from dexgrip_ros.lockstep import scripted_lift
+
+    try:
+        return scripted_lift(ctl.lockstep, spec, samples_per_tick, dt)
+    except UserError as exc:
+        raise SystemExit(f"demo: {exc}") from None
 
 
 def summarise(ctl: Controller, spec, out_png: Path) -> dict:
@@ -232,8 +177,11 @@ def lift_demo(material: str, mass_kg: float, out_png: Path) -> int:
     from dexgrip_interfaces.msg import LastObject
     from dexgrip_interfaces.srv import GetLastObject, ResetScene, SetLastObject
 
+    from dexgrip_ros.compose import NodeProcesses, NodeSpec, lockstep_graph, node_classes
     from dexgrip_ros.core.materials import load_materials
     from dexgrip_ros.core.objects import DEFAULT_SIZE_M
+    from dexgrip_ros.lockstep import tick_summary
+    from dexgrip_ros.nodeutil import freeze_startup_objects
     from dexgrip_ros.sim_node import spec_from_msg
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -251,23 +199,30 @@ def lift_demo(material: str, mass_kg: float, out_png: Path) -> int:
     n, dt = 10, 1e-3
     with tempfile.TemporaryDirectory(prefix="dexgrip-demo-") as tmp:
         db = Path(tmp) / "memory.sqlite3"
-        procs = [_proc("dexgrip_ros.sim_node", "-p", "lockstep:=true",
-                       "-p", f"samples_per_tick:={n}"),
-                 _proc("dexgrip_ros.afferent_node"),
-                 _proc("dexgrip_ros.memory_node", "-p", f"database:={db}")]
+        t_start = time.monotonic()
+        procs = NodeProcesses(lockstep_graph(samples_per_tick=n, database=db))
         ctl = Controller()
         try:
             res = ctl.call(ResetScene, ctl.topics.RESET_SCENE_SRV, req)
             if not res.success:
                 raise SystemExit(f"demo: reset_scene failed: {res.message}")
-            print(f"sim_node, afferent_node, memory_node up (ROS_DOMAIN_ID "
-                  f"{os.environ['ROS_DOMAIN_ID']}); {res.message}")
+            try:
+                ctl.lockstep.wait_ready()
+            except UserError as exc:
+                raise SystemExit(f"demo: {exc}") from None
+            startup = time.monotonic() - t_start
+            print(f"sim_node, afferent_node, memory_node up and matched in {startup:.1f} s "
+                  f"(ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}); {res.message}")
+            freeze_startup_objects()
             t0 = time.monotonic()
             ticks = run_lift(ctl, spec, n, dt)
             wall = time.monotonic() - t0
             result = summarise(ctl, spec, out_png)
+            st = tick_summary(ctl.lockstep.tick_s)
             print(f"lifted through {ticks} lockstep ticks ({ticks * n * dt:.2f} s sim time) "
-                  f"in {wall:.1f} s wall")
+                  f"in {wall:.1f} s wall: per tick median {st['median']:.1f} ms, "
+                  f"p99 {st['p99']:.1f} ms, max {st['max']:.1f} ms "
+                  f"(real-time factor {ticks * n * dt / sum(ctl.lockstep.tick_s):.2f})")
             print(f"lift height {result['lift_height_mm']:.1f} mm, weight measured in the hold "
                   f"{result['weight_n']:.3f} N (true {spec.weight_n:.3f} N), peak slipping "
                   f"share {result['max_slip_share']:.2f}")
@@ -281,17 +236,16 @@ def lift_demo(material: str, mass_kg: float, out_png: Path) -> int:
                           SetLastObject.Request(last_object=last))
             if not ok.success:
                 raise SystemExit(f"demo: memory rejected the lift: {ok.message}")
-            _stop(procs[0])  # the lift is over: no more ticks
-            _stop(procs[2])
-            procs[2] = _proc("dexgrip_ros.memory_node", "-p", f"database:={db}")
+            procs.stop("sim_node")  # the lift is over: no more ticks
+            procs.stop("memory_node")
+            procs.start(NodeSpec(node_classes()["memory_node"], {"database": str(db)}))
             got = ctl.call(GetLastObject, "memory/get_last_object", GetLastObject.Request())
             print(f"memory_node restarted; short-term memory holds {got.last_object.visual_id}, "
                   f"weight {got.last_object.weight_n:.3f} N")
             print(f"figure: {out_png}")
         finally:
             ctl.close()
-            for p in procs:
-                _stop(p)
+            procs.close()
     return 0
 
 
