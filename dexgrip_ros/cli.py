@@ -18,7 +18,7 @@ from dexgrip_ros import __version__
 from dexgrip_ros.errors import UserError
 
 # Parts that contribute experiments / benchmarks, in the order they are listed.
-PARTS = ("dexgrip_ros.sim", "dexgrip_ros.afferents")
+PARTS = ("dexgrip_ros.sim", "dexgrip_ros.afferents", "dexgrip_ros.graph")
 
 
 class OneLineParser(argparse.ArgumentParser):

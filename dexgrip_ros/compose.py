@@ -61,6 +61,19 @@ class NodeSpec:
         return partial(self.cls, parameter_overrides=overrides, **kwargs)
 
 
+def private_domain() -> str:
+    """Keep this process and the graph it starts off the network and other graphs.
+
+    Unless the environment says otherwise: DDS discovery on this machine only and
+    a random ROS domain in 101..200 (tests claim 1..100). Returns the domain id.
+    """
+    import random
+
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(101, 200)))
+    return os.environ["ROS_DOMAIN_ID"]
+
+
 def node_classes() -> dict[str, type]:
     """Every node of the package, by node name."""
     from dexgrip_ros.afferent_node import AfferentNode

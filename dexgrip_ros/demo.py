@@ -6,8 +6,9 @@ plays the controller through the lockstep client (``dexgrip_ros.lockstep``):
 for every control tick it answers the simulator with the open-loop
 grip/load/arm profile of ``dexgrip_ros.control.scripted`` (the same one the
 benchmarks and the afferent experiments use), collects the taxel and spike
-streams, reports the ticks' wall time (median, p99; start-up apart), and at the end stores what it measured (the object's weight in
-the hold) in the short-term memory, then reads it back after restarting the
+streams, reports the ticks' wall time (median, p99; start-up apart), and at
+the end stores what it measured (the object's weight in the hold) in the
+short-term memory, then reads it back after restarting the
 memory node. A figure of forces, height, slipping share and spike rasters is
 written to ``out/demo_lift.png``.
 
@@ -18,8 +19,6 @@ they exist.
 from __future__ import annotations
 
 import argparse
-import os
-import random
 import tempfile
 import time
 from pathlib import Path
@@ -177,15 +176,20 @@ def lift_demo(material: str, mass_kg: float, out_png: Path) -> int:
     from dexgrip_interfaces.msg import LastObject
     from dexgrip_interfaces.srv import GetLastObject, ResetScene, SetLastObject
 
-    from dexgrip_ros.compose import NodeProcesses, NodeSpec, lockstep_graph, node_classes
+    from dexgrip_ros.compose import (
+        NodeProcesses,
+        NodeSpec,
+        lockstep_graph,
+        node_classes,
+        private_domain,
+    )
     from dexgrip_ros.core.materials import load_materials
     from dexgrip_ros.core.objects import DEFAULT_SIZE_M
     from dexgrip_ros.lockstep import tick_summary
     from dexgrip_ros.nodeutil import freeze_startup_objects
     from dexgrip_ros.sim_node import spec_from_msg
 
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(101, 200)))
+    domain = private_domain()
     # The request the simulator gets, and the spec this process scripts the lift for,
     # come from one message through sim_node's own translation.
     req = ResetScene.Request(seed=0)
@@ -212,7 +216,7 @@ def lift_demo(material: str, mass_kg: float, out_png: Path) -> int:
                 raise SystemExit(f"demo: {exc}") from None
             startup = time.monotonic() - t_start
             print(f"sim_node, afferent_node, memory_node up and matched in {startup:.1f} s "
-                  f"(ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}); {res.message}")
+                  f"(ROS_DOMAIN_ID {domain}); {res.message}")
             freeze_startup_objects()
             t0 = time.monotonic()
             ticks = run_lift(ctl, spec, n, dt)

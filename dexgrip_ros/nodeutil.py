@@ -84,7 +84,16 @@ def make_executor(context: Context | None = None) -> Executor:
     nodes' subscriptions, services, timers and event handlers (QoS "matched"
     events are Waitables) at 2-3x less overhead; see docs/BENCHMARKS.md, "Node graph".
     It refuses guard conditions, which no dexgrip node uses.
+
+    ``DEXGRIP_EXECUTOR=single`` in the environment selects the SingleThreadedExecutor
+    instead (for comparisons: ``dexgrip bench graph`` under both).
     """
+    import os
+
+    if os.environ.get("DEXGRIP_EXECUTOR", "events") == "single":
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor(context=context)
     from rclpy.experimental import EventsExecutor
 
     return EventsExecutor(context=context)
