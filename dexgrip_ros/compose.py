@@ -74,13 +74,18 @@ def private_domain() -> str:
     return os.environ["ROS_DOMAIN_ID"]
 
 
-def node_classes() -> dict[str, type]:
-    """Every node of the package, by node name."""
-    from dexgrip_ros.afferent_node import AfferentNode
-    from dexgrip_ros.memory_node import MemoryNode
-    from dexgrip_ros.sim_node import SimNode
+#: Every node of the package: node name -> (module, class); imported when used.
+NODES = {"sim_node": ("dexgrip_ros.sim_node", "SimNode"),
+         "afferent_node": ("dexgrip_ros.afferent_node", "AfferentNode"),
+         "memory_node": ("dexgrip_ros.memory_node", "MemoryNode")}
 
-    return {c.NAME: c for c in (SimNode, AfferentNode, MemoryNode)}
+
+def node_classes(names=None) -> dict[str, type]:
+    """The node classes called ``names`` (default: all), by node name."""
+    import importlib
+
+    return {n: getattr(importlib.import_module(NODES[n][0]), NODES[n][1])
+            for n in (NODES if names is None else names)}
 
 
 def lockstep_graph(samples_per_tick: int = 10, database: str | os.PathLike | None = None,
@@ -217,20 +222,19 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
     own = argv[:len(argv) - len(ros_args)]
-    classes = node_classes()
     parser = argparse.ArgumentParser(prog="python -m dexgrip_ros.compose",
                                      description=__doc__.split("\n\n")[0])
     parser.add_argument("--nodes", default="sim_node,afferent_node,memory_node",
                         help="comma-separated node names to run in this process "
-                             f"(of {', '.join(classes)}); parameters per node go in a "
+                             f"(of {', '.join(NODES)}); parameters per node go in a "
                              "--ros-args --params-file")
     args = parser.parse_args(own)
     names = [n.strip() for n in args.nodes.split(",") if n.strip()]
-    unknown = [n for n in names if n not in classes]
+    unknown = [n for n in names if n not in NODES]
     if unknown or not names:
         parser.error(f"unknown node(s) {', '.join(unknown) or '(none)'}; "
-                     f"known: {', '.join(classes)}")
-    return run_composed([classes[n] for n in names], [sys.argv[0], *ros_args])
+                     f"known: {', '.join(NODES)}")
+    return run_composed(list(node_classes(names).values()), [sys.argv[0], *ros_args])
 
 
 if __name__ == "__main__":

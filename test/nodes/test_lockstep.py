@@ -1,0 +1,52 @@
+"""The lockstep client waits for named peers matched both ways, not subscriber counts."""
+
+import pytest
+from dexgrip_interfaces.msg import AfferentSpikes, TaxelArray
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from dexgrip_ros import topics
+from dexgrip_ros.afferent_node import AfferentNode
+from dexgrip_ros.core.command import GripCommand
+from dexgrip_ros.lockstep import LockstepClient, LockstepTimeout, taxel_stream
+from dexgrip_ros.sim_node import SimNode
+
+SMALL = [Parameter("lockstep", value=True), Parameter("rows", value=3),
+         Parameter("cols", value=19)]
+
+
+def test_a_recorder_does_not_stand_in_for_the_afferent_node(ros):
+    ros.add(SimNode(context=ros.context, parameter_overrides=SMALL))
+    # A recorder: subscribes to the taxels (two subscribers per taxel topic, as the old
+    # count check wanted) and even publishes on the spike topics.
+    recorder = ros.add(Node("recorder", context=ros.context))
+    for d in topics.DIGITS:
+        recorder.create_subscription(TaxelArray, topics.taxels(d), lambda m: None,
+                                     topics.STREAM_QOS)
+        recorder.create_publisher(AfferentSpikes, topics.spikes(d), topics.STREAM_QOS)
+    client = LockstepClient(ros.add(Node("controller", context=ros.context)), ros.executor)
+    with pytest.raises(LockstepTimeout) as err:
+        client.wait_ready(timeout=3.0)
+    assert "/afferent_node: no answer to the readiness probe" in str(err.value)
+    assert client.tick == 0 and not client.received[taxel_stream("thumb")]
+
+    ros.add(AfferentNode(context=ros.context))
+    client.wait_ready(timeout=20.0)
+    assert client.missing() == []
+    for k in range(3):
+        msgs = client.step(GripCommand(grip_force_n=1.0))
+        assert msgs[taxel_stream("thumb")].tick == k
+    assert client.tick == 3 and len(client.tick_s) == 3
+
+
+def test_missing_names_the_unmatched_side(ros):
+    ros.add(SimNode(context=ros.context, parameter_overrides=SMALL))
+    ros.add(AfferentNode(context=ros.context))
+    # A client that also expects a controller node's readings, which nobody publishes.
+    client = LockstepClient(ros.add(Node("controller", context=ros.context)), ros.executor)
+    client.wait_ready(timeout=20.0)
+    client.hops.append(client.hops[0].__class__(topics.GRIP_COMMAND, "sim_node",
+                                                "afferent_node"))
+    problems = client.missing()
+    assert problems == ["/sim_node has no publisher on /grip/command",
+                        "/afferent_node has no subscription on /grip/command"]
