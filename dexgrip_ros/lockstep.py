@@ -126,8 +126,10 @@ class LockstepClient(Spinner):
         self.node = node
         self.streams = list(default_streams() if streams is None else streams)
         self.received: dict[str, list] = {s.name: [] for s in self.streams}
+        self._tick_done = None   # a Future while step() waits, done when the tick is in
         for s in self.streams:
-            node.create_subscription(s.msg_type, s.topic, self.received[s.name].append,
+            node.create_subscription(s.msg_type, s.topic,
+                                     lambda msg, name=s.name: self._on_stream(name, msg),
                                      topics.STREAM_QOS)
         self._cmd = node.create_publisher(GripCommandMsg, topics.GRIP_COMMAND,
                                           topics.COMMAND_QOS)
@@ -143,6 +145,13 @@ class LockstepClient(Spinner):
         self.ready = False
         self.tick = 0
         self.tick_s: list[float] = []   # wall time of each step, publish to last message
+
+    def _on_stream(self, name: str, msg) -> None:
+        self.received[name].append(msg)
+        done = self._tick_done
+        if done is not None and not done.done() and all(
+                len(m) > self.tick for m in self.received.values()):
+            done.set_result(True)
 
     # -- readiness ---------------------------------------------------------------
     def _on_report(self, msg) -> None:
@@ -220,12 +229,19 @@ class LockstepClient(Spinner):
         """
         if not self.ready:
             self.wait_ready()
+        from rclpy.task import Future
+
         k = self.tick
         msg = command_msg(command, k)
+        received = self.received
+        # Wait on a future the stream callbacks complete: the executor then returns
+        # to Python once per tick, not once per message.
+        self._tick_done = done = Future()
         t0 = time.perf_counter()
         self._cmd.publish(msg)
-        received = self.received
-        if not self.spin_until(lambda: all(len(m) > k for m in received.values()), timeout):
+        self.executor.spin_until_future_complete(done, timeout_sec=timeout)
+        self._tick_done = None
+        if not done.done():
             raise LockstepTimeout(f"lockstep: tick {k} not complete after {timeout:g} s ("
                                   + ", ".join(f"{s.name} {len(received[s.name])} messages"
                                               for s in self.streams) + ")")
