@@ -8,7 +8,7 @@ from rclpy.parameter import Parameter
 from dexgrip_ros import topics
 from dexgrip_ros.afferent_node import AfferentNode
 from dexgrip_ros.core.command import GripCommand
-from dexgrip_ros.lockstep import LockstepClient, LockstepTimeout, taxel_stream
+from dexgrip_ros.lockstep import Hop, LockstepClient, LockstepTimeout, taxel_stream
 from dexgrip_ros.sim_node import SimNode
 
 SMALL = [Parameter("lockstep", value=True), Parameter("rows", value=3),
@@ -42,11 +42,10 @@ def test_a_recorder_does_not_stand_in_for_the_afferent_node(ros):
 def test_missing_names_the_unmatched_side(ros):
     ros.add(SimNode(context=ros.context, parameter_overrides=SMALL))
     ros.add(AfferentNode(context=ros.context))
-    # A client that also expects a controller node's readings, which nobody publishes.
     client = LockstepClient(ros.add(Node("controller", context=ros.context)), ros.executor)
     client.wait_ready(timeout=20.0)
-    client.hops.append(client.hops[0].__class__(topics.GRIP_COMMAND, "sim_node",
-                                                "afferent_node"))
+    # A hop nobody provides: each end is named, with the side that is missing.
+    client.hops.append(Hop(topics.GRIP_COMMAND, "sim_node", "afferent_node"))
     problems = client.missing()
     assert problems == ["/sim_node has no publisher on /grip/command",
                         "/afferent_node has no subscription on /grip/command"]
