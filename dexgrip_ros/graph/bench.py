@@ -6,7 +6,9 @@ process (one executor, the lockstep client's node included) and as one process p
 node (the client in this process). A tick is the client's wall time from publishing
 tick k's command to holding tick k's taxels, spikes and pose; start-up (processes
 up, scene reset, peers matched) is measured apart. Both ways must give the same
-lift (``identical``).
+lift (``identical``). ``cpu_ms_per_tick`` is the CPU the whole graph (this process
+and the node processes) spends per tick: unlike wall time, it hardly depends on
+what else the machine runs.
 
 ``starts``: N consecutive multi-process starts, each to a few ticks; a start that
 times out (peers never matched, a tick never complete) is a hang.
@@ -90,6 +92,23 @@ def lockstep_session(mode: str, seed: int = 0, log_dir: Path | None = None):
             rclpy.try_shutdown(context=context)
 
 
+def cpu_seconds(pids=()) -> float:
+    """CPU time (user + system) of this process and of the processes ``pids``, in s.
+
+    Why: on a shared, loaded machine a tick's wall time swings 2x from minute to
+    minute; the CPU it costs does not.
+    """
+    total = time.process_time()
+    tick = os.sysconf("SC_CLK_TCK")
+    for pid in pids:
+        try:
+            fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        total += (int(fields[11]) + int(fields[12])) / tick   # utime, stime
+    return total
+
+
 def lift_once(mode: str, material: str = "wood", mass_kg: float = 0.2, seed: int = 0,
               ticks: int | None = None) -> dict:
     """One scripted lockstep lift; start-up, per-tick times and the lift's outcome."""
@@ -105,10 +124,13 @@ def lift_once(mode: str, material: str = "wood", mass_kg: float = 0.2, seed: int
         client.wait_ready()
         startup = time.monotonic() - t0
         freeze_startup_objects()
+        pids = [p.pid for p in client.processes.procs] if client.processes else []
+        cpu0 = cpu_seconds(pids)
         n = scripted_lift(client, spec, SAMPLES_PER_TICK, DT_S, ticks=ticks,
                           show_progress=False)
+        cpu = cpu_seconds(pids) - cpu0
         return {"mode": mode, "startup_s": startup, "ticks": n, "tick_s": list(client.tick_s),
-                "outcome": lift_outcome(client.received)}
+                "cpu_ms_per_tick": cpu / n * 1e3, "outcome": lift_outcome(client.received)}
 
 
 def _mode_summary(runs: list[dict]) -> dict:
@@ -119,6 +141,7 @@ def _mode_summary(runs: list[dict]) -> dict:
     return {"tick_ms": tick_summary(tick_s),
             "tick_ms_median_per_run": [tick_summary(r["tick_s"])["median"] for r in runs],
             "real_time_factor": sim_s / sum(tick_s),
+            "cpu_ms_per_tick": float(np.median([r["cpu_ms_per_tick"] for r in runs])),
             "startup_s": [r["startup_s"] for r in runs]}
 
 

@@ -22,6 +22,7 @@ def _bench_graph(args: argparse.Namespace) -> int:
         t = res[m]["tick_ms"]
         lines.append(f"  {m:>9}: per tick median {t['median']:.2f} ms, p99 {t['p99']:.2f} ms, "
                      f"max {t['max']:.2f} ms; real-time factor {res[m]['real_time_factor']:.2f}; "
+                     f"CPU {res[m]['cpu_ms_per_tick']:.2f} ms per tick; "
                      f"start-up {min(res[m]['startup_s']):.1f}-{max(res[m]['startup_s']):.1f} s")
     lines.append(f"  same lift every run: {res['identical']} "
                  f"(height {res['outcome']['lift_height_mm']:.2f} mm, spikes "
