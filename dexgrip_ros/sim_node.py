@@ -21,6 +21,13 @@ Two modes:
 Bad input (a NaN in a command, an invalid object spec, an unknown material)
 is rejected with one log line or a failed service response; the node keeps
 running with its previous state.
+
+Parameters: the grid, the pad, the rate and the first object's ``object.*`` and
+``seed`` apply at start only (read-only; later scenes and seeds come from
+``sim/reset_scene``); ``percept.*`` apply from the next scene reset;
+``real_time_factor`` is refused in lockstep mode. The node's timers run on the
+steady clock, so ``use_sim_time:=true`` (set for a whole graph) cannot stall it
+on the ``/clock`` it publishes itself.
 """
 
 from __future__ import annotations
