@@ -139,6 +139,7 @@ def _mode_summary(runs: list[dict]) -> dict:
     tick_s = [t for r in runs for t in r["tick_s"]]
     sim_s = sum(r["ticks"] for r in runs) * SAMPLES_PER_TICK * DT_S
     return {"tick_ms": tick_summary(tick_s),
+            "tick_ms_series": [[t * 1e3 for t in r["tick_s"]] for r in runs],
             "tick_ms_median_per_run": [tick_summary(r["tick_s"])["median"] for r in runs],
             "real_time_factor": sim_s / sum(tick_s),
             "cpu_ms_per_tick": float(np.median([r["cpu_ms_per_tick"] for r in runs])),
@@ -162,6 +163,39 @@ def bench_graph(rounds: int = 3, modes=MODES, material: str = "wood",
                 "identical": all(o == outcomes[0] for o in outcomes),
                 "outcome": outcomes[0]})
     return out
+
+
+def plot_graph_bench(res: dict, path: Path) -> None:
+    """Per-tick wall time through the lift, each mode and round, and their distributions."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    modes = [m for m in MODES if m in res]
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4), gridspec_kw={"width_ratios": [2.2, 1]})
+    colors = {"composed": "tab:blue", "processes": "tab:orange"}
+    for m in modes:
+        for i, series in enumerate(res[m]["tick_ms_series"]):
+            ax[0].plot(series, lw=0.7, color=colors[m], alpha=0.8,
+                       label=m if i == 0 else None)
+        pooled = [t for series in res[m]["tick_ms_series"] for t in series]
+        t = res[m]["tick_ms"]
+        ax[1].hist(pooled, bins=60, range=(0, max(20.0, t["p99"] * 1.2)), histtype="step",
+                   color=colors[m], label=f"{m}: median {t['median']:.2f}, p99 {t['p99']:.1f} ms")
+    ax[0].set_xlabel("tick")
+    ax[0].set_ylabel("tick wall time (ms)")
+    ax[0].legend(fontsize=8)
+    ax[1].set_xlabel("tick wall time (ms)")
+    ax[1].set_ylabel("ticks")
+    ax[1].legend(fontsize=7)
+    for a in ax:
+        a.grid(alpha=0.3)
+    fig.suptitle(f"Scripted lockstep lift through the graph ({res['rounds']} rounds per mode, "
+                 f"{res['executor']} executor)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
 
 
 def bench_starts(starts: int = 100, ticks: int = 5, ready_timeout: float = 30.0) -> dict:

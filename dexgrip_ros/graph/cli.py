@@ -4,17 +4,23 @@ from __future__ import annotations
 
 import argparse
 
-from dexgrip_ros.cliutil import add_output_args, emit
+from dexgrip_ros.cliutil import add_output_args, emit, plot_path
 from dexgrip_ros.errors import UserError
 
 
 def _bench_graph(args: argparse.Namespace) -> int:
-    from dexgrip_ros.graph.bench import MODES, bench_graph
+    from dexgrip_ros.graph.bench import MODES, bench_graph, plot_graph_bench
 
     if not (1 <= args.rounds <= 50):
         raise UserError(f"--rounds must be in [1, 50], got {args.rounds}")
+    path = plot_path(args)
     modes = MODES if args.mode == "both" else (args.mode,)
     res = bench_graph(rounds=args.rounds, modes=modes)
+    if path:
+        plot_graph_bench(res, path)
+    if not args.series:
+        for m in modes:
+            res[m].pop("tick_ms_series")
     lines = [f"bench graph: scripted lockstep lift, {res['ticks_per_lift']} ticks of "
              f"{res['tick_sim_s'] * 1e3:g} ms x {res['rounds']} rounds per mode "
              f"({res['executor']} executor)"]
@@ -27,6 +33,8 @@ def _bench_graph(args: argparse.Namespace) -> int:
     lines.append(f"  same lift every run: {res['identical']} "
                  f"(height {res['outcome']['lift_height_mm']:.2f} mm, spikes "
                  + ", ".join(f"{k} {v}" for k, v in res["outcome"]["spikes"].items()) + ")")
+    if path:
+        lines.append(f"figure: {path}")
     emit(args, res, "\n".join(lines))
     return 0 if res["identical"] else 1
 
@@ -56,7 +64,9 @@ def register_benches(subparsers) -> None:
                    help="lifts per mode, the modes alternating (default 3)")
     p.add_argument("--mode", choices=("both", "composed", "processes"), default="both",
                    help="run one way only (default both)")
-    add_output_args(p, plot=False)
+    p.add_argument("--series", action="store_true",
+                   help="include every tick's time in the JSON (tick_ms_series)")
+    add_output_args(p)
     p.set_defaults(func=_bench_graph)
     p = subparsers.add_parser("starts", help="soak: consecutive multi-process starts, "
                                              "hangs counted")
