@@ -3,8 +3,10 @@
 import signal
 import subprocess
 import sys
-import time
 
+from dexgrip_interfaces.msg import AfferentSpikes, TaxelArray
+
+from dexgrip_ros import topics
 from dexgrip_ros.graph.bench import lift_once
 
 TICKS = 120  # through lift-off into the hold (1.2 s of sim time)
@@ -21,30 +23,24 @@ def test_composed_and_processes_give_the_same_lift():
     assert a == b                                   # bit for bit: lockstep, same seeds
 
 
-def test_compose_entry_runs_nodes_in_one_process_and_stops_on_sigint(tmp_path):
+def test_compose_entry_runs_nodes_in_one_process_and_stops_on_sigint(graph, tmp_path):
+    # Free-running: sim_node's timer (steady clock) on the EventsExecutor drives the
+    # ticks, afferent_node's subscription turns them into spikes, in one process.
     params = tmp_path / "graph.yaml"
-    params.write_text("sim_node:\n  ros__parameters:\n    lockstep: true\n"
+    params.write_text("sim_node:\n  ros__parameters:\n    real_time_factor: 0.0\n"
+                      "    rows: 3\n    cols: 19\n"
                       "afferent_node:\n  ros__parameters:\n    seed: 2\n")
-    proc = subprocess.Popen([sys.executable, "-m", "dexgrip_ros.compose", "--nodes",
-                             "sim_node,afferent_node", "--ros-args", "--params-file", str(params)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        deadline = time.monotonic() + 60
-        lines = []
-        while time.monotonic() < deadline:
-            line = proc.stdout.readline()
-            lines.append(line)
-            if "afferent model ready" in line or not line:
-                break
-        assert any("[sim_node]: lockstep at" in ln for ln in lines), "".join(lines)
-        assert any("[afferent_node]" in ln for ln in lines), "".join(lines)
-        proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=20)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 0, "".join(lines) + out
-    assert "Traceback" not in out
+    proc = graph.start("dexgrip_ros.compose", "--nodes", "sim_node,afferent_node",
+                       "--ros-args", "--params-file", str(params))
+    spikes, taxels = [], []
+    graph.node.create_subscription(AfferentSpikes, topics.spikes("finger"), spikes.append,
+                                   topics.STREAM_QOS)
+    graph.node.create_subscription(TaxelArray, topics.taxels("finger"), taxels.append,
+                                   topics.STREAM_QOS)
+    assert graph.spin_until(lambda: len(spikes) >= 20, timeout=60), proc.output()
+    assert (taxels[0].rows, taxels[0].cols) == (3, 19)       # the params file reached it
+    assert proc.stop(signal.SIGINT) == 0, proc.output()
+    assert "Traceback" not in proc.output()
 
 
 def test_compose_entry_unknown_node_is_one_line_error():
