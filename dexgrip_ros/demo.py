@@ -221,6 +221,7 @@ def lift_demo(material: str, mass_kg: float, out_png: Path) -> int:
             t0 = time.monotonic()
             ticks = run_lift(ctl, spec, n, dt)
             wall = time.monotonic() - t0
+            procs.stop("sim_node")  # the lift is over: no more ticks (nor waiting for them)
             result = summarise(ctl, spec, out_png)
             st = tick_summary(ctl.lockstep.tick_s)
             print(f"lifted through {ticks} lockstep ticks ({ticks * n * dt:.2f} s sim time) "
@@ -240,7 +241,6 @@ def lift_demo(material: str, mass_kg: float, out_png: Path) -> int:
                           SetLastObject.Request(last_object=last))
             if not ok.success:
                 raise SystemExit(f"demo: memory rejected the lift: {ok.message}")
-            procs.stop("sim_node")  # the lift is over: no more ticks
             procs.stop("memory_node")
             procs.start(NodeSpec(node_classes()["memory_node"], {"database": str(db)}))
             got = ctl.call(GetLastObject, "memory/get_last_object", GetLastObject.Request())
