@@ -34,27 +34,40 @@ from dexgrip_ros.afferents.params import CLASS_NAMES, AfferentParams
 from dexgrip_ros.core.sensing import TaxelBlock, UnitTable
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.msgconv import seconds, spikes_to_msg, taxels_from_msg
-from dexgrip_ros.nodeutil import ParameterValidator, float_param, int_param, run_node
+from dexgrip_ros.nodeutil import (
+    EndpointReporter,
+    ParameterValidator,
+    float_param,
+    int_param,
+    run_node,
+)
 
 _CLASS_FIELDS = ("gain", "threshold", "refractory_s")
+# The populations keep their state (filters, integrators) within a scene; a new
+# parameter set would tear it mid-stream, so changes apply when the scene resets.
+NEXT_RESET = "applies from the next sim/scene_reset (populations are rebuilt then)"
 
 
 class AfferentNode(Node):
     """Encodes each digit's taxel stream as afferent spike trains."""
 
+    NAME = "afferent_node"
+
     def __init__(self, **kwargs) -> None:
-        super().__init__("afferent_node", **kwargs)
+        # kwargs go to rclpy's Node (context, parameter_overrides, namespace, ...).
+        super().__init__(self.NAME, **kwargs)
         defaults = AfferentParams()
-        self.declare_parameter("seed", 0, int_param("noise seed", 0, 2**31 - 1))
+        self.declare_parameter("seed", 0, int_param(
+            f"noise seed (digit i draws from seed*2+i); {NEXT_RESET}", 0, 2**31 - 1))
         for code, name in CLASS_NAMES.items():
             cp = defaults.by_code(code)
             self.declare_parameter(f"{name}.gain", cp.gain, float_param(
-                f"{name} gain", unit="imp/s per intensity unit"))
+                f"{name} gain; {NEXT_RESET}", unit="imp/s per intensity unit"))
             self.declare_parameter(f"{name}.threshold", cp.threshold,
-                                   float_param(f"{name} intensity threshold"))
+                                   float_param(f"{name} intensity threshold; {NEXT_RESET}"))
             self.declare_parameter(f"{name}.refractory_s", cp.refractory_s, float_param(
-                f"{name} absolute refractory period (0 = off, as the original model)",
-                0.0, 0.1, unit="s"))
+                f"{name} absolute refractory period (0 = off, as the original model); "
+                f"{NEXT_RESET}", 0.0, 0.1, unit="s"))
         checks = {f"{n}.{f}": self._check_class_value(n, f)
                   for n in CLASS_NAMES.values() for f in _CLASS_FIELDS}
         ParameterValidator(self, checks)
@@ -77,6 +90,7 @@ class AfferentNode(Node):
         #: samples silently; here they are counted and reported).
         self.lost: dict[str, int] = dict.fromkeys(topics.DIGITS, 0)
         self._last_tick: dict[str, int] = {}
+        EndpointReporter(self)
 
     def _warm_up(self) -> None:
         """Compile (or load from numba's cache) the model's kernels before subscribing.
