@@ -28,8 +28,13 @@ Model (see ``docs/SIM.md``):
   left, mu p - |tau_MDR|, slide outwards otherwise.
   This is what makes the shear pattern of a pure press depend on mu (thesis §5.2).
 
-Everything is vectorised over digits and taxels (axisymmetric quantities once per
-distinct taxel radius); a step costs some 60 numpy calls regardless of grid size.
+Axisymmetric quantities are computed once per distinct taxel radius and gathered
+to the taxels at the end. The step of every digit is one compiled kernel
+(:func:`dexgrip_ros.sim.kernels.skin_step`, its stages named there); this module
+builds the constant tables and owns the state and output arrays, which every step
+updates in place (``normal``, ``shear_x``, ... are views of ``out``, ``flags`` and
+``sums``: copy what must outlive the next step). The numpy implementation the kernel
+replaced is the reference it is tested against (``test/core/sim/skin_reference.py``).
 Forces are the forces the object exerts on the skin, in the pad's contact frame:
 x along the grid columns (the longitudinal line), y along the rows, z the pad's
 outward normal (normal forces >= 0).
@@ -37,7 +42,6 @@ outward normal (normal forces >= 0).
 
 from __future__ import annotations
 
-import bisect
 import math
 import random
 from dataclasses import dataclass
@@ -45,12 +49,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from dexgrip_ros.errors import SpecError
+from dexgrip_ros.sim import kernels
 
 # The grid must lie on the cap of the pad: every taxel within this share of R.
 PAD_FOOTPRINT = 0.9
-# A contact point counts as slipping while its friction is saturated (traction at the
-# Coulomb limit within this relative tolerance): the slip zone of Cattaneo-Mindlin.
-_AT_LIMIT = 1.0 + 1e-9
 # The 1-D MDR bed spans contact radii up to this share of R (about 70 N of load).
 MDR_SPAN = 0.75
 
@@ -156,7 +158,7 @@ class TaxelFrame:
 
     Forces in newtons exerted by the object on each taxel, in the pad frame
     (x longitudinal along columns, y along rows, z outward normal); ``contact`` and
-    ``slipping`` are ground truth (slipping: the taxel's stick anchor moved this step).
+    ``slipping`` are ground truth (slipping: the taxel's friction is saturated).
     """
 
     normal_n: np.ndarray
@@ -164,11 +166,6 @@ class TaxelFrame:
     shear_y_n: np.ndarray
     contact: np.ndarray
     slipping: np.ndarray
-
-    @property
-    def slip_fraction(self) -> float:
-        n = int(self.contact.sum())
-        return float((self.slipping & self.contact).sum()) / n if n else 0.0
 
 
 def _abel_matrix(r: np.ndarray, x: np.ndarray, h: float) -> np.ndarray:
@@ -210,7 +207,7 @@ class TaxelSkin:
         # smoothly as the contact edge crosses its strip (the sum is Hertz's force
         # exactly, with no kink in the force rate each time a spring touches down)
         x_lo = np.arange(cfg.mdr_springs) * h
-        self._gbar = ((x_lo + h) ** 3 - x_lo ** 3) / (3.0 * R * h)   # strip-mean gap
+        self.gbar = ((x_lo + h) ** 3 - x_lo ** 3) / (3.0 * R * h)   # strip-mean gap
         self.kz = cfg.E_star * h       # normal stiffness per spring (N/m per m of indentation)
         self.kt = cfg.G_star * h       # tangential stiffness per spring
         self.ct = cfg.tangential_damping_s * self.kt
@@ -244,7 +241,7 @@ class TaxelSkin:
         # same over both grids (the real grid is the virtual one's centre)
         outside = ((np.abs(vx)[None, :] > np.abs(tx).max() * (1 + 1e-9))
                    | (np.abs(vy)[:, None] > np.abs(ty).max() * (1 + 1e-9))).ravel()
-        self._a2_inside = float(vr2[outside].min())
+        self.a2_inside = float(vr2[outside].min())
         vu, vcount = np.unique(np.round(vr2 / cfg.pitch_m ** 2 * 4).astype(np.int64),
                                return_counts=True)
         vr2 = vu / 4.0 * cfg.pitch_m ** 2
@@ -256,9 +253,8 @@ class TaxelSkin:
         # that grid's distinct squared radii (ascending) and their multiplicities, for
         # the exact sum of sqrt(a^2 - r^2) over it (a table interpolated in a would put
         # mN glitches into the taxel sum each time a ring of taxels touches down)
-        self._vr2 = vr2
-        self._vr2_list = vr2.tolist()
-        self._vcount = vcount.astype(float)
+        self.vr2 = vr2
+        self.vcount = vcount.astype(float)
         # flattening demand coefficient A E* (see module docstring)
         n_f = cfg.flatten_exponent
         rho = np.linspace(0.0, 1.0 - 1e-9, 20001)
@@ -266,8 +262,16 @@ class TaxelSkin:
         self.flat_coef = cfg.flatten_ratio / ((math.pi / 2) * 0.1 ** n_f * peak) * cfg.E_star
         # demand as a taxel force, times (a^2 = delta R)^n
         self.flat_f = self.flat_coef * (self.ur / R) / R ** (2 * n_f) * self.area
-        self._spring_idx: dict[int, np.ndarray] = {}
         self.flat_n = n_f
+        # per taxel: radial unit vector (x, y) and squared radius, for the readout
+        self.tax = np.ascontiguousarray(np.vstack([self.er, self.tr2[None, :]]))
+        prm = np.zeros(kernels.N_SKIN_PRM)
+        prm[[kernels.P_RADIUS, kernels.P_H, kernels.P_KZ, kernels.P_KT, kernels.P_CT,
+             kernels.P_DAMP, kernels.P_A2_INSIDE, kernels.P_FLAT_COEF, kernels.P_FLAT_N,
+             kernels.P_T_WEAK]] = (R, h, self.kz, self.kt, self.ct, cfg.normal_damping_s_m,
+                                   self.a2_inside, self.flat_coef, n_f, cfg.slip_weakening_s)
+        self.prm = prm
+        self.U = None
         self.reseed(seed)
         self.reset()
 
@@ -276,39 +280,47 @@ class TaxelSkin:
         """Reseed the sensor noise: a seeded Gaussian table sliced at random offsets."""
         self.rng = np.random.default_rng(seed)
         self._offsets = random.Random(seed)    # slice offsets into the noise table
-        self._noise_table = self.cfg.noise_n * self.rng.standard_normal(
+        self.noise_table = self.cfg.noise_n * self.rng.standard_normal(
             max(1 << 16, 48 * self.n_digits * self.tr.size))   # >= 16 windows, cache-sized
 
     def reset(self) -> None:
-        d, m = self.n_digits, self.cfg.mdr_springs
+        """Unload every spring and zero the outputs (the arrays stay the same objects)."""
+        d, m, n, nu = self.n_digits, self.cfg.mdr_springs, self.tr.size, self.ur.size
+        if getattr(self, "U", None) is None:
+            self._allocate(d, m, n, nu)
+        for a in (self.U, self.S, self.sliding, self.slide_t, self.flat_b, self.flat_sliding,
+                  self.delta, self.ist, self.out, self.flags, self.sums, self.inp):
+            a[...] = 0
+
+    def _allocate(self, d: int, m: int, n: int, nu: int) -> None:
+        """The skin's state and outputs, allocated once; every step updates them in place."""
         self.U = np.zeros((d, 2))          # pad displacement relative to the face
         self.S = np.zeros((2, d, m))       # 1-D spring anchors (component, digit, spring)
-        self._m_act = m
         self.sliding = np.zeros((d, m), bool)
         self.slide_t = np.zeros((d, m))    # time each sliding spring has slid (s)
-        nu = self.ur.size                  # flattening state per distinct taxel radius
-        self.flat_b = np.zeros((d, nu))    # flattening anchors (force units)
+        self.flat_b = np.zeros((d, nu))    # flattening anchors per taxel radius (N)
         self.flat_sliding = np.zeros((d, nu), bool)
-        self._slip_fraction = np.zeros(d)
         self.delta = np.zeros(d)
-        self._zero_outputs()
-
-    def _zero_outputs(self) -> None:
-        d, n = self.n_digits, self.tr.size
-        self.force_n = np.zeros(d)
-        self.force_t = np.zeros((d, 2))
-        self.contact_radius = np.zeros(d)
-        self.normal = np.zeros((d, n))
-        self.shear_x = np.zeros((d, n))
-        self.shear_y = np.zeros((d, n))
-        self.contact = np.zeros((d, n), bool)
-        self.slipping = np.zeros((d, n), bool)
+        self.ist = np.zeros(1, np.int64)   # springs in the active window
+        self.inp = np.zeros((d, 6))        # per-digit step input (kernels.I_* columns)
+        # outputs: taxel forces (normal, shear x, shear y), flags (contact, slipping),
+        # per-digit totals (normal, tangential x, y, contact radius, slip share)
+        self.out = np.zeros((3, d, n))
+        self.flags = np.zeros((2, d, n), bool)
+        self.sums = np.zeros((d, 5))
+        self.normal, self.shear_x, self.shear_y = self.out
+        self.contact, self.slipping = self.flags
+        self.force_n = self.sums[:, kernels.S_FN]
+        self.force_t = self.sums[:, kernels.S_FTX:kernels.S_FTY + 1]
+        self.contact_radius = self.sums[:, kernels.S_RADIUS]
+        self._slip_fraction = self.sums[:, kernels.S_SLIP]
 
     # ------------------------------------------------------------------- step
-    def _noise(self, k: int) -> np.ndarray:
-        """K noise samples (N): a random slice of a seeded Gaussian table (cheap per step)."""
-        start = self._offsets.randrange(self._noise_table.size - k)   # (Generator: 2 µs)
-        return self._noise_table[start:start + k]
+    def noise_start(self, k: int) -> int:
+        """Offset of this step's ``k`` noise samples in the noise table (-1: no noise)."""
+        if self.cfg.noise_n <= 0.0:
+            return -1
+        return self._offsets.randrange(self.noise_table.size - k)   # (Generator: 2 µs)
 
     def step(self, delta: np.ndarray, dU: np.ndarray, mu_s: np.ndarray,
              mu_d: np.ndarray | None = None, delta_rate: np.ndarray | None = None,
@@ -317,194 +329,28 @@ class TaxelSkin:
 
         ``delta`` (D,) indentation, ``dU`` (D, 2) tangential displacement increment of
         the pad relative to the face (taxel x, y), ``mu_s``/``mu_d`` (D,) friction
-        (``mu_d`` None: equal to ``mu_s``),
-        ``delta_rate`` (D,) indentation rate for the normal damping.
+        (``mu_d`` None or the same object: equal to ``mu_s``, no slip weakening),
+        ``delta_rate`` (D,) indentation rate for the normal damping (None: none).
         """
-        cfg = self.cfg
-        D = self.n_digits
-        if not isinstance(delta, np.ndarray):
-            delta = np.asarray(delta, float)
-        if not isinstance(dU, np.ndarray):
-            dU = np.asarray(dU, float)
-        self.delta = delta
-        self.U = U = self.U + dU
-        a2 = delta * cfg.radius_m
-        np.maximum(a2, 0.0, out=a2)
-        a2_max = max(a2.tolist())
-        m = min(int(math.sqrt(a2_max) / self.h) + 2, cfg.mdr_springs) if a2_max > 0 else 0
-        m_prev, self._m_act = self._m_act, m
-        if m_prev > m:  # springs leaving the window: unload them
-            self.S[:, :, m:m_prev] = U.T[:, :, None]
-            self.sliding[:, m:m_prev] = False
-            self.slide_t[:, m:m_prev] = 0.0
-            if m == 0:
-                self.flat_sliding[...] = False
-        if m == 0:   # no contact anywhere: only sensor noise
-            self._no_contact()
-            return
+        inp = self.inp
+        inp[:, kernels.I_DELTA] = delta
+        inp[:, kernels.I_DUX:kernels.I_DUY + 1] = dU
+        inp[:, kernels.I_MU_S] = mu_s
         same_mu = mu_d is None or mu_d is mu_s
-        mu_s = np.asarray(mu_s, float).reshape(-1, 1)
-        mu_d = mu_s if same_mu else np.asarray(mu_d, float).reshape(-1, 1)
-        UT = U.T[:, :, None]                                                     # (2, D, 1)
-        # --- normal: MDR springs with Hunt-Crossley damping factor
-        # strips inside the contact: delta - mean gap; outside: 0; the strip the
-        # contact edge x_c = sqrt(delta R) crosses: its partial integral, per digit
-        fz = delta[:, None] - self._gbar[:m]
-        np.maximum(fz, 0.0, out=fz)
-        h, R = self.h, cfg.radius_m
-        for k, x2 in enumerate(a2.tolist()):
-            xc = math.sqrt(x2)
-            j = int(xc / h)
-            if j < m and x2 > 0.0:
-                # the strip's integral of (xc^2 - x^2)/R from x0 to xc, without cancellation
-                x0 = j * h
-                fz[k, j] = (xc - x0) * (xc - x0) * (2.0 * xc + x0) / (3.0 * R * h)
-        if delta_rate is None:
-            fz *= self.kz
-        else:
-            c, kz = cfg.normal_damping_s_m, self.kz
-            hc = np.asarray(delta_rate, float) * c
-            hc += 1.0
-            np.maximum(hc, 0.0, out=hc)
-            hc *= kz
-            fz *= hc[:, None]                                                     # (D, m)
-        in_c = fz > 0.0
-        self.force_n = fn = fz.sum(axis=1) * 2.0
-        # --- tangential: vector springs with stick anchors and Coulomb limits
-        S = self.S[:, :, :m]
-        if self.ct > 0.0:   # k (U - S) + c dU/dt = k (U + (c / k dt) dU - S)
-            ft = (U + dU * (self.ct / (self.kt * dt))).T[:, :, None] - S
-        else:
-            ft = UT - S
-        ft *= self.kt
-        mag = np.hypot(ft[0], ft[1])
-        mag += 1e-300
-        sliding = self.sliding[:, :m]
-        if same_mu:
-            # stick iff |f| <= mu fz: the Coulomb projection is a shrink factor <= 1
-            ratio = mu_s * fz
-            ratio /= mag
-            shrink = np.minimum(ratio, 1.0)
-            moved = ratio < 1.0           # sliding, or out of contact (fz = 0)
-            slide = ratio <= _AT_LIMIT    # at the Coulomb limit: in the slip zone
-            slide &= in_c
-            self.slide_t[:, :m] = 0.0     # no weakening without mu_d < mu_s
-        else:
-            # mu_s to break; then the limit falls linearly from mu_s to mu_d over the
-            # first slip_weakening_s of sliding (0: at once).  Weakening over time rather
-            # than slip distance: a slip-weakening spring softer than its weakening rate
-            # snaps (the same instant drop), whichever distance is chosen.
-            slide_t = self.slide_t[:, :m]
-            t_w = cfg.slip_weakening_s
-            if t_w > 0.0:
-                w = np.minimum(slide_t * (1.0 / t_w), 1.0)
-                lim = mu_s + (mu_d - mu_s) * w
-            else:
-                lim = np.where(sliding, mu_d, mu_s)
-            lim *= fz
-            moved = mag > lim                 # breaks or slides (all springs out of contact)
-            shrink = lim / mag
-            shrink = np.where(moved, shrink, 1.0)   # sliding springs carry the limit
-            slide = mag * _AT_LIMIT >= lim    # friction saturated
-            slide &= in_c
-            # time since breaking loose; sticking or free springs heal at once
-            slide_t += dt
-            slide_t *= moved & in_c
-        ft *= shrink
-        # anchors: sliding springs hold exactly the dynamic limit elastically,
-        # springs out of contact are unloaded
-        np.copyto(S, UT - ft * (1.0 / self.kt), where=moved)
-        sliding[...] = slide
-        self.force_t = ft.sum(axis=2).T * -2.0   # force of the face on the pad, (D, 2)
-        # Everything below is axisymmetric: computed once per distinct taxel radius
-        # (u-space, exact for a grid centred on the apex) and gathered to taxels at the end.
-        # --- taxel normal forces (Hertz shape, scaled to the MDR force)
-        a = np.sqrt(a2)
-        self.contact_radius = a
-        shape = a2[:, None] - self.ur2
-        np.maximum(shape, 0.0, out=shape)
-        np.sqrt(shape, out=shape)                                              # (D, n_u)
-        # sum of shape over a full grid: over the real one while the contact fits in it
-        vsum = shape @ self.ucount if a2_max < self._a2_inside else self._vsum(a2)
-        np.maximum(vsum, 1e-30, out=vsum)
-        pressure = shape / vsum[:, None]          # each taxel's share, summing to 1 (D, n_u)
-        normal = pressure * fn[:, None]
-        contact = shape > 0.0
-        # --- MDR tangential traction at the taxels (inverse Abel transform)
-        ftr = ft.reshape(2 * D, m)
-        T = ftr @ self.abel_t[:m]                                  # taxel force, (2D, n_u)
-        tv = ftr @ self.abel_vsum[:m]                              # its infinite-grid sum
-        # the sampled transform's sum misses the contact force by a few % of the
-        # springs' forces: add the residual in proportion to the pressure, so that the
-        # taxels sum to the contact's tangential force exactly (a scale factor would
-        # flip the pattern when the springs' forces nearly cancel, as after a reversal)
-        resid = self.force_t.T.ravel() - tv                        # (2D,): x per digit, y
-        idx = self._spring_idx.get(m)
-        if idx is None:
-            idx = self._spring_idx[m] = np.minimum(self.spring_of_u, m - 1)
-        slipping = slide.take(idx, axis=1)
-        slipping &= contact
-        # --- flattening: radial demand resisted by friction (force units).  Out of
-        # contact the anchor follows the free demand, so a radius that touches down
-        # starts unloaded.
-        if self.flat_coef > 0.0:
-            tm = np.hypot(T[:D], T[D:])                                    # |tau| (D, n_u)
-            free = self.flat_f * (a2 ** self.flat_n)[:, None]
-            trial = free - self.flat_b
-            # friction left for the flattening: mu p minus the tangential traction
-            # (negative where the sampled traction already exceeds the limit)
-            if same_mu:
-                left = mu_s * normal
-            else:   # mu_s to break (for that step), mu_d while sliding
-                left = np.where(self.flat_sliding, mu_d, mu_s) * normal
-            left -= tm
-            budget = np.maximum(left, 0.0)           # 0 out of contact
-            tf = np.minimum(np.maximum(trial, -budget), budget)
-            self.flat_b = free - tf
-            fslide = np.abs(trial) * _AT_LIMIT > left          # friction saturated
-            fslide &= contact
-            self.flat_sliding = fslide
-            slipping |= fslide
-        else:
-            tf = np.zeros_like(normal)
-        # --- slip share of contact taxels, per digit
-        n_c, n_s = (np.concatenate([contact, slipping]) @ self.ucount).reshape(2, D)
-        self._slip_fraction = n_s / np.maximum(n_c, 1.0)
-        # --- gather to taxels: force of the object on each taxel, plus sensor noise
-        # (the flattening budget used the sampled transform)
-        T.reshape(2, D, -1)[...] += resid.reshape(2, D, 1) * pressure
-        g = np.concatenate([normal, T, tf]).take(self.inv, axis=1)      # (4D, n)
-        out = g[:3 * D].reshape(3, D, -1)              # normal, shear x, shear y
-        out[1:] -= g[None, 3 * D:] * self.er[:, None, :]
-        if cfg.noise_n > 0.0:
-            out += self._noise(out.size).reshape(out.shape)   # already scaled
-        self.normal = out[0]
-        self.shear_x = out[1]
-        self.shear_y = out[2]
-        self.slipping = slipping.take(self.inv, axis=1)
-        self.contact = self.tr2 < a2[:, None]
+        inp[:, kernels.I_MU_D] = mu_s if same_mu else mu_d
+        if delta_rate is not None:
+            inp[:, kernels.I_RATE] = delta_rate
+        self.advance(same_mu, delta_rate is not None, dt)
 
-    def _vsum(self, a2: np.ndarray) -> np.ndarray:
-        """Sum of sqrt(a^2 - r^2) over the virtual grid (its taxels with r < a), exact."""
-        k = bisect.bisect_left(self._vr2_list, max(a2.tolist()))   # (np.searchsorted: 8 µs)
-        s = a2[:, None] - self._vr2[:k]
-        np.maximum(s, 0.0, out=s)
-        return np.maximum(np.sqrt(s, out=s) @ self._vcount[:k], 1e-30)
-
-    def _no_contact(self) -> None:
-        d, n = self.n_digits, self.tr.size
-        self.force_n = np.zeros(d)
-        self.force_t = np.zeros((d, 2))
-        self.contact_radius = np.zeros(d)
-        self.flat_b = np.zeros_like(self.flat_b)
-        self._slip_fraction = np.zeros(d)
-        if self.cfg.noise_n > 0.0:
-            z = self._noise(3 * d * n).reshape(3, d, n).copy()   # never a view of the table
-            self.normal, self.shear_x, self.shear_y = z[0], z[1], z[2]
-        else:
-            self.normal, self.shear_x, self.shear_y = (np.zeros((d, n)) for _ in range(3))
-        self.contact = np.zeros((d, n), bool)
-        self.slipping = np.zeros((d, n), bool)
+    def advance(self, same_mu: bool, has_rate: bool, dt: float) -> None:
+        """The step from the input already in ``self.inp`` (the world writes it there)."""
+        self.delta[:] = self.inp[:, kernels.I_DELTA]
+        kernels.skin_step(self.inp, same_mu, has_rate, float(dt), self.prm, self.gbar,
+                          self.abel_t, self.abel_vsum, self.ur2, self.ucount, self.flat_f,
+                          self.spring_of_u, self.vr2, self.vcount, self.inv, self.tax,
+                          self.U, self.S, self.sliding, self.slide_t, self.flat_b,
+                          self.flat_sliding, self.ist, self.noise_table,
+                          self.noise_start(self.out.size), self.out, self.flags, self.sums)
 
     # ---------------------------------------------------------------- readout
     def frame(self, digit: int) -> TaxelFrame:

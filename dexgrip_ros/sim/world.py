@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -31,21 +31,41 @@ from dexgrip_ros.core.command import GripCommand
 from dexgrip_ros.core.constants import DIGITS, GRAVITY_MPS2
 from dexgrip_ros.core.objects import ObjectSpec
 from dexgrip_ros.errors import UserError
+from dexgrip_ros.sim import kernels
 from dexgrip_ros.sim.skin import SkinConfig, TaxelFrame, TaxelSkin
 
-Y_OPEN = 0.1          # pad-centre distance from the hand axis with the grip joint at 0
-APPROACH_GAP_M = 0.004  # pad-to-face gap after reset
-Z_TRAVEL_M = 0.03     # vertical joint travel either way
-PAD_LINK_MASS = 0.03
-Z_LINK_MASS = 0.02
-GRIP_DAMPING = 10.0   # N s/m, actuator damping along the grip axis
-LOAD_DAMPING = 10.0   # N s/m, along the vertical
-OPEN_SPEED = 0.05     # m/s, opening speed when the grip force command is 0
-LIMIT_K = 2.0e4       # N/m soft end stops
-TABLE_MU = 0.5        # object-table friction (object 0.5 x table 1.0)
-NORMAL_ZETA = 0.5     # cap on the damping ratio of the fingertip normal contact
-DT_MIN, DT_MAX = 1e-4, 2e-3   # stable step range of the explicit skin-Bullet coupling
+# Geometry and mechanics of the model hand: design values of this simulator (a
+# human-scale two-digit hand), not measured; the tests' closed-form checks hold for any.
+Y_OPEN = 0.1            # m, pad-centre distance from the hand axis with the grip joint at 0
+APPROACH_GAP_M = 0.004  # m, pad-to-face gap after reset
+Z_TRAVEL_M = 0.03       # m, vertical joint travel either way
+PAD_LINK_MASS = 0.03    # kg, a digit's moving mass along the grip axis (pad and its link;
+                        # of the order of a distal phalanx with its share of the finger)
+Z_LINK_MASS = 0.02      # kg, the vertical joint's link
+ARM_LINK_MASS = 1.0     # kg, each Cartesian arm link (velocity-controlled: not felt)
+ARM_MAX_FORCE_N = 2000.0  # N, the arm motors' force limit: far above every contact
+                          # force (<= 2 x 50 N), so the arm follows its velocity command
+GRIP_DAMPING = 10.0     # N s/m, actuator damping along the grip axis
+LOAD_DAMPING = 10.0     # N s/m, along the vertical
+OPEN_SPEED = 0.05       # m/s, opening speed when the grip force command is 0
+LIMIT_K = 2.0e4         # N/m, soft end stops' stiffness
+STOP_DAMPING = 20.0     # N s/m, soft end stops' damping (on top of the actuator's)
+TABLE_MU = 0.5          # object-table friction (object 0.5 x table 1.0: Bullet multiplies)
+TABLE_FRICTION = 1.0    # the table's own Bullet lateralFriction
+TABLE_HALF_M = (0.3, 0.3, 0.02)   # m, table half extents (top at z = 0)
+NORMAL_ZETA = 0.5       # cap on the damping ratio of the fingertip normal contact
+DT_MIN, DT_MAX = 1e-4, 2e-3   # s, stable step range of the explicit skin-Bullet coupling
 SOLVER_RESIDUAL = 1e-12  # Bullet solver residual at which it may stop iterating
+#: Half the lever arm (m) of the force couple that applies the torque on the object:
+#: any length gives the same torque; 1 cm keeps the couple's forces of the order of
+#: the contact forces (a lever much shorter than the object would make them large).
+COUPLE_HALF_ARM_M = 0.01
+
+# Indices into StepResult.values (kernels.R_* then the skin's sums, per digit).
+V_CENTRE, V_ORN, V_PADS, V_HAND, V_WRENCH = (kernels.R_CENTRE, kernels.R_ORN, kernels.R_PADS,
+                                             kernels.R_HAND, kernels.R_WRENCH)
+V_SKIN = kernels.N_RES   # then per digit: normal, tangential x, y, contact radius, slip share
+N_SKIN_SUMS = 5
 
 
 @dataclass
@@ -59,34 +79,91 @@ class Wrench:
     torque: np.ndarray
 
 
-@dataclass
 class StepResult:
-    t: float
-    taxels: dict[str, TaxelFrame]
-    wrench: dict[str, Wrench]
-    object_position: np.ndarray      # geometric centre, world (m)
-    object_orientation: np.ndarray   # quaternion xyzw
-    object_table_contact: bool
-    table_normal_n: float            # Bullet's object-table contact normal force
-    contact_normal_n: dict[str, float]       # total normal force per digit (skin = Bullet)
-    contact_tangential_n: dict[str, np.ndarray]  # (x, y) in the taxel frame
-    slip_fraction: dict[str, float]  # slipping share of contact taxels
-    pad_position: dict[str, np.ndarray] = field(default_factory=dict)
-    hand_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    """The world's state after one step; its arrays are fresh every step (safe to keep).
 
+    Stored packed, one copy per step: ``taxel_forces`` (3, digit, taxel) normal,
+    shear x, shear y (N, taxel frame); ``taxel_flags`` (2, digit, taxel) contact,
+    slipping (ground truth); ``values`` the object's centre (m, world) and
+    orientation (xyzw), pad and hand positions, per digit the wrench of the object on
+    it and the skin's totals (``V_*`` indices). The per-digit views below are made on
+    first access, so a recorder that copies the packed arrays pays for none of them.
+    """
 
-_ZERO6 = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    __slots__ = ("t", "taxel_forces", "taxel_flags", "values", "object_table_contact",
+                 "table_normal_n", "_grid", "_taxels")
 
+    def __init__(self, t: float, taxel_forces: np.ndarray, taxel_flags: np.ndarray,
+                 values: np.ndarray, object_table_contact: bool, table_normal_n: float,
+                 grid: tuple[int, int]):
+        self.t = t
+        self.taxel_forces = taxel_forces
+        self.taxel_flags = taxel_flags
+        self.values = values
+        self.object_table_contact = object_table_contact   # the table pushes on the object
+        self.table_normal_n = table_normal_n               # Bullet's object-table normal force
+        self._grid = grid
+        self._taxels = None
 
-def _rot(m9, v):
-    """Row-major 3x3 matrix (tuple of 9) times a 3-vector, in plain floats."""
-    return (m9[0] * v[0] + m9[1] * v[1] + m9[2] * v[2],
-            m9[3] * v[0] + m9[4] * v[1] + m9[5] * v[2],
-            m9[6] * v[0] + m9[7] * v[1] + m9[8] * v[2])
+    @property
+    def taxels(self) -> dict[str, TaxelFrame]:
+        """Per digit the taxel arrays (rows, cols)."""
+        if self._taxels is None:
+            f, g, shape = self.taxel_forces, self.taxel_flags, self._grid
+            self._taxels = {d: TaxelFrame(f[0, j].reshape(shape), f[1, j].reshape(shape),
+                                          f[2, j].reshape(shape), g[0, j].reshape(shape),
+                                          g[1, j].reshape(shape))
+                            for j, d in enumerate(DIGITS)}
+        return self._taxels
 
+    @property
+    def wrench(self) -> dict[str, Wrench]:
+        """Per digit the force and torque of the object on it (world, about the pad)."""
+        v = self.values
+        return {d: Wrench(v[V_WRENCH + 6 * j:V_WRENCH + 6 * j + 3],
+                          v[V_WRENCH + 6 * j + 3:V_WRENCH + 6 * j + 6])
+                for j, d in enumerate(DIGITS)}
 
-def _cross(a, b):
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+    @property
+    def object_position(self) -> np.ndarray:
+        """Geometric centre of the object (m, world)."""
+        return self.values[V_CENTRE:V_CENTRE + 3]
+
+    @property
+    def object_orientation(self) -> np.ndarray:
+        """Quaternion xyzw."""
+        return self.values[V_ORN:V_ORN + 4]
+
+    def _skin(self, j: int, col: int) -> float:
+        return float(self.values[V_SKIN + N_SKIN_SUMS * j + col])
+
+    @property
+    def contact_normal_n(self) -> dict[str, float]:
+        """Total normal force per digit (N; the skin's = the one Bullet integrates)."""
+        return {d: self._skin(j, kernels.S_FN) for j, d in enumerate(DIGITS)}
+
+    @property
+    def contact_tangential_n(self) -> dict[str, np.ndarray]:
+        """Tangential force of the face on each pad (N; x, y in the taxel frame)."""
+        v = self.values
+        return {d: v[V_SKIN + N_SKIN_SUMS * j + 1:V_SKIN + N_SKIN_SUMS * j + 3]
+                for j, d in enumerate(DIGITS)}
+
+    @property
+    def slip_fraction(self) -> dict[str, float]:
+        """Slipping share of contact taxels per digit."""
+        return {d: self._skin(j, kernels.S_SLIP) for j, d in enumerate(DIGITS)}
+
+    @property
+    def pad_position(self) -> dict[str, np.ndarray]:
+        """Pad sphere centres (m, world)."""
+        v = self.values
+        return {d: v[V_PADS + 3 * j:V_PADS + 3 * j + 3] for j, d in enumerate(DIGITS)}
+
+    @property
+    def hand_position(self) -> np.ndarray:
+        """The hand's (arm's z link) position (m, world)."""
+        return self.values[V_HAND:V_HAND + 3]
 
 
 def _face_geometry(spec: ObjectSpec) -> dict[str, np.ndarray]:
@@ -135,6 +212,17 @@ class GripperWorld:
         self.time_physics = 0.0
         self.time_skin = 0.0
         self.steps = 0
+        # the step's arrays, allocated once (kernels.* layouts)
+        self._st = np.zeros(kernels.N_ST)            # Bullet state read after each step
+        self._geo = np.zeros((2, 16))                # contact frames per pad
+        self._q = np.zeros(8)                        # digit joint positions and speeds
+        self._res = np.zeros(kernels.N_RES)          # result values of the step
+        self._tors = np.zeros((2, 3))                # torsion: spin, anchor, sliding
+        self._cmd = np.zeros(3)                      # grip, load thumb, load finger (N)
+        self._fout = np.zeros(kernels.N_FOUT)        # forces to apply
+        self._apply = np.zeros(3, bool)              # thumb pad, finger pad, object
+        self._wprm = np.zeros(kernels.N_WPRM)
+        self._grid = (self.skin_cfg.rows, self.skin_cfg.cols)
         self._build_static()
 
     # ----------------------------------------------------------------- build
@@ -148,14 +236,14 @@ class GripperWorld:
         pb.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSubSteps=0,
                                      solverResidualThreshold=SOLVER_RESIDUAL,
                                      physicsClientId=cid)
-        table_col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[0.3, 0.3, 0.02],
+        table_col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=TABLE_HALF_M,
                                             physicsClientId=cid)
-        table_vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[0.3, 0.3, 0.02],
+        table_vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=TABLE_HALF_M,
                                          rgbaColor=[0.6, 0.5, 0.4, 1], physicsClientId=cid) \
             if self.gui else -1
-        self.table = pb.createMultiBody(0.0, table_col, table_vis, [0, 0, -0.02],
+        self.table = pb.createMultiBody(0.0, table_col, table_vis, [0, 0, -TABLE_HALF_M[2]],
                                         physicsClientId=cid)
-        pb.changeDynamics(self.table, -1, lateralFriction=1.0, restitution=0.0,
+        pb.changeDynamics(self.table, -1, lateralFriction=TABLE_FRICTION, restitution=0.0,
                           physicsClientId=cid)
         R = self.skin_cfg.radius_m
         pad_vis = pb.createVisualShape(pb.GEOM_SPHERE, radius=R, rgbaColor=[0.9, 0.7, 0.6, 1],
@@ -168,7 +256,7 @@ class GripperWorld:
         self.hand = pb.createMultiBody(
             baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=-1,
             basePosition=[0, 0, 0],
-            linkMasses=[1.0, 1.0, 1.0, Z_LINK_MASS, PAD_LINK_MASS, Z_LINK_MASS, PAD_LINK_MASS],
+            linkMasses=[ARM_LINK_MASS] * 3 + [Z_LINK_MASS, PAD_LINK_MASS, Z_LINK_MASS, PAD_LINK_MASS],
             linkCollisionShapeIndices=[-1] * 7,
             linkVisualShapeIndices=[-1, -1, small_vis, -1, pad_vis, -1, pad_vis],
             linkPositions=[[0, 0, 0]] * 4 + [[0, -Y_OPEN, 0], [0, 0, 0], [0, Y_OPEN, 0]],
@@ -229,22 +317,33 @@ class GripperWorld:
                           linearDamping=0.0, angularDamping=0.0,
                           localInertiaDiagonal=inertia, physicsClientId=cid)
         g = _face_geometry(spec)
-        self._face_point = g["point"] - com       # relative to the COM (base frame)
-        self._face_normal, self._face_t1, self._face_t2 = g["normal"], g["t1"], g["t2"]
-        self._face_half = g["half"].tolist()
-        self._face_point_l = self._face_point.tolist()
-        self._face_normal_l = self._face_normal.tolist()
-        self._face_t1_l = self._face_t1.tolist()
-        self._face_t2_l = self._face_t2.tolist()
-        self._com = com
-        self._com_l = com.tolist()
+        # grip faces in the object's base (COM) frame: normal, taxel x, y, point
+        self._face = np.ascontiguousarray(np.stack(
+            [g["normal"], g["t1"], g["t2"], g["point"] - com], axis=1))
+        self._com = com.copy()
         mats = spec.face_materials
         self._mu_s = np.array([mats[d].mu_static for d in DIGITS])
         self._mu_d = np.array([mats[d].mu_dynamic for d in DIGITS])
         self._same_mu = bool(np.array_equal(self._mu_s, self._mu_d))
-        self._m_eff = PAD_LINK_MASS * spec.mass / (PAD_LINK_MASS + spec.mass)
         cfg = self.skin_cfg
-        self._c_hertz = 4.0 / 3.0 * cfg.E_star * math.sqrt(cfg.radius_m)
+        w = self._wprm
+        w[kernels.W_RADIUS] = cfg.radius_m
+        w[kernels.W_DT] = self.dt
+        w[kernels.W_HALF_X], w[kernels.W_HALF_S] = g["half"]
+        w[kernels.W_ALPHA] = cfg.normal_damping_s_m
+        w[kernels.W_C_HERTZ] = 4.0 / 3.0 * cfg.E_star * math.sqrt(cfg.radius_m)
+        w[kernels.W_M_EFF] = PAD_LINK_MASS * spec.mass / (PAD_LINK_MASS + spec.mass)
+        w[kernels.W_ZETA] = NORMAL_ZETA
+        w[kernels.W_G] = cfg.G
+        w[kernels.W_Y_OPEN] = Y_OPEN
+        w[kernels.W_COUPLE] = COUPLE_HALF_ARM_M
+        w[kernels.W_LIFT_G] = (Z_LINK_MASS + PAD_LINK_MASS) * GRAVITY_MPS2
+        w[kernels.W_LOAD_DAMP] = LOAD_DAMPING
+        w[kernels.W_GRIP_DAMP] = GRIP_DAMPING
+        w[kernels.W_OPEN_SPEED] = OPEN_SPEED
+        w[kernels.W_LIMIT_K] = LIMIT_K
+        w[kernels.W_STOP_DAMP] = STOP_DAMPING
+        w[kernels.W_Z_TRAVEL] = Z_TRAVEL_M
 
     # ------------------------------------------------------------------ API
     def reset(self, spec: ObjectSpec | None = None, vertical_guide: bool = False) -> StepResult:
@@ -266,41 +365,45 @@ class GripperWorld:
         R = self.skin_cfg.radius_m
         sx, sy, sz = spec.size_m
         self._grip_q0 = Y_OPEN - sy / 2 - R - APPROACH_GAP_M
-        self._grip_qmax = Y_OPEN - R / 2
+        self._wprm[kernels.W_GRIP_QMAX] = Y_OPEN - R / 2
         for j, q in zip(self.arm_joints, (0.0, 0.0, sz / 2), strict=True):
             pb.resetJointState(self.hand, j, q, 0.0, physicsClientId=cid)
         for j in self.digit_joints:
             q = self._grip_q0 if j in (4, 6) else 0.0
             pb.resetJointState(self.hand, j, q, 0.0, physicsClientId=cid)
         self.skin.reset()
-        self._theta = [0.0, 0.0]       # relative spin pad vs face about the normal
-        self._theta_anchor = [0.0, 0.0]
-        self._torsion_sliding = [False, False]
-        self._wrench = None
+        sk_in = self.skin.inp
+        sk_in[:, kernels.I_MU_S] = self._mu_s
+        sk_in[:, kernels.I_MU_D] = self._mu_s if self._same_mu else self._mu_d
+        self._tors[...] = 0.0   # relative spin pad vs face about the normal, its anchor
+        self._res[...] = 0.0
         self._v_arm = None
         self.t = 0.0
         self.steps = 0
         self.time_physics = 0.0
         self.time_skin = 0.0
-        self._state = self._read_state()
-        return self._result(table=self._table_contact())
+        self._read_state()
+        return self._result(self._table_contact())
 
-    def _read_state(self):
-        """Bullet state used by a step and its result (cached between steps).
+    # ---------------------------------------------------------------- stages
+    def _read_state(self) -> None:
+        """Stages "Bullet state" and "contact geometry": read the state, derive the inputs.
 
-        Joint positions and speeds of the digits are derived from the pad and hand
-        link states (one query fewer per step).
+        Three queries (object pose, object velocity, the pads' and hand's link states
+        in one call) into ``self._st``; the digits' joint states are derived from the
+        link states and the rotation matrix is computed in the kernel
+        (:func:`kernels.contact_geometry`), which writes the skin's input for the next
+        step, the contact frames, the joint states and the result's pose values.
         """
         pb, cid = self._pb, self.cid
         pos, orn = pb.getBasePositionAndOrientation(self.obj, physicsClientId=cid)
         vel, omega = pb.getBaseVelocity(self.obj, physicsClientId=cid)
-        links = pb.getLinkStates(self.hand, self._result_links, computeLinkVelocity=1,
-                                 computeForwardKinematics=1, physicsClientId=cid)
-        (pt, vt), (pf, vf), (ph, vh) = ((lk[0], lk[6]) for lk in links)
-        q = (pt[2] - ph[2], pt[1] - ph[1] + Y_OPEN, pf[2] - ph[2], ph[1] + Y_OPEN - pf[1])
-        qd = (vt[2] - vh[2], vt[1] - vh[1], vf[2] - vh[2], vh[1] - vf[1])
-        m9 = pb.getMatrixFromQuaternion(orn)
-        return pos, orn, vel, omega, links, (q, qd), m9
+        (pt, _, _, _, _, _, vt, _), (pf, _, _, _, _, _, vf, _), (ph, _, _, _, _, _, vh, _) = \
+            pb.getLinkStates(self.hand, self._result_links, computeLinkVelocity=1,
+                             computeForwardKinematics=1, physicsClientId=cid)
+        self._st[:] = (*pos, *orn, *vel, *omega, *pt, *vt, *pf, *vf, *ph, *vh)
+        kernels.contact_geometry(self._st, self._face, self._com, self._wprm, self.skin.inp,
+                                 self._geo, self._q, self._res)
 
     def _table_contact(self) -> tuple[bool, float]:
         """(touching, normal force) of the object on the table.
@@ -310,192 +413,77 @@ class GripperWorld:
         10 µm deep and lets that penetration out only as the object rises, so neither a
         gap nor a depth marks the moment of lift-off; the support force does.
         """
-        pts = self._pb.getContactPoints(self.obj, self.table, physicsClientId=self.cid)
-        touching = any(p[9] > 0.0 for p in pts)
-        return (touching, float(sum(p[9] for p in pts)))
+        fn = [p[9] for p in self._pb.getContactPoints(self.obj, self.table,
+                                                      physicsClientId=self.cid)]
+        return (any(f > 0.0 for f in fn), float(sum(fn)))
+
+    def _apply_forces(self, cmd: GripCommand) -> None:
+        """Stages "torsion", "wrench split" and "actuators", then the forces into Bullet.
+
+        :func:`kernels.contact_wrench` turns the skin's totals into the forces on the
+        pads and the object and the actuator forces; here they are applied: one force
+        per pad in contact, the object's couple, the four digit joint forces in one
+        call, the arm's velocity targets only when they change (Bullet keeps them).
+        """
+        pb, cid = self._pb, self.cid
+        c = self._cmd
+        c[0], c[1], c[2] = cmd.grip_force_n, cmd.load_force_thumb_n, cmd.load_force_finger_n
+        kernels.contact_wrench(self.skin.sums, self._geo, self.skin.inp, self._tors,
+                               self._wprm, c, self._q, self._st, self._res, self._fout,
+                               self._apply)
+        f = self._fout.tolist()
+        at, af, ao = self._apply.tolist()
+        world = pb.WORLD_FRAME
+        if at:
+            pb.applyExternalForce(self.hand, self.pad_links[0], f[0:3], f[3:6], world,
+                                  physicsClientId=cid)
+        if af:
+            pb.applyExternalForce(self.hand, self.pad_links[1], f[6:9], f[9:12], world,
+                                  physicsClientId=cid)
+        if ao:
+            pb.applyExternalForce(self.obj, -1, f[12:15], f[15:18], world, physicsClientId=cid)
+            pb.applyExternalForce(self.obj, -1, f[18:21], f[21:24], world, physicsClientId=cid)
+        pb.setJointMotorControlArray(self.hand, self.digit_joints, pb.TORQUE_CONTROL,
+                                     forces=f[24:28], physicsClientId=cid)
+        v_arm = tuple(float(v) for v in cmd.arm_velocity_mps)
+        if v_arm != self._v_arm:      # Bullet keeps motor targets between steps
+            pb.setJointMotorControlArray(self.hand, self.arm_joints, pb.VELOCITY_CONTROL,
+                                         targetVelocities=v_arm,
+                                         forces=[ARM_MAX_FORCE_N] * 3, physicsClientId=cid)
+            self._v_arm = v_arm
 
     def step(self, cmd: GripCommand) -> StepResult:
         """Advance one ``dt`` and return the state after the step.
 
-        Skin contact forces from the current state, actuator forces from ``cmd``,
-        one Bullet step.
+        Stages: the skin (both digits, one kernel) from the contact geometry of the
+        current state; torsion, wrench split and actuator forces, applied in Bullet;
+        one Bullet step; the new state read and its contact geometry computed (the
+        next step's skin input); the readout (:class:`StepResult`).
         """
         if self.spec is None:
             raise UserError("GripperWorld.step called before reset(spec)")
         cmd.validate()
-        pb, cid, dt = self._pb, self.cid, self.dt
         t0 = time.perf_counter()
-        pos, orn, vel, omega, links, (q, qd), m9 = self._state
-        R = self.skin_cfg.radius_m
-        delta, dU, ddelta = [0.0, 0.0], [[0.0, 0.0], [0.0, 0.0]], [0.0, 0.0]
-        geo = []
-        for k in range(2):
-            n = _rot(m9, self._face_normal_l[k])
-            e1 = _rot(m9, self._face_t1_l[k])
-            e2 = _rot(m9, self._face_t2_l[k])
-            fp = _rot(m9, self._face_point_l[k])
-            fp = (pos[0] + fp[0], pos[1] + fp[1], pos[2] + fp[2])
-            c = links[k][0]
-            v = links[k][6]
-            rel = (c[0] - fp[0], c[1] - fp[1], c[2] - fp[2])
-            dist = rel[0] * n[0] + rel[1] * n[1] + rel[2] * n[2]
-            xc = (c[0] - n[0] * dist, c[1] - n[1] * dist, c[2] - n[2] * dist)
-            d1 = xc[0] - fp[0], xc[1] - fp[1], xc[2] - fp[2]
-            s1 = d1[0] * e1[0] + d1[1] * e1[1] + d1[2] * e1[2]
-            s2 = d1[0] * e2[0] + d1[1] * e2[1] + d1[2] * e2[2]
-            on_face = abs(s1) <= self._face_half[1] and abs(s2) <= self._face_half[0]
-            delta[k] = R - dist if on_face else -1.0
-            lv = (xc[0] - pos[0], xc[1] - pos[1], xc[2] - pos[2])
-            wx = _cross(omega, lv)
-            vr = (v[0] - vel[0] - wx[0], v[1] - vel[1] - wx[1], v[2] - vel[2] - wx[2])
-            dU[k][0] = (vr[0] * e1[0] + vr[1] * e1[1] + vr[2] * e1[2]) * dt
-            dU[k][1] = (vr[0] * e2[0] + vr[1] * e2[1] + vr[2] * e2[2]) * dt
-            ddelta[k] = -(vr[0] * n[0] + vr[1] * n[1] + vr[2] * n[2])
-            spin = -(omega[0] * n[0] + omega[1] * n[1] + omega[2] * n[2])
-            geo.append((n, e1, e2, c, xc, spin))
-        # Normal damping: the skin's Hunt-Crossley factor (1 + alpha d(delta)/dt), capped
-        # at a damping ratio of NORMAL_ZETA for the pad-object pair so that the explicit
-        # coupling stays stable for light objects and large grip forces.  The cap is a
-        # smooth minimum (a 4-norm): a hard min() kinks the damping force's rate where
-        # the cap takes over, 1-2 N/s in a fast grip ramp, a 0.2 mN FA-II transient.
-        alpha = self.skin_cfg.normal_damping_s_m
-        if alpha > 0.0:
-            c_e, m_eff = self._c_hertz, self._m_eff
-            for k in range(2):
-                d = delta[k]
-                if d > 0.0:
-                    f_h = c_e * d ** 1.5                          # Hertz force
-                    c_max = 2.0 * NORMAL_ZETA * math.sqrt(1.5 * f_h / d * m_eff)
-                    r = alpha * f_h / c_max
-                    ddelta[k] /= math.sqrt(math.sqrt(1.0 + r * r * r * r))
-        t1_ = time.perf_counter()
-        sk = self.skin
-        sk.step(np.array(delta), np.array(dU), self._mu_s,
-                None if self._same_mu else self._mu_d, np.array(ddelta), dt)
-        t2_ = time.perf_counter()
-        fn_a, ft_a, a_a = sk.force_n.tolist(), sk.force_t.tolist(), sk.contact_radius.tolist()
-        G = self.skin_cfg.G
-        wrench = []   # (force, torque) per digit
-        F = [0.0, 0.0, 0.0]    # total force on the object
-        Tq = [0.0, 0.0, 0.0]   # total torque on the object about its COM
-        for k in range(2):
-            n, e1, e2, c, xc, spin = geo[k]
-            fn, (fx, fy), a = fn_a[k], ft_a[k], a_a[k]
-            # torsional friction (lumped, Hertz: k = 16/3 G a^3, full slip 3 pi/16 mu N a)
-            self._theta[k] += spin * dt
-            m_pad = 0.0
-            if fn > 0.0:
-                k_t = 16.0 / 3.0 * G * a ** 3
-                m_trial = -k_t * (self._theta[k] - self._theta_anchor[k])
-                mu_t = self._mu_d[k] if self._torsion_sliding[k] else self._mu_s[k]
-                if abs(m_trial) > 3 * math.pi / 16 * mu_t * fn * a:
-                    m_pad = math.copysign(3 * math.pi / 16 * self._mu_d[k] * fn * a, m_trial)
-                    self._theta_anchor[k] = self._theta[k] + m_pad / k_t
-                    self._torsion_sliding[k] = True
-                else:
-                    m_pad = m_trial
-                    self._torsion_sliding[k] = False
-            else:
-                self._theta_anchor[k] = self._theta[k]
-                self._torsion_sliding[k] = False
-                wrench.append(_ZERO6)
-                continue
-            f_pad = (n[0] * fn + e1[0] * fx + e2[0] * fy, n[1] * fn + e1[1] * fx + e2[1] * fy,
-                     n[2] * fn + e1[2] * fx + e2[2] * fy)
-            pb.applyExternalForce(self.hand, self.pad_links[k], f_pad, c, pb.WORLD_FRAME,
-                                  physicsClientId=cid)
-            lv = (xc[0] - pos[0], xc[1] - pos[1], xc[2] - pos[2])
-            tq = _cross(lv, f_pad)
-            for i in range(3):
-                F[i] -= f_pad[i]
-                Tq[i] -= tq[i] + n[i] * m_pad
-            lev = (xc[0] - c[0], xc[1] - c[1], xc[2] - c[2])
-            tq = _cross(lev, f_pad)
-            wrench.append((f_pad, (tq[0] + n[0] * m_pad, tq[1] + n[1] * m_pad,
-                                   tq[2] + n[2] * m_pad)))
-        if F[0] or F[1] or F[2] or Tq[0] or Tq[1] or Tq[2]:
-            # the object's total wrench as two forces: F/2 +- f at COM +- ell u, with
-            # u perpendicular to the torque, so that 2 ell u x f = Tq
-            tn = math.sqrt(Tq[0] ** 2 + Tq[1] ** 2 + Tq[2] ** 2)
-            if tn > 1e-12:
-                ax = (1.0, 0.0, 0.0) if abs(Tq[0]) < 0.9 * tn else (0.0, 1.0, 0.0)
-                u = _cross(Tq, ax)
-                un = math.sqrt(u[0] ** 2 + u[1] ** 2 + u[2] ** 2)
-                u = (u[0] / un, u[1] / un, u[2] / un)
-                ell = 0.01
-                f = _cross(Tq, u)
-                f = (f[0] / (2 * ell), f[1] / (2 * ell), f[2] / (2 * ell))
-            else:
-                u, f, ell = (1.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0
-            pb.applyExternalForce(self.obj, -1, (0.5 * F[0] + f[0], 0.5 * F[1] + f[1],
-                                                 0.5 * F[2] + f[2]),
-                                  (pos[0] + ell * u[0], pos[1] + ell * u[1], pos[2] + ell * u[2]),
-                                  pb.WORLD_FRAME, physicsClientId=cid)
-            pb.applyExternalForce(self.obj, -1, (0.5 * F[0] - f[0], 0.5 * F[1] - f[1],
-                                                 0.5 * F[2] - f[2]),
-                                  (pos[0] - ell * u[0], pos[1] - ell * u[1], pos[2] - ell * u[2]),
-                                  pb.WORLD_FRAME, physicsClientId=cid)
-        w6 = np.array(wrench)                 # (digit, force|torque, xyz), one allocation
-        self._wrench = {"thumb": Wrench(w6[0, 0], w6[0, 1]),
-                        "finger": Wrench(w6[1, 0], w6[1, 1])}
-        # actuators
-        gf = float(cmd.grip_force_n)
-        forces = []
-        for k, lf in enumerate((cmd.load_force_thumb_n, cmd.load_force_finger_n)):
-            qz, qy = q[2 * k], q[2 * k + 1]
-            vz, vy = qd[2 * k], qd[2 * k + 1]
-            fz = float(lf) + (Z_LINK_MASS + PAD_LINK_MASS) * GRAVITY_MPS2 - LOAD_DAMPING * vz
-            if qz > Z_TRAVEL_M:
-                fz -= LIMIT_K * (qz - Z_TRAVEL_M) + 20.0 * vz
-            elif qz < -Z_TRAVEL_M:
-                fz -= LIMIT_K * (qz + Z_TRAVEL_M) + 20.0 * vz
-            if gf > 0.0:
-                fy = gf - GRIP_DAMPING * vy
-            else:
-                fy = -GRIP_DAMPING * (vy + OPEN_SPEED)
-            if qy < 0.0:
-                fy -= LIMIT_K * qy + 20.0 * vy
-            elif qy > self._grip_qmax:
-                fy -= LIMIT_K * (qy - self._grip_qmax) + 20.0 * vy
-            forces += [fz, fy]
-        pb.setJointMotorControlArray(self.hand, self.digit_joints, pb.TORQUE_CONTROL,
-                                     forces=forces, physicsClientId=cid)
-        v_arm = tuple(float(v) for v in cmd.arm_velocity_mps)
-        if v_arm != self._v_arm:      # Bullet keeps motor targets between steps
-            pb.setJointMotorControlArray(self.hand, self.arm_joints, pb.VELOCITY_CONTROL,
-                                         targetVelocities=v_arm, forces=[2000.0] * 3,
-                                         physicsClientId=cid)
-            self._v_arm = v_arm
-        pb.stepSimulation(physicsClientId=cid)
-        self.t += dt
+        self.skin.advance(self._same_mu, True, self.dt)
+        t1 = time.perf_counter()
+        self._apply_forces(cmd)
+        self._pb.stepSimulation(physicsClientId=self.cid)
+        self.t += self.dt
         self.steps += 1
         table = self._table_contact()
-        self._state = self._read_state()
-        res = self._result(table=table)
-        t3_ = time.perf_counter()
-        self.time_skin += t2_ - t1_
-        self.time_physics += (t3_ - t0) - (t2_ - t1_)
+        self._read_state()
+        res = self._result(table)
+        t2 = time.perf_counter()
+        self.time_skin += t1 - t0
+        self.time_physics += t2 - t1
         return res
 
     def _result(self, table: tuple[bool, float]) -> StepResult:
+        """Stage "readout": the step's packed result (three fresh arrays)."""
         sk = self.skin
-        pos, orn, _, _, links, _, m9 = self._state
-        cc = _rot(m9, self._com_l)
-        # object centre, orientation, pad and hand positions: one allocation
-        p = np.array(((pos[0] - cc[0], pos[1] - cc[1], pos[2] - cc[2], 0.0), orn,
-                      (*links[0][0], 0.0), (*links[1][0], 0.0), (*links[2][0], 0.0)))
-        sf = sk.slip_fraction().tolist()
-        fn = sk.force_n.tolist()
-        wrench = self._wrench or {d: Wrench(np.zeros(3), np.zeros(3)) for d in DIGITS}
-        return StepResult(
-            t=self.t, taxels={"thumb": sk.frame(0), "finger": sk.frame(1)}, wrench=wrench,
-            object_position=p[0, :3], object_orientation=p[1],
-            object_table_contact=table[0], table_normal_n=table[1],
-            contact_normal_n={"thumb": fn[0], "finger": fn[1]},
-            contact_tangential_n={"thumb": sk.force_t[0], "finger": sk.force_t[1]},
-            slip_fraction={"thumb": sf[0], "finger": sf[1]},
-            pad_position={"thumb": p[2, :3], "finger": p[3, :3]},
-            hand_position=p[4, :3])
+        return StepResult(self.t, sk.out.copy(), sk.flags.copy(),
+                          np.concatenate((self._res, sk.sums), axis=None), table[0], table[1],
+                          self._grid)
 
     def reseed(self, seed: int) -> None:
         """Reseed the sensor noise (takes effect at the next reset or step)."""
