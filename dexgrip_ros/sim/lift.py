@@ -8,6 +8,7 @@ detected from the simulated state (:mod:`dexgrip_ros.control.events`).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -17,8 +18,9 @@ from dexgrip_ros.control.events import detect_events
 from dexgrip_ros.control.scripted import T_END, check_grip_feasible, lift_command, profile_params
 from dexgrip_ros.core.constants import DIGITS
 from dexgrip_ros.core.objects import ObjectSpec
+from dexgrip_ros.sim.kernels import S_FN, S_FTX, S_SLIP
 from dexgrip_ros.sim.skin import SkinConfig
-from dexgrip_ros.sim.world import GripperWorld
+from dexgrip_ros.sim.world import N_SKIN_SUMS, V_CENTRE, V_SKIN, GripperWorld
 
 
 @dataclass
@@ -69,8 +71,6 @@ def scripted_lift(spec: ObjectSpec | None = None, skin: SkinConfig | None = None
                   dt: float = 1e-3, slip_perturbation: bool = False, seed: int = 0,
                   world: GripperWorld | None = None, duration_s: float = T_END) -> LiftRecord:
     """Run the scripted lift of ``spec`` (default: 0.2 kg plastic box) and record it."""
-    import time
-
     spec = (spec or ObjectSpec()).validate()
     check_grip_feasible(spec)       # before the world steps, not when the command fails
     own = world is None
@@ -82,49 +82,48 @@ def scripted_lift(spec: ObjectSpec | None = None, skin: SkinConfig | None = None
         world.reset(spec)
         n = int(round(duration_s / dt))
         ntax = cfg.rows * cfg.cols
-        # stacked (T, digit, taxel) buffers filled straight from the skin's arrays
-        keys = {"normal_n": "normal", "shear_x_n": "shear_x", "shear_y_n": "shear_y",
-                "contact": "contact", "slipping": "slipping"}
-        buf = {k: np.zeros((n, 2, ntax), bool if k in ("contact", "slipping") else np.float32)
-               for k in keys}
+        # every step's packed result copied into stacked buffers (three copies a step)
+        forces = np.zeros((n, 3, 2, ntax), np.float32)   # normal, shear x, shear y
+        flags = np.zeros((n, 2, 2, ntax), bool)           # contact, slipping
+        values = np.zeros((n, V_SKIN + N_SKIN_SUMS * 2))
         t = np.zeros(n)
-        z = np.zeros(n)
         gf = np.zeros(n)
         lf = np.zeros(n)
         table = np.zeros(n, bool)
-        cn = np.zeros((n, 2))
-        ct = np.zeros((n, 2, 2))
-        sf = np.zeros((n, 2))
-        sk = world.skin
         params = profile_params(spec)
-        bn, bx, by, bc, bs = (buf[k] for k in keys)
         wall0 = time.perf_counter()
         for i in range(n):
             cmd = lift_command(i * dt, spec, slip_perturbation, params)
             r = world.step(cmd)
+            forces[i] = r.taxel_forces
+            flags[i] = r.taxel_flags
+            values[i] = r.values
             t[i] = r.t
-            z[i] = r.object_position[2]
+            table[i] = r.object_table_contact
             gf[i] = cmd.grip_force_n
             lf[i] = cmd.load_force_thumb_n + cmd.load_force_finger_n
-            table[i] = r.object_table_contact
-            bn[i] = sk.normal
-            bx[i] = sk.shear_x
-            by[i] = sk.shear_y
-            bc[i] = sk.contact
-            bs[i] = sk.slipping
-            cn[i] = sk.force_n
-            ct[i] = sk.force_t
-            sf[i] = sk.slip_fraction()
         wall = time.perf_counter() - wall0
         shape = (n, cfg.rows, cfg.cols)
-        arr = {k: {d: buf[k][:, j].reshape(shape) for j, d in enumerate(DIGITS)} for k in keys}
-        rec = LiftRecord(t=t, object_z=z, grip_force_n=gf, load_force_n=lf,
-                         contact_normal_n={d: cn[:, j] for j, d in enumerate(DIGITS)},
-                         contact_tangential_n={d: ct[:, j] for j, d in enumerate(DIGITS)},
-                         slip_fraction={d: sf[:, j] for j, d in enumerate(DIGITS)},
+
+        def per_digit(block: np.ndarray, k: int) -> dict[str, np.ndarray]:
+            return {d: block[:, k, j].reshape(shape) for j, d in enumerate(DIGITS)}
+
+        def skin_sum(col: int, width: int = 1) -> dict[str, np.ndarray]:
+            o = V_SKIN + col
+            return {d: values[:, o + N_SKIN_SUMS * j] if width == 1 else
+                    values[:, o + N_SKIN_SUMS * j:o + N_SKIN_SUMS * j + width]
+                    for j, d in enumerate(DIGITS)}
+
+        rec = LiftRecord(t=t, object_z=values[:, V_CENTRE + 2], grip_force_n=gf,
+                         load_force_n=lf,
+                         normal_n=per_digit(forces, 0), shear_x_n=per_digit(forces, 1),
+                         shear_y_n=per_digit(forces, 2), contact=per_digit(flags, 0),
+                         slipping=per_digit(flags, 1),
+                         contact_normal_n=skin_sum(S_FN),
+                         contact_tangential_n=skin_sum(S_FTX, 2),
+                         slip_fraction=skin_sum(S_SLIP),
                          table_contact=table, dt=dt, spec=spec, skin=cfg, wall_time_s=wall,
-                         time_physics_s=world.time_physics, time_skin_s=world.time_skin,
-                         **arr)
+                         time_physics_s=world.time_physics, time_skin_s=world.time_skin)
         rec.events = detect_events(rec, slip_perturbation)
         return rec
     finally:
