@@ -1,4 +1,10 @@
-"""Benchmark: real-time factor of the scripted lift, with the step cost split."""
+"""Benchmark: real-time factor of the scripted lift, with the step cost split.
+
+A step's cost is split into *physics* (Bullet: the state queries, the step, force
+application, and the world's compiled contact geometry, torsion, wrench and
+actuator stages, the result), *skin* (the taxel model of both digits, one compiled
+kernel) and *recording* (the scripted profile and the copies into the record).
+"""
 
 from __future__ import annotations
 
@@ -15,7 +21,10 @@ from dexgrip_ros.sim.lift import scripted_lift
 from dexgrip_ros.sim.skin import SkinConfig
 from dexgrip_ros.sim.world import GripperWorld
 
-TARGETS = {"default": 5.0, "29x29": 2.0}
+#: Real-time factors the simulator must reach on one core (issue 13).
+TARGETS = {"default": 10.0, "29x29": 8.0}
+#: The skin's share of a step, both digits (µs; issue 13).
+SKIN_TARGET_US = 25.0
 
 
 def machine_info() -> dict[str, Any]:
@@ -89,7 +98,8 @@ def bench_grid(skin: SkinConfig, repeats: int, duration_s: float, seed: int = 0,
     world = GripperWorld(skin=skin, dt=dt, seed=seed)
     runs = []
     try:
-        scripted_lift(world=world, duration_s=min(duration_s, 0.3))   # warm-up
+        # warm-up: loads (or compiles) the kernels, outside the timing
+        scripted_lift(world=world, duration_s=min(duration_s, 0.3))
         for _ in range(repeats):
             t0, c0 = time.perf_counter(), time.process_time()
             rec = scripted_lift(world=world, duration_s=duration_s)
@@ -117,7 +127,11 @@ def bench_grid(skin: SkinConfig, repeats: int, duration_s: float, seed: int = 0,
             "step_us": {"physics": med("physics_us_per_step"),
                         "taxel_model": med("taxel_model_us_per_step"),
                         "other": med("other_us_per_step"),
-                        "total": 1e6 * dt / med("real_time_factor")},
+                        "total": 1e6 * dt / med("real_time_factor"),
+                        # the per-stage split under the names of issue 13 (the same
+                        # medians: skin = taxel_model, recording = other)
+                        "skin": med("taxel_model_us_per_step"),
+                        "recording": med("other_us_per_step")},
             "runs": runs}
 
 
@@ -149,8 +163,13 @@ def bench_sim(repeats: int = 5, duration_s: float = T_END, seed: int = 0,
             "real_time_factor_cpu": default["real_time_factor_cpu"],
             "real_time_factor_cpu_29x29": big["real_time_factor_cpu"],
             "default_grid": default["grid"], "targets": TARGETS,
+            "skin_target_us": SKIN_TARGET_US,
             "meets_targets": bool(default["real_time_factor"] >= TARGETS["default"]
-                                  and big["real_time_factor"] >= TARGETS["29x29"]),
+                                  and big["real_time_factor"] >= TARGETS["29x29"]
+                                  and default["step_us"]["skin"] <= SKIN_TARGET_US),
+            "stage_us": {g["grid"]: {k: g["step_us"][k] for k in ("physics", "skin",
+                                                                  "recording", "total")}
+                         for g in (default, big)},
             "grids": [default, big], "pinned_cpu": cpu,
             "blas_threads": 1 if (pin and blas_set is not None) else blas_prev,
             "load_average_before": load_before, "load_average_after": load_after,

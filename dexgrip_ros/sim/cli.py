@@ -153,10 +153,11 @@ def _bench_sim(args: argparse.Namespace) -> int:
         lines.append(f"  {g['grid']:>6}: {g['real_time_factor']:.2f}x real time "
                      f"(min {g['real_time_factor_min']:.2f}, max {g['real_time_factor_max']:.2f}; "
                      f"per CPU second {g['real_time_factor_cpu']:.2f}x);"
-                     f" per step {s['total']:.0f} us = physics {s['physics']:.0f} + taxel "
-                     f"model {s['taxel_model']:.0f} + recording {s['other']:.0f}")
+                     f" per step {s['total']:.0f} us = physics {s['physics']:.0f} + skin "
+                     f"{s['skin']:.0f} + recording {s['recording']:.0f}")
     lines.append(f"  targets: default >= {res['targets']['default']:g}x, 29x29 >= "
-                 f"{res['targets']['29x29']:g}x -> {'met' if res['meets_targets'] else 'NOT met'}")
+                 f"{res['targets']['29x29']:g}x, skin <= {res['skin_target_us']:g} us -> "
+                 f"{'met' if res['meets_targets'] else 'NOT met'}")
     emit(args, res, "\n".join(lines))
     return 0
 

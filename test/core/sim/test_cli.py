@@ -54,6 +54,11 @@ def test_bench_sim_json(capsys):
     d = json.loads(out)
     assert d["real_time_factor"] > 0 and d["real_time_factor_29x29"] > 0
     assert {g["grid"] for g in d["grids"]} == {"19x19", "29x29"}
+    for g in d["grids"]:        # the per-stage split adds up to the step (one run)
+        s = d["stage_us"][g["grid"]]
+        assert min(s["physics"], s["skin"], s["recording"]) > 0
+        assert s["physics"] + s["skin"] + s["recording"] == pytest.approx(s["total"], rel=1e-6)
+        assert s["skin"] == g["step_us"]["taxel_model"]
 
 
 @pytest.mark.parametrize("argv, match", [
