@@ -16,6 +16,14 @@ exactly those forces are applied in Bullet to the object and (reversed) to the
 pad links.  Bullet itself handles the object-table contact.  So the taxel
 forces are by construction the contact forces Bullet integrates, and friction
 per fingertip contact is exactly the material's mu (no product rule).
+
+A step runs in named stages (:meth:`GripperWorld.step`): skin, torsion, wrench
+split, actuators (the numeric ones compiled, :mod:`dexgrip_ros.sim.kernels`), the
+forces into Bullet, the Bullet step, the Bullet state and its contact geometry,
+readout. Bullet is called the fewest times a step allows: three state queries
+(object pose, object velocity, the pad and hand link states in one call), the
+object-table contact points, one force per pad in contact and two for the object,
+the four digit actuator forces in one call, the arm's targets only when they change.
 """
 
 from __future__ import annotations
@@ -256,7 +264,7 @@ class GripperWorld:
         self.hand = pb.createMultiBody(
             baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=-1,
             basePosition=[0, 0, 0],
-            linkMasses=[ARM_LINK_MASS] * 3 + [Z_LINK_MASS, PAD_LINK_MASS, Z_LINK_MASS, PAD_LINK_MASS],
+            linkMasses=[ARM_LINK_MASS] * 3 + [Z_LINK_MASS, PAD_LINK_MASS] * 2,
             linkCollisionShapeIndices=[-1] * 7,
             linkVisualShapeIndices=[-1, -1, small_vis, -1, pad_vis, -1, pad_vis],
             linkPositions=[[0, 0, 0]] * 4 + [[0, -Y_OPEN, 0], [0, 0, 0], [0, Y_OPEN, 0]],

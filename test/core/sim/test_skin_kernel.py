@@ -270,3 +270,28 @@ def test_slip_weakening_case_is_exercised():
         sk.step(delta, du, mu_s, mu_d, rate)
         longest = max(longest, float(sk.slide_t.max()))
     assert longest > 5e-3
+
+
+def test_step_results_are_fresh_and_consistent():
+    """A StepResult keeps its values after later steps (its arrays are copies), and its
+    named views read the packed arrays at the documented places."""
+    from dexgrip_ros.core.command import GripCommand
+    from dexgrip_ros.sim.world import GripperWorld
+
+    with GripperWorld(seed=0) as w:
+        w.reset()
+        for _ in range(120):
+            r = w.step(GripCommand(grip_force_n=2.0))
+        kept = (r.taxel_forces.copy(), r.values.copy())
+        r2 = w.step(GripCommand(grip_force_n=3.0, load_force_thumb_n=0.5))
+    assert np.array_equal(r.taxel_forces, kept[0]) and np.array_equal(r.values, kept[1])
+    assert not np.shares_memory(r.taxel_forces, r2.taxel_forces)
+    for d in ("thumb", "finger"):
+        fr = r.taxels[d]
+        assert fr.normal_n.shape == (19, 19) and fr.contact.any()
+        assert fr.normal_n.sum() == pytest.approx(r.contact_normal_n[d], rel=1e-6)
+        assert fr.shear_x_n.sum() == pytest.approx(r.contact_tangential_n[d][0], abs=1e-6)
+        assert r.contact_normal_n[d] == pytest.approx(2.0, rel=0.05)
+        # the wrench of the object on the digit pushes the pad away from the face
+        assert np.dot(r.wrench[d].force, r.pad_position[d] - r.object_position) > 0
+    assert r.object_position[2] == pytest.approx(0.04, abs=1e-3)    # resting, centre 4 cm up
