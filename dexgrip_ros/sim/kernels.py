@@ -222,28 +222,35 @@ def _taxel_normals(a2, a2_max, prm, ur2, ucount, vr2, vcount, sums, pressure, no
 
 
 @numba.njit(cache=True)
-def _taxel_tractions(m, abel_t, abel_vsum, spring_of_u, ft, sliding, contact_u, sums,
+def _taxel_tractions(m, h, ur2, abel_t, abel_vsum, spring_of_u, ft, sliding, contact_u, sums,
                      T, resid, slip_u):
     """Stage 5: tangential traction at the taxels (inverse Abel transform of the bed).
 
     ``T`` (2, D, nu) = the spring forces times the transform matrix; ``resid``
     (2, D) = what the sampled transform's infinite-grid sum misses of the contact's
     tangential force (added in proportion to the pressure in the readout). A taxel
-    radius slips while the spring at its radius does.
+    radius slips while the spring at its radius does. The transform of the first
+    ``m`` springs is exactly zero at radii beyond the last one's cell, x_m = (m + 1/2) h
+    (the matrix's weights vanish there), so only the radii inside are summed.
     """
     D = ft.shape[1]
     nu = T.shape[2]
+    x_m = (m + 0.5) * h * (1.0 + 1e-9)     # a margin: a radius too many costs nothing
+    nu_in = 0
+    while nu_in < nu and ur2[nu_in] < x_m * x_m:   # ur2 ascending
+        nu_in += 1
     for c in range(2):
         for k in range(D):
-            for u in range(nu):
-                T[c, k, u] = 0.0
+            tck = T[c, k]            # 1-D views: the inner loop vectorises
+            fck = ft[c, k]
+            tck[:] = 0.0
             tv = 0.0
             for j in range(m):
-                f = ft[c, k, j]
+                f = fck[j]
                 tv += f * abel_vsum[j]
                 row = abel_t[j]
-                for u in range(nu):
-                    T[c, k, u] += f * row[u]
+                for u in range(nu_in):
+                    tck[u] += f * row[u]
             resid[c, k] = sums[k, S_FTX + c] - tv
     for k in range(D):
         for u in range(nu):
@@ -311,14 +318,17 @@ def _readout(a2, ucount, inv, tax, pressure, normal_u, contact_u, slip_u, T, res
                 n_s += ucount[u]
         sums[k, S_SLIP] = n_s / (n_c if n_c > 1.0 else 1.0)
         x2 = a2[k]
+        o0, o1, o2, g0, g1 = out[0, k], out[1, k], out[2, k], flags[0, k], flags[1, k]
+        tfk, nk, t0k, t1k, sk = tf[k], normal_u[k], T[0, k], T[1, k], slip_u[k]
+        er0, er1, tr2 = tax[0], tax[1], tax[2]
         for i in range(n):
             u = inv[i]
-            t = tf[k, u]
-            out[0, k, i] = normal_u[k, u]
-            out[1, k, i] = T[0, k, u] - t * tax[0, i]
-            out[2, k, i] = T[1, k, u] - t * tax[1, i]
-            flags[0, k, i] = tax[2, i] < x2
-            flags[1, k, i] = slip_u[k, u]
+            t = tfk[u]
+            o0[i] = nk[u]
+            o1[i] = t0k[u] - t * er0[i]
+            o2[i] = t1k[u] - t * er1[i]
+            g0[i] = tr2[i] < x2
+            g1[i] = sk[u]
     if noise_start >= 0:
         _add_noise(noise, noise_start, out)
 
@@ -383,8 +393,8 @@ def skin_step(inp, same_mu, has_rate, dt, prm, gbar, abel_t, abel_vsum, ur2, uco
     T = np.empty((2, D, nu))
     resid = np.empty((2, D))
     slip_u = np.empty((D, nu), np.bool_)
-    _taxel_tractions(m, abel_t, abel_vsum, spring_of_u, ft, sliding, contact_u, sums, T,
-                     resid, slip_u)
+    _taxel_tractions(m, prm[P_H], ur2, abel_t, abel_vsum, spring_of_u, ft, sliding, contact_u,
+                     sums, T, resid, slip_u)
     tf = np.zeros((D, nu))
     if prm[P_FLAT_COEF] > 0.0:
         _flattening(inp, same_mu, a2, prm, flat_f, normal_u, contact_u, T, flat_b,

@@ -289,7 +289,7 @@ class TaxelSkin:
         if getattr(self, "U", None) is None:
             self._allocate(d, m, n, nu)
         for a in (self.U, self.S, self.sliding, self.slide_t, self.flat_b, self.flat_sliding,
-                  self.delta, self.ist, self.out, self.flags, self.sums, self.inp):
+                  self.ist, self.out, self.flags, self.sums, self.inp):
             a[...] = 0
 
     def _allocate(self, d: int, m: int, n: int, nu: int) -> None:
@@ -300,9 +300,9 @@ class TaxelSkin:
         self.slide_t = np.zeros((d, m))    # time each sliding spring has slid (s)
         self.flat_b = np.zeros((d, nu))    # flattening anchors per taxel radius (N)
         self.flat_sliding = np.zeros((d, nu), bool)
-        self.delta = np.zeros(d)
         self.ist = np.zeros(1, np.int64)   # springs in the active window
         self.inp = np.zeros((d, 6))        # per-digit step input (kernels.I_* columns)
+        self.delta = self.inp[:, kernels.I_DELTA]   # the last step's indentation (m)
         # outputs: taxel forces (normal, shear x, shear y), flags (contact, slipping),
         # per-digit totals (normal, tangential x, y, contact radius, slip share)
         self.out = np.zeros((3, d, n))
@@ -314,6 +314,12 @@ class TaxelSkin:
         self.force_t = self.sums[:, kernels.S_FTX:kernels.S_FTY + 1]
         self.contact_radius = self.sums[:, kernels.S_RADIUS]
         self._slip_fraction = self.sums[:, kernels.S_SLIP]
+        # the kernel's arguments before and after the noise offset, bound once
+        self._args_in = (self.prm, self.gbar, self.abel_t, self.abel_vsum, self.ur2,
+                         self.ucount, self.flat_f, self.spring_of_u, self.vr2, self.vcount,
+                         self.inv, self.tax, self.U, self.S, self.sliding, self.slide_t,
+                         self.flat_b, self.flat_sliding, self.ist)
+        self._args_out = (self.out, self.flags, self.sums)
 
     # ------------------------------------------------------------------- step
     def noise_start(self, k: int) -> int:
@@ -344,13 +350,8 @@ class TaxelSkin:
 
     def advance(self, same_mu: bool, has_rate: bool, dt: float) -> None:
         """The step from the input already in ``self.inp`` (the world writes it there)."""
-        self.delta[:] = self.inp[:, kernels.I_DELTA]
-        kernels.skin_step(self.inp, same_mu, has_rate, float(dt), self.prm, self.gbar,
-                          self.abel_t, self.abel_vsum, self.ur2, self.ucount, self.flat_f,
-                          self.spring_of_u, self.vr2, self.vcount, self.inv, self.tax,
-                          self.U, self.S, self.sliding, self.slide_t, self.flat_b,
-                          self.flat_sliding, self.ist, self.noise_table,
-                          self.noise_start(self.out.size), self.out, self.flags, self.sums)
+        kernels.skin_step(self.inp, same_mu, has_rate, float(dt), *self._args_in,
+                          self.noise_table, self.noise_start(self.out.size), *self._args_out)
 
     # ---------------------------------------------------------------- readout
     def frame(self, digit: int) -> TaxelFrame:

@@ -295,3 +295,16 @@ def test_step_results_are_fresh_and_consistent():
         # the wrench of the object on the digit pushes the pad away from the face
         assert np.dot(r.wrench[d].force, r.pad_position[d] - r.object_position) > 0
     assert r.object_position[2] == pytest.approx(0.04, abs=1e-3)    # resting, centre 4 cm up
+
+
+@pytest.mark.parametrize("cfg", [SkinConfig(), SkinConfig(rows=29, cols=29, pitch_m=0.5e-3),
+                                 SkinConfig(rows=12, cols=16)])
+def test_abel_weights_vanish_beyond_the_active_springs(cfg):
+    """The kernel sums the Abel transform of the first m springs only over the taxel
+    radii below x_m = (m + 1/2) h: exact because the weights beyond are exactly 0."""
+    sk = TaxelSkin(cfg)
+    assert np.all(np.diff(sk.ur2) > 0)            # distinct radii, ascending
+    for m in range(1, cfg.mdr_springs + 1):
+        outside = sk.ur >= (m + 0.5) * sk.h * (1 - 1e-12)
+        assert not np.any(sk.abel_t[:m][:, outside])
+        assert np.any(sk.abel_t[:m][:, ~outside]) or not np.any(~outside)
