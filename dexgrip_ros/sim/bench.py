@@ -80,12 +80,36 @@ def _blas_threads(n: int | None) -> tuple[int | None, object]:
     return None, None
 
 
+def _idlest_cpu(cpus: set[int], window_s: float = 0.2) -> int:
+    """The CPU of ``cpus`` with the most idle time over ``window_s`` (/proc/stat).
+
+    On a shared machine every benchmark pinning itself to the lowest CPU would pile
+    onto one core while the other idles; the lowest CPU where /proc/stat is missing.
+    """
+    def idle() -> dict[int, int]:
+        out = {}
+        with open("/proc/stat") as f:
+            for line in f:
+                name, *vals = line.split()
+                if name.startswith("cpu") and name[3:].isdigit():
+                    out[int(name[3:])] = int(vals[3]) + int(vals[4])   # idle + iowait
+        return out
+
+    try:
+        before = idle()
+        time.sleep(window_s)
+        after = idle()
+    except (OSError, ValueError, IndexError):
+        return min(cpus)
+    return max(sorted(cpus), key=lambda c: after.get(c, 0) - before.get(c, 0))
+
+
 def _one_core() -> tuple[set[int] | None, int | None]:
-    """Pin this process to one CPU (the benchmark is single-threaded by design)."""
+    """Pin this process to one CPU, the idlest (the benchmark is single-threaded by design)."""
     if not hasattr(os, "sched_getaffinity"):
         return None, None
     old = os.sched_getaffinity(0)
-    cpu = min(old)
+    cpu = _idlest_cpu(old)
     try:
         os.sched_setaffinity(0, {cpu})
     except OSError:
