@@ -3,6 +3,7 @@
 import argparse
 import json
 
+import numpy as np
 import pytest
 
 from dexgrip_ros.errors import UserError
@@ -70,3 +71,19 @@ def test_bench_sim_json(capsys):
 def test_bad_arguments_are_user_errors(capsys, argv, match):
     with pytest.raises(UserError, match=match):
         run(argv, capsys)
+
+
+def test_slip_ramp_figure_shows_the_curves(capsys, tmp_path):
+    """The figure is a real plot (not only a file of some size): a decodable PNG whose
+    pixels carry the plotted lines' colours, not just the white page and black axes."""
+    import matplotlib.image as mpimg
+
+    png = tmp_path / "ramp.png"
+    run(["experiment", "slip-ramp", "--mu", "0.5", "--normal", "2", "--steps", "60",
+         "--plot", str(png)], capsys)
+    img = mpimg.imread(png)[..., :3]
+    assert img.shape[0] > 200 and img.shape[1] > 300
+    rgb = img.reshape(-1, 3)
+    coloured = np.ptp(rgb, axis=1) > 0.3           # neither white, black nor grey
+    assert coloured.mean() > 1e-3
+    assert len(np.unique(np.round(rgb[coloured] * 4), axis=0)) >= 2   # at least two colours
