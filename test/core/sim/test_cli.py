@@ -3,6 +3,7 @@
 import argparse
 import json
 
+import numpy as np
 import pytest
 
 from dexgrip_ros.errors import UserError
@@ -55,6 +56,11 @@ def test_bench_sim_json(capsys):
     d = json.loads(out)
     assert d["real_time_factor"] > 0 and d["real_time_factor_29x29"] > 0
     assert {g["grid"] for g in d["grids"]} == {"19x19", "29x29"}
+    for g in d["grids"]:        # the per-stage split adds up to the step (one run)
+        s = d["stage_us"][g["grid"]]
+        assert min(s["physics"], s["skin"], s["recording"]) > 0
+        assert s["physics"] + s["skin"] + s["recording"] == pytest.approx(s["total"], rel=1e-6)
+        assert s["skin"] == g["step_us"]["taxel_model"]
 
 
 @pytest.mark.parametrize("argv, match", [
@@ -66,3 +72,19 @@ def test_bench_sim_json(capsys):
 def test_bad_arguments_are_user_errors(capsys, argv, match):
     with pytest.raises(UserError, match=match):
         run(argv, capsys)
+
+
+def test_slip_ramp_figure_shows_the_curves(capsys, tmp_path):
+    """The figure is a real plot (not only a file of some size): a decodable PNG whose
+    pixels carry the plotted lines' colours, not just the white page and black axes."""
+    import matplotlib.image as mpimg
+
+    png = tmp_path / "ramp.png"
+    run(["experiment", "slip-ramp", "--mu", "0.5", "--normal", "2", "--steps", "60",
+         "--plot", str(png)], capsys)
+    img = mpimg.imread(png)[..., :3]
+    assert img.shape[0] > 200 and img.shape[1] > 300
+    rgb = img.reshape(-1, 3)
+    coloured = np.ptp(rgb, axis=1) > 0.3           # neither white, black nor grey
+    assert coloured.mean() > 1e-3
+    assert len(np.unique(np.round(rgb[coloured] * 4), axis=0)) >= 2   # at least two colours
