@@ -31,13 +31,13 @@ from __future__ import annotations
 import math
 import os
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
 from dexgrip_ros.core.command import GripCommand
 from dexgrip_ros.core.constants import DIGITS, GRAVITY_MPS2
 from dexgrip_ros.core.objects import ObjectSpec
+from dexgrip_ros.core.sensing import Wrench
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.sim import kernels
 from dexgrip_ros.sim.skin import SkinConfig, TaxelFrame, TaxelSkin
@@ -74,17 +74,6 @@ V_CENTRE, V_ORN, V_PADS, V_HAND, V_WRENCH = (kernels.R_CENTRE, kernels.R_ORN, ke
                                              kernels.R_HAND, kernels.R_WRENCH)
 V_SKIN = kernels.N_RES   # then per digit: normal, tangential x, y, contact radius, slip share
 N_SKIN_SUMS = 5
-
-
-@dataclass
-class Wrench:
-    """Force (N) and torque (N m) the object exerts on a digit.
-
-    World frame; the torque is about the pad's sphere centre.
-    """
-
-    force: np.ndarray
-    torque: np.ndarray
 
 
 class StepResult:
