@@ -77,8 +77,9 @@ from dexgrip_ros.nodeutil import (
     plain_param,
     run_node,
 )
+from dexgrip_ros.sim.kernels import S_FN, S_FTX, S_FTY, S_SLIP
 from dexgrip_ros.sim.skin import SkinConfig
-from dexgrip_ros.sim.world import GripperWorld, StepResult
+from dexgrip_ros.sim.world import N_SKIN_SUMS, V_SKIN, GripperWorld, StepResult
 
 AT_START = "applies at start only; change the scene with sim/reset_scene"
 
@@ -146,15 +147,15 @@ class SimNode(Node):
         self.world = GripperWorld(skin=skin, dt=self.dt, gui=bool(gp("gui").value),
                                   seed=int(gp("seed").value))
         self.rng = np.random.default_rng(int(gp("seed").value))
-        shape = (self.n, skin.rows, skin.cols)
-        # one tick's samples per digit, filled step by step and published at its end
-        kinds = {"normal_n": (shape, np.float32), "shear_x_n": (shape, np.float32),
-                 "shear_y_n": (shape, np.float32), "contact": (shape, bool),
-                 "slipping": (shape, bool), "slip_share": (self.n, np.float32),
-                 "contact_normal_n": (self.n, np.float64),
-                 "tangential_n": ((self.n, 2), np.float64)}
-        self._buf = {d: {k: np.zeros(sh, dtype) for k, (sh, dtype) in kinds.items()}
-                     for d in DIGITS}
+        # One tick's samples, filled step by step with three copies of the world's
+        # packed arrays and cut per digit when the tick is published: forces
+        # (sample, normal/shear x/shear y, digit, taxel), flags (sample, contact/
+        # slipping, digit, taxel), the skin's totals (sample, digit, V_SKIN columns).
+        ntax = skin.rows * skin.cols
+        self._grid = (skin.rows, skin.cols)
+        self._forces = np.zeros((self.n, 3, len(DIGITS), ntax), np.float32)
+        self._flags = np.zeros((self.n, 2, len(DIGITS), ntax), bool)
+        self._sums = np.zeros((self.n, len(DIGITS), N_SKIN_SUMS))
         self.command = GripCommand()
         self.tick = 0
         self.rejected_commands = 0
@@ -291,41 +292,38 @@ class SimNode(Node):
         """Run ``samples_per_tick`` physics steps with the current command and publish."""
         t0 = self.world.t + self.dt
         state = None
+        skin = slice(V_SKIN, V_SKIN + len(DIGITS) * N_SKIN_SUMS)
+        sums = self._sums.reshape(self.n, -1)
         for i in range(self.n):
             state = self.world.step(self.command)
-            for d in DIGITS:
-                frame, buf = state.taxels[d], self._buf[d]
-                buf["normal_n"][i] = frame.normal_n
-                buf["shear_x_n"][i] = frame.shear_x_n
-                buf["shear_y_n"][i] = frame.shear_y_n
-                buf["contact"][i] = frame.contact
-                buf["slipping"][i] = frame.slipping
-                buf["slip_share"][i] = state.slip_fraction[d]
-                buf["contact_normal_n"][i] = state.contact_normal_n[d]
-                buf["tangential_n"][i] = state.contact_tangential_n[d]
+            self._forces[i] = state.taxel_forces
+            self._flags[i] = state.taxel_flags
+            sums[i] = state.values[skin]
         self._publish(state, t0)
         self.tick += 1
 
     def _publish(self, state: StepResult, first: float) -> None:
         """The tick's sensing, then its ground truth, then the clock."""
         cfg, last = self.world.skin_cfg, state.t
-        for d in DIGITS:
-            buf = self._buf[d]
+        shape = (self.n, *self._grid)
+        for j, d in enumerate(DIGITS):
+            f = self._forces[:, :, j]
             self.pub_taxels[d].publish(taxels_to_msg(TaxelBlock(
                 digit=d, tick=self.tick, stamp=first, pitch_m=cfg.pitch_m,
-                sample_period_s=self.dt, normal_n=buf["normal_n"], shear_x_n=buf["shear_x_n"],
-                shear_y_n=buf["shear_y_n"])))
+                sample_period_s=self.dt, normal_n=f[:, 0].reshape(shape),
+                shear_x_n=f[:, 1].reshape(shape), shear_y_n=f[:, 2].reshape(shape))))
             self.pub_wrench[d].publish(wrench_to_msg(state.wrench[d], last))
         # Ground truth costs about 0.1 ms a tick to build; the streams are volatile, so
         # with no reader matched nothing is lost by not building it.
-        for d in DIGITS:
+        for j, d in enumerate(DIGITS):
             if self.pub_taxel_truth[d].get_subscription_count() == 0:
                 continue
-            buf = self._buf[d]
+            g, sums = self._flags[:, :, j], self._sums[:, j]
             self.pub_taxel_truth[d].publish(taxel_truth_to_msg(TaxelTruth(
                 digit=d, tick=self.tick, stamp=first, sample_period_s=self.dt,
-                contact=buf["contact"], slipping=buf["slipping"], slip_share=buf["slip_share"],
-                normal_n=buf["contact_normal_n"], tangential_n=buf["tangential_n"])))
+                contact=g[:, 0].reshape(shape), slipping=g[:, 1].reshape(shape),
+                slip_share=sums[:, S_SLIP], normal_n=sums[:, S_FN],
+                tangential_n=sums[:, S_FTX:S_FTY + 1])))
         if self.pub_object_truth.get_subscription_count() > 0:
             spec = self.world.spec
             faces = spec.face_materials
