@@ -79,7 +79,7 @@ from dexgrip_ros.nodeutil import (
 )
 from dexgrip_ros.sim.kernels import S_FN, S_FTX, S_FTY, S_SLIP
 from dexgrip_ros.sim.skin import SkinConfig
-from dexgrip_ros.sim.world import N_SKIN_SUMS, V_SKIN, GripperWorld, StepResult
+from dexgrip_ros.sim.world import N_SKIN_SUMS, V_SKIN, GripperWorld, StepResult, warm_up
 
 AT_START = "applies at start only; change the scene with sim/reset_scene"
 
@@ -144,6 +144,7 @@ class SimNode(Node):
         self.dt = 1.0 / gp("step_hz").value
         self.n = int(gp("samples_per_tick").value)
         self.lockstep = bool(gp("lockstep").value)
+        warm_up(skin, self.dt)     # the first tick must not wait for numba's cache
         self.world = GripperWorld(skin=skin, dt=self.dt, gui=bool(gp("gui").value),
                                   seed=int(gp("seed").value))
         self.rng = np.random.default_rng(int(gp("seed").value))

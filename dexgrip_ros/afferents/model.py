@@ -19,6 +19,7 @@ any size. No ROS in here.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -112,6 +113,21 @@ def _sa_ii_centres(n: int, stride: int) -> np.ndarray:
     return off + stride * np.arange(k)
 
 
+@functools.lru_cache(maxsize=16)
+def _fa_ii_filter(order: int, lo_hz: float, hi_hz: float, dt: float) -> tuple[np.ndarray, ...]:
+    """The FA-II band-pass (second-order sections) and its unit steady state.
+
+    Designed once per (order, band, dt) and shared (read-only) by every population:
+    the design costs about 4 ms, which a node would otherwise pay on the first
+    message of every digit after each scene reset.
+    """
+    sos = signal.butter(order, [lo_hz, hi_hz], btype="bandpass", fs=1.0 / dt, output="sos")
+    zi = signal.sosfilt_zi(sos)            # steady state per unit input
+    sos.setflags(write=False)
+    zi.setflags(write=False)
+    return sos, zi
+
+
 class AfferentPopulation:
     """The afferents of one digit, fed with its taxel force frames.
 
@@ -177,9 +193,7 @@ class AfferentPopulation:
                 raise AfferentParamError(
                     f"{CLASS_NAMES[code]}.max_rate_hz={cp.max_rate_hz:g} must be below 1/dt")
         self._build_units()
-        self._sos = signal.butter(self.params.fa_ii_order, [lo, hi], btype="bandpass",
-                                  fs=1.0 / self.dt, output="sos")
-        self._zi_unit = signal.sosfilt_zi(self._sos)  # steady state per unit input
+        self._sos, self._zi_unit = _fa_ii_filter(self.params.fa_ii_order, lo, hi, self.dt)
         self._k = max(1, int(round(self.params.deriv_window_s / self.dt)))
         self._class_arrays()
         self.reset()

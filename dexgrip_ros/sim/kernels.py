@@ -16,11 +16,12 @@ The kernels keep no state of their own: every array they update is owned by
 :class:`~dexgrip_ros.sim.world.GripperWorld` and passed in, so the step costs no
 Python objects. There is no fast-math, so the order of every operation is fixed by
 the code (deterministic); the per-element arithmetic follows the numpy reference
-(``test/core/sim/skin_reference.py``) operation by operation, the sums run in
-index order (numpy's pairwise sums and BLAS products differ from them in the last
+(``reference_step`` in ``test/core/sim/test_skin_kernel.py``) operation by operation,
+the sums run in index order (numpy's pairwise sums and BLAS products differ from them in the last
 bits). ``cache=True`` keeps the compiled code on disk (``__pycache__``): the first
 call after an install or a change compiles (some 10-20 s), later processes load it
-(about 1 s); :func:`warm_up` does that outside any timing.
+(about 1 s) on their first call; :func:`dexgrip_ros.sim.world.warm_up` makes that
+call outside any timing.
 """
 
 from __future__ import annotations

@@ -34,7 +34,8 @@ to the taxels at the end. The step of every digit is one compiled kernel
 builds the constant tables and owns the state and output arrays, which every step
 updates in place (``normal``, ``shear_x``, ... are views of ``out``, ``flags`` and
 ``sums``: copy what must outlive the next step). The numpy implementation the kernel
-replaced is the reference it is tested against (``test/core/sim/skin_reference.py``).
+replaced is the reference it is tested against (``reference_step`` in
+``test/core/sim/test_skin_kernel.py``).
 Forces are the forces the object exerts on the skin, in the pad's contact frame:
 x along the grid columns (the longitudinal line), y along the rows, z the pad's
 outward normal (normal forces >= 0).

@@ -511,3 +511,19 @@ class GripperWorld:
             self.close()
         except Exception:
             pass
+
+
+def warm_up(skin: SkinConfig, dt: float) -> None:
+    """Load the compiled kernels into this process: one step of a scratch world.
+
+    numba loads cached machine code on a kernel's first call (about 20 ms here,
+    longer after an install, when it compiles): a node calls this at start so that
+    its first control tick does not pay it. The scratch world has its own PyBullet
+    client and generator, so the node's world and its noise are untouched.
+    """
+    world = GripperWorld(skin=skin, dt=dt)
+    try:
+        world.reset(ObjectSpec())
+        world.step(GripCommand(grip_force_n=1.0))
+    finally:
+        world.close()
