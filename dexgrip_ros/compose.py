@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import subprocess
 import sys
 import tempfile
@@ -34,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from dexgrip_ros.errors import UserError
+from dexgrip_ros.nodes import GRAPH, graph_entries
 
 
 @dataclass(frozen=True)
@@ -74,18 +74,13 @@ def private_domain() -> str:
     return os.environ["ROS_DOMAIN_ID"]
 
 
-#: Every node of the package: node name -> (module, class); imported when used.
-NODES = {"sim_node": ("dexgrip_ros.sim_node", "SimNode"),
-         "afferent_node": ("dexgrip_ros.afferent_node", "AfferentNode"),
-         "memory_node": ("dexgrip_ros.memory_node", "MemoryNode")}
+#: Every graph node of the package by name (the one table, :mod:`dexgrip_ros.nodes`).
+NODES = {e.name: e for e in GRAPH}
 
 
 def node_classes(names=None) -> dict[str, type]:
     """The node classes called ``names`` (default: all), by node name."""
-    import importlib
-
-    return {n: getattr(importlib.import_module(NODES[n][0]), NODES[n][1])
-            for n in (NODES if names is None else names)}
+    return {e.name: e.load() for e in graph_entries(names)}
 
 
 def lockstep_graph(samples_per_tick: int = 10, database: str | os.PathLike | None = None,
@@ -162,54 +157,54 @@ def _params_yaml(spec: NodeSpec) -> str:
 
 
 class NodeProcesses:
-    """Each spec as ``python -m <module> --ros-args --params-file <its parameters>``."""
+    """Each spec as ``python -m <module> --ros-args --params-file <its parameters>``.
+
+    The processes are the launcher's (:class:`dexgrip_ros.launch.Child`): they die
+    with this process, even if it is killed, and stop with SIGINT, then SIGTERM,
+    then SIGKILL. Their output goes to ``log_dir/<node>.log`` when given, else
+    nowhere.
+    """
 
     def __init__(self, specs: Sequence[NodeSpec], log_level: str = "warn",
                  log_dir: Path | None = None) -> None:
         self._tmp = tempfile.TemporaryDirectory(prefix="dexgrip-graph-")
         self.dir = Path(self._tmp.name)
         self.log_dir = log_dir
-        self.specs: list[NodeSpec] = []
-        self.procs: list[subprocess.Popen] = []
         self.log_level = log_level
+        self.children: list = []
         for spec in specs:
             self.start(spec)
 
-    def start(self, spec: NodeSpec) -> subprocess.Popen:
+    @property
+    def procs(self) -> list[subprocess.Popen]:
+        """The processes, in start order."""
+        return [c.proc for c in self.children]
+
+    def start(self, spec: NodeSpec):
         """Start (or restart) one node's process."""
-        params = self.dir / f"{spec.name}-{len(self.procs)}.yaml"
+        from dexgrip_ros.launch import Child
+        from dexgrip_ros.nodes import NodeEntry
+
+        params = self.dir / f"{spec.name}-{len(self.children)}.yaml"
         params.write_text(_params_yaml(spec))
-        out = None
-        if self.log_dir is not None:
-            out = open(self.log_dir / f"{spec.name}-{len(self.procs)}.log", "wb")  # noqa: SIM115
-        proc = subprocess.Popen([sys.executable, "-m", spec.module, "--ros-args",
-                                 "--params-file", str(params), "--log-level", self.log_level],
-                                stdout=out, stderr=subprocess.STDOUT if out else None)
-        if out is not None:
-            out.close()
-        self.specs.append(spec)
-        self.procs.append(proc)
-        return proc
+        child = Child(NodeEntry(spec.name, spec.module, spec.cls.__name__),
+                      ["--ros-args", "--params-file", str(params), "--log-level", self.log_level],
+                      dict(os.environ), out=lambda line: None, log_dir=self.log_dir)
+        child.start()
+        self.children.append(child)
+        return child.proc
 
     def check_alive(self) -> None:
         """UserError naming every node process that has exited."""
-        dead = [f"{s.name} (exit code {p.returncode})"
-                for s, p in zip(self.specs, self.procs, strict=True) if p.poll() is not None]
+        dead = [f"{c.name} (exit code {c.poll()})" for c in self.children if c.poll() is not None]
         if dead:
             raise UserError("node process exited: " + ", ".join(dead))
 
     def stop(self, name: str | None = None, timeout: float = 10.0) -> None:
-        """SIGINT the processes of node ``name`` (default: all), kill what is left."""
-        chosen = [p for s, p in zip(self.specs, self.procs, strict=True) if name in (None, s.name)]
-        for p in chosen:
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        for p in chosen:
-            try:
-                p.wait(timeout)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        """Stop the processes of node ``name`` (default: all)."""
+        for child in self.children:
+            if name in (None, child.name):
+                child.stop(grace_s=timeout)
 
     def close(self) -> None:
         """Stop every process and remove the params files."""

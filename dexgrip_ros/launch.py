@@ -8,6 +8,9 @@ would run it, with:
 - one parameters file in the ROS ``ros__parameters`` format (``--params``,
   default ``config/graph.yaml``), passed to every node as ``--params-file``;
 - ``--nodes`` to start a subset, ``--domain-id`` to pick the DDS domain;
+- ``--composed`` to run the graph's nodes in one process on one executor
+  (``python -m dexgrip_ros.compose``; twice as fast a lockstep tick), the
+  recorder still apart;
 - ``--record DIR`` to start ``recorder_node`` first and stop it last, so the bag
   holds everything the graph said and is closed complete;
 - every line a node prints streamed with its name in front (and, with
@@ -36,33 +39,18 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
 from dexgrip_ros.errors import UserError
-
-
-@dataclass(frozen=True)
-class NodeEntry:
-    """One node of the graph: its ROS name and the module whose ``main()`` runs it."""
-
-    name: str
-    module: str
-
-
-#: The graph, in start order (memory first: the others may look things up in it).
-GRAPH: tuple[NodeEntry, ...] = (
-    NodeEntry("memory_node", "dexgrip_ros.memory_node"),
-    NodeEntry("sim_node", "dexgrip_ros.sim_node"),
-    NodeEntry("afferent_node", "dexgrip_ros.afferent_node"),
-)
-RECORDER = NodeEntry("recorder_node", "dexgrip_ros.recorder_node")
+from dexgrip_ros.nodes import GRAPH, RECORDER, NodeEntry, graph_entries
 
 #: Stop order: the simulator (the source of every stream) first, so the nodes
 #: downstream of it drain their queues; then the consumers; the memory after its
 #: clients; the recorder last, so it records the others' last messages.
 STOP_ORDER: tuple[str, ...] = ("sim_node", "afferent_node", "memory_node", "recorder_node")
+#: The name the launcher gives the one process of a ``--composed`` graph.
+COMPOSED = "graph"
 
 #: ROS 2 domain ids: 0-232 are valid (rmw: the DDS port formula); 0-101 are safe
 #: on every platform (higher ones collide with ephemeral ports on Linux).
@@ -85,12 +73,13 @@ _CHILD_BOOT = (
 
 
 def default_params_path() -> Path:
-    """``config/graph.yaml`` in the source tree, else the ament share dir."""
-    for path in (Path(__file__).resolve().parents[1] / "config" / "graph.yaml",
-                 Path(sys.prefix) / "share" / "dexgrip_ros" / "config" / "graph.yaml"):
-        if path.is_file():
-            return path
-    raise UserError("default parameters file config/graph.yaml not found")
+    """The package's ``config/graph.yaml``."""
+    from dexgrip_ros.paths import config_dir
+
+    path = config_dir() / "graph.yaml"
+    if not path.is_file():
+        raise UserError(f"default parameters file not found: {path}")
+    return path
 
 
 def read_params_file(path: Path) -> dict[str, dict[str, Any]]:
@@ -124,16 +113,7 @@ def read_params_file(path: Path) -> dict[str, dict[str, Any]]:
 
 def select_nodes(names: Sequence[str] | None, record: bool) -> list[NodeEntry]:
     """The entries to start, in start order (the recorder first when recording)."""
-    by_name = {e.name: e for e in GRAPH}
-    if names:
-        unknown = [n for n in names if n not in by_name]
-        if unknown:
-            raise UserError(f"unknown node(s) {', '.join(unknown)} "
-                            f"(known: {', '.join(by_name)})")
-        chosen = [e for e in GRAPH if e.name in set(names)]
-    else:
-        chosen = list(GRAPH)
-    return ([RECORDER] if record else []) + chosen
+    return ([RECORDER] if record else []) + graph_entries(names)
 
 
 class Child:
@@ -213,7 +193,8 @@ class Launcher:
     def __init__(self, nodes: list[NodeEntry], params: Path | None = None,
                  record_dir: Path | None = None, domain_id: int | None = None,
                  respawn: bool = False, respawn_max: int = 3, log_dir: Path | None = None,
-                 log_level: str | None = None, out: Callable[[str], None] | None = None) -> None:
+                 log_level: str | None = None, out: Callable[[str], None] | None = None,
+                 composed: bool = False) -> None:
         self.out = out or _print_line
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         if domain_id is not None:
@@ -223,8 +204,14 @@ class Launcher:
         if log_dir is not None:
             log_dir.mkdir(parents=True, exist_ok=True)
         self.children: list[Child] = []
+        if composed:    # the graph's nodes as one process; the recorder stays apart
+            graph = [e for e in nodes if e is not RECORDER]
+            nodes = [e for e in nodes if e is RECORDER] + [NodeEntry(
+                COMPOSED, "dexgrip_ros.compose", "")]
         for entry in nodes:
-            argv = ["--ros-args"]
+            argv = ["--nodes", ",".join(e.name for e in graph)] if entry.name == COMPOSED \
+                else []
+            argv += ["--ros-args"]
             if params is not None:
                 argv += ["--params-file", str(params)]
             if entry is RECORDER and record_dir is not None:
@@ -273,7 +260,7 @@ class Launcher:
     def shutdown(self) -> dict[str, int | None]:
         """Stop every node in :data:`STOP_ORDER`; returns each node's exit code."""
         order = sorted(self.children, key=lambda c: STOP_ORDER.index(c.name)
-                       if c.name in STOP_ORDER else -1)
+                       if c.name in STOP_ORDER else -1)     # (the composed graph first)
         codes: dict[str, int | None] = {}
         for child in order:
             was_running = child.poll() is None
@@ -340,6 +327,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="record every topic to a bag directory DIR (recorder_node)")
     p.add_argument("--domain-id", type=_domain_id, default=None, metavar="N",
                    help="ROS_DOMAIN_ID for the graph (default: the environment's)")
+    p.add_argument("--composed", action="store_true",
+                   help="run the graph's nodes in one process on one executor")
     p.add_argument("--respawn", action="store_true", help="restart nodes that exit")
     p.add_argument("--respawn-max", type=int, default=3, metavar="N",
                    help="restart a node at most N times (default 3)")
@@ -365,7 +354,8 @@ def _launch(args: argparse.Namespace) -> int:
             raise UserError(f"cannot create --log-dir {args.log_dir}: {exc.strerror}") from None
     launcher = Launcher(nodes, params=params, record_dir=args.record, domain_id=args.domain_id,
                         respawn=args.respawn, respawn_max=args.respawn_max,
-                        log_dir=args.log_dir, log_level=args.log_level)
+                        log_dir=args.log_dir, log_level=args.log_level,
+                        composed=args.composed)
     return launcher.run()
 
 

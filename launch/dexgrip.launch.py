@@ -7,7 +7,7 @@
 The same nodes, in the same start order and with the same parameters file
 (``config/graph.yaml``) as ``dexgrip launch``, which is the launcher for plain
 pip installs (launch and launch_ros are not on PyPI). The node list comes from
-:data:`dexgrip_ros.launch.GRAPH`, so the two launchers cannot drift apart.
+:data:`dexgrip_ros.nodes.GRAPH`, so the two launchers cannot drift apart.
 One difference: ros2 launch signals every node at once on Ctrl-C, where
 ``dexgrip launch`` stops them one by one (the recorder last).
 """
@@ -21,7 +21,7 @@ from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 
-from dexgrip_ros.launch import GRAPH, RECORDER
+from dexgrip_ros.nodes import GRAPH, RECORDER
 
 
 def generate_launch_description() -> LaunchDescription:

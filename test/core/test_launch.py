@@ -18,7 +18,8 @@ import pytest
 
 from dexgrip_ros import launch
 from dexgrip_ros.errors import UserError
-from dexgrip_ros.launch import GRAPH, RECORDER, STOP_ORDER, Launcher, NodeEntry
+from dexgrip_ros.launch import STOP_ORDER, Launcher
+from dexgrip_ros.nodes import GRAPH, RECORDER, NodeEntry
 
 STAND_IN = textwrap.dedent("""
     import os, signal, sys, time
@@ -51,7 +52,7 @@ def stand_ins(tmp_path, monkeypatch):
 
 
 def entries(*names: str) -> list[NodeEntry]:
-    return [NodeEntry(n, "standin") for n in names]
+    return [NodeEntry(n, "standin", "") for n in names]
 
 
 def make(nodes, lines, **kw) -> Launcher:
@@ -133,7 +134,7 @@ def test_a_killed_launcher_leaves_no_orphans(stand_ins, tmp_path):
     script.write_text(textwrap.dedent("""
         import sys
         from dexgrip_ros.launch import Launcher, NodeEntry
-        la = Launcher([NodeEntry(n, "standin") for n in ("sim_node", "afferent_node")])
+        la = Launcher([NodeEntry(n, "standin", "") for n in ("sim_node", "afferent_node")])
         for c in la.children:
             c.argv = [c.name, *c.argv]
         sys.exit(la.run())
@@ -157,7 +158,7 @@ def test_sigterm_stops_the_graph_in_order_and_exits_zero(stand_ins, tmp_path):
     script.write_text(textwrap.dedent("""
         import sys
         from dexgrip_ros.launch import Launcher, NodeEntry
-        la = Launcher([NodeEntry(n, "standin") for n in ("memory_node", "sim_node")])
+        la = Launcher([NodeEntry(n, "standin", "") for n in ("memory_node", "sim_node")])
         for c in la.children:
             c.argv = [c.name, *c.argv]
         sys.exit(la.run())
@@ -226,6 +227,7 @@ def test_every_graph_node_is_an_installed_executable():
         os.chdir(cwd)
     for entry in GRAPH:
         assert nodes[entry.name] == entry.module
+        assert entry.load().NAME == entry.name          # the class is the node it names
     assert set(nodes) - {e.name for e in GRAPH} <= {RECORDER.name}
 
 
@@ -259,7 +261,7 @@ def test_the_ros2_launch_file_is_installed_and_names_the_same_graph():
     assert installed.is_file()
     tree = ast.parse(installed.read_text())
     imported = {a.name for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)
-                and n.module == "dexgrip_ros.launch" for a in n.names}
+                and n.module == "dexgrip_ros.nodes" for a in n.names}
     assert {"GRAPH", "RECORDER"} <= imported      # one node list for both launchers
     assert any(isinstance(n, ast.FunctionDef) and n.name == "generate_launch_description"
                for n in tree.body)

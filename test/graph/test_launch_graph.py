@@ -10,7 +10,9 @@ import sys
 import threading
 from pathlib import Path
 
-from dexgrip_ros.launch import GRAPH
+import pytest
+
+from dexgrip_ros.nodes import GRAPH
 
 
 def _alive(pid: int) -> bool:
@@ -24,13 +26,15 @@ def _alive(pid: int) -> bool:
         return False
 
 
-def test_launch_starts_every_node_and_sigterm_leaves_no_orphan(graph, tmp_path):
+@pytest.mark.parametrize("composed", [False, True], ids=["processes", "composed"])
+def test_launch_starts_every_node_and_sigterm_leaves_no_orphan(graph, tmp_path, composed):
     params = tmp_path / "params.yaml"
     params.write_text("sim_node:\n  ros__parameters:\n    lockstep: true\n"
                       "memory_node:\n  ros__parameters:\n"
                       f"    database: {tmp_path / 'mem.sqlite3'}\n")
     proc = subprocess.Popen([sys.executable, "-m", "dexgrip_ros.launch", "--params", str(params),
-                             "--log-dir", str(tmp_path / "logs")],
+                             "--log-dir", str(tmp_path / "logs")]
+                            + (["--composed"] if composed else []),
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             env=os.environ)
     lines: list[str] = []
@@ -41,7 +45,8 @@ def test_launch_starts_every_node_and_sigterm_leaves_no_orphan(graph, tmp_path):
         assert graph.spin_until(lambda: names <= set(graph.node.get_node_names()), 30.0), \
             graph.node.get_node_names()
         # the nodes run with the file's parameters: sim_node is in lockstep
-        assert graph.spin_until(lambda: any("[sim_node]" in x and "lockstep" in x
+        source = "[graph]" if composed else "[sim_node]"
+        assert graph.spin_until(lambda: any(source in x and "lockstep" in x
                                             for x in lines), 10.0), "".join(lines)
     finally:
         proc.send_signal(signal.SIGTERM)
@@ -50,9 +55,10 @@ def test_launch_starts_every_node_and_sigterm_leaves_no_orphan(graph, tmp_path):
     out = "".join(lines)
     assert proc.returncode == 0, out
     pids = [int(p) for p in re.findall(r"\[launch\] started \w+ \(pid (\d+)\)", out)]
-    assert len(pids) == len(GRAPH), out
+    assert len(pids) == (1 if composed else len(GRAPH)), out
     assert not any(_alive(p) for p in pids)
     stopped = re.findall(r"\[launch\] stopped (\w+) \(exit code (-?\d+)\)", out)
-    assert [n for n, _ in stopped] == ["sim_node", "afferent_node", "memory_node"], out
+    assert [n for n, _ in stopped] == (["graph"] if composed else
+                                       ["sim_node", "afferent_node", "memory_node"]), out
     assert all(code == "0" for _, code in stopped), out
-    assert (tmp_path / "logs" / "sim_node.log").read_text().strip()
+    assert (tmp_path / "logs" / f"{'graph' if composed else 'sim_node'}.log").read_text().strip()
