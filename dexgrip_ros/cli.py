@@ -17,8 +17,8 @@ from collections.abc import Sequence
 from dexgrip_ros import __version__
 from dexgrip_ros.errors import UserError
 
-# Parts that contribute experiments / benchmarks, in the order they are listed.
-PARTS = ("dexgrip_ros.sim", "dexgrip_ros.afferents")
+# Parts that contribute commands, experiments or benchmarks, in the order they are listed.
+PARTS = ("dexgrip_ros.sim", "dexgrip_ros.afferents", "dexgrip_ros.bags")
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -56,6 +56,8 @@ def build_parser() -> argparse.ArgumentParser:
         module = _part_cli(part)
         if module is None:
             continue
+        if hasattr(module, "register_commands"):  # top-level sub-commands of the part
+            module.register_commands(sub)
         if hasattr(module, "register_experiments"):
             module.register_experiments(experiments)
         if hasattr(module, "register_benches"):

@@ -13,7 +13,7 @@ PREFIX = Path(sys.prefix)
 
 def test_node_executables_where_ros2_run_looks():
     libdir = PREFIX / "lib" / "dexgrip_ros"
-    for name in ("memory_node", "sim_node", "afferent_node"):
+    for name in ("memory_node", "sim_node", "afferent_node", "recorder_node"):
         exe = libdir / name
         assert exe.is_file() and os.access(exe, os.X_OK), exe
         assert exe.read_text().startswith(f"#!{sys.executable}") or "python" in exe.read_text()

@@ -1,0 +1,102 @@
+"""``dexgrip bag info|repair``, ``dexgrip replay`` and ``dexgrip plot``: tools on bags.
+
+Registered as top-level commands through :func:`register_commands` (see
+``dexgrip_ros/cli.py``). Bad input (a missing, truncated or non-MCAP bag, an
+unknown topic, a type that cannot be decoded or is not installed) is one line
+on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from dexgrip_ros.cliutil import add_output_args, emit
+
+
+def _bag_info(args: argparse.Namespace) -> int:
+    from dexgrip_ros.bags.reader import format_info, info
+
+    result = info(args.bag)
+    emit(args, result, format_info(result))
+    return 0
+
+
+def _bag_repair(args: argparse.Namespace) -> int:
+    from dexgrip_ros.bags.repair import repair
+
+    result = repair(args.bag, compression=args.compression)
+    state = (f"cut short ({result['stopped_at']}); kept every complete chunk"
+             if result["truncated"] else "was complete")
+    emit(args, result, f"{args.bag}: {state}: {result['message_count']} messages on "
+                       f"{len(result['topics'])} topics; summary, index and metadata.yaml "
+                       f"rewritten")
+    return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from dexgrip_ros.bags.replay import replay
+
+    result = replay(args.bag, rate=args.rate, clock=args.clock, topics=args.topics,
+                    loop=args.loop, start_s=args.start, duration_s=args.duration,
+                    wait_for_subscribers_s=args.wait_for_subscribers, clock_hz=args.clock_hz)
+    emit(args, result, f"replayed {result['message_count']} messages on "
+                       f"{len(result['published'])} topics "
+                       f"({result['bag_time_s']:.3f} s of bag time at {args.rate:g}x)")
+    return 0
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from dexgrip_ros.bags.plot import plot_bag
+
+    result = plot_bag(args.bag, args.output)
+    emit(args, result, f"wrote {args.output} ({result['duration_s']:.2f} s of "
+                       f"{', '.join(result['digits'])})")
+    return 0
+
+
+def register_commands(sub: argparse._SubParsersAction) -> None:
+    """Add ``bag``, ``replay`` and ``plot`` to the ``dexgrip`` command."""
+    from dexgrip_ros.cli import OneLineParser
+
+    bag = sub.add_parser("bag", help="inspect and repair MCAP bags (rosbag2 layout)")
+    bags = bag.add_subparsers(dest="bag_command", metavar="COMMAND", parser_class=OneLineParser)
+    bags.required = True
+    p = bags.add_parser("info", help="topics, types, counts, duration, size, compression "
+                                     "(the layout of 'ros2 bag info')")
+    p.add_argument("bag", type=Path, help="bag directory or .mcap file")
+    add_output_args(p, plot=False)
+    p.set_defaults(func=_bag_info)
+    p = bags.add_parser("repair", help="rebuild the summary, index and metadata.yaml of a bag "
+                                       "whose recording was cut short")
+    p.add_argument("bag", type=Path, help="bag directory or .mcap file")
+    p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
+                   help="chunk compression of the rewritten file (default zstd)")
+    add_output_args(p, plot=False)
+    p.set_defaults(func=_bag_repair)
+
+    p = sub.add_parser("replay", help="republish a bag's messages with their timing and QoS")
+    p.add_argument("bag", type=Path, help="bag directory or .mcap file")
+    p.add_argument("--rate", type=float, default=1.0, help="speed factor (default 1)")
+    p.add_argument("--clock", action="store_true",
+                   help="publish /clock with the bag's time (for use_sim_time nodes)")
+    p.add_argument("--clock-hz", type=float, default=100.0, help="/clock rate (default 100 Hz)")
+    p.add_argument("--topics", nargs="+", metavar="TOPIC", default=None,
+                   help="replay only these topics (default: all)")
+    p.add_argument("--loop", action="store_true", help="start again at the end, until Ctrl-C")
+    p.add_argument("--start", type=float, default=0.0, metavar="S",
+                   help="skip the first S seconds of the bag")
+    p.add_argument("--duration", type=float, default=None, metavar="D",
+                   help="replay D seconds of the bag")
+    p.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
+                   help="wait up to S seconds for a subscriber on every topic before starting")
+    add_output_args(p, plot=False)
+    p.set_defaults(func=_replay)
+
+    p = sub.add_parser("plot", help="the grip-lift figure (forces, height, spike rasters) "
+                                    "of a recorded lift")
+    p.add_argument("bag", type=Path, help="bag directory or .mcap file")
+    p.add_argument("-o", "--output", type=Path, default=Path("lift.png"),
+                   help="PNG to write (default lift.png)")
+    add_output_args(p, plot=False)
+    p.set_defaults(func=_plot)

@@ -1,0 +1,129 @@
+"""``dexgrip replay``: republish a bag's raw messages with their original timing and QoS.
+
+Each topic gets a publisher of its recorded type offering the QoS its
+publishers offered when it was recorded (reliability, durability, deadline,
+lifespan, liveliness; keep-last ``depth``), and every message goes out as the
+CDR bytes that were recorded, at ``log time / rate`` after the start. With
+``clock`` a ``/clock`` (rosgraph_msgs/Clock) carries the bag's time, so nodes
+with ``use_sim_time`` follow the replay; the bag's own ``/clock``, if
+recorded, is then not replayed (there would be two clocks).
+
+The timing schedule (:func:`schedule`) is plain Python; only :func:`replay`
+touches rclpy.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from dexgrip_ros.bags.reader import open_bag
+from dexgrip_ros.errors import UserError
+
+CLOCK_TOPIC = "/clock"
+
+
+def check_options(rate: float, start_s: float, duration_s: float | None, clock_hz: float) -> None:
+    if not (math.isfinite(rate) and rate > 0):
+        raise UserError(f"--rate must be a positive number, got {rate:g}")
+    if not (math.isfinite(start_s) and start_s >= 0):
+        raise UserError(f"--start must be >= 0 s, got {start_s:g}")
+    if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
+        raise UserError(f"--duration must be > 0 s, got {duration_s:g}")
+    if not (math.isfinite(clock_hz) and 0 < clock_hz <= 10000):
+        raise UserError(f"--clock-hz must be in (0, 10000], got {clock_hz:g}")
+
+
+def window(bag_start_ns: int, bag_end_ns: int, start_s: float,
+           duration_s: float | None) -> tuple[int, int]:
+    """[first, last] log time (ns) to replay; UserError when it lies past the bag's end."""
+    first = bag_start_ns + int(round(start_s * 1e9))
+    if first > bag_end_ns:
+        raise UserError(f"--start {start_s:g} s is past the bag's end "
+                        f"({(bag_end_ns - bag_start_ns) * 1e-9:.3f} s)")
+    last = bag_end_ns if duration_s is None else min(bag_end_ns,
+                                                     first + int(round(duration_s * 1e9)))
+    return first, last
+
+
+def schedule(log_times_ns: Iterable[int], first_ns: int, rate: float) -> list[float]:
+    """Seconds after the replay starts at which each message is due."""
+    return [(t - first_ns) * 1e-9 / rate for t in log_times_ns]
+
+
+def replay(bag_path: str | Path, rate: float = 1.0, clock: bool = False,
+           topics: list[str] | None = None, loop: bool = False, start_s: float = 0.0,
+           duration_s: float | None = None, wait_for_subscribers_s: float = 0.0,
+           clock_hz: float = 100.0, depth: int = 1000, progress: bool = True) -> dict[str, Any]:
+    """Replay a bag (once, or until interrupted with ``loop``); returns counts per topic."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.duration import Duration
+    from rosgraph_msgs.msg import Clock
+
+    from dexgrip_ros.bags.ros import message_class, writer_qos
+    from dexgrip_ros.cliutil import progress as progress_bar
+    from dexgrip_ros.msgutil import to_time
+
+    check_options(rate, start_s, duration_s, clock_hz)
+    with open_bag(bag_path) as bag:
+        chosen = bag.select(topics) or sorted(bag.topics)
+        if clock:
+            chosen = [t for t in chosen if t != CLOCK_TOPIC]
+        types = {t: bag.topics[t] for t in chosen}
+        classes = {t: message_class(types[t]) for t in chosen}  # UserError if not installed
+        profiles = {t: bag.qos_profiles(t) for t in chosen}
+        first, last = window(bag.start_ns, bag.end_ns, start_s, duration_s)
+        messages = [(topic, log) + (data,) for topic, log, _pub, data in
+                    bag.messages(chosen, start_ns=first, end_ns=last + 1)]
+
+    context = Context()
+    rclpy.init(context=context, args=[])
+    node = rclpy.create_node("dexgrip_replay", context=context)
+    counts = dict.fromkeys(chosen, 0)
+    try:
+        pubs = {t: node.create_publisher(classes[t], t, writer_qos(profiles[t], depth))
+                for t in chosen}
+        clock_pub = node.create_publisher(Clock, CLOCK_TOPIC, 10) if clock else None
+        if wait_for_subscribers_s > 0:
+            deadline = time.monotonic() + wait_for_subscribers_s
+            while time.monotonic() < deadline and not all(
+                    p.get_subscription_count() > 0 for p in pubs.values()):
+                time.sleep(0.01)
+            missing = [t for t, p in pubs.items() if p.get_subscription_count() == 0]
+            if missing:
+                print(f"dexgrip replay: no subscriber on {', '.join(missing)} after "
+                      f"{wait_for_subscribers_s:g} s; replaying anyway", file=sys.stderr)
+        due = schedule((m[1] for m in messages), first, rate)
+        tick = 1.0 / clock_hz
+        while True:
+            t0 = time.monotonic()
+            next_clock = 0.0
+            items = zip(messages, due, strict=True)
+            for (topic, log, data), at in progress_bar(items, total=len(messages),
+                                                       desc="replay") if progress else items:
+                while True:
+                    now = time.monotonic() - t0
+                    if clock_pub is not None and now >= next_clock:
+                        clock_pub.publish(Clock(clock=to_time((first + now * rate * 1e9) * 1e-9)))
+                        next_clock += tick
+                    wait = at - now
+                    if wait <= 0:
+                        break
+                    time.sleep(min(wait, next_clock - now) if clock_pub is not None else wait)
+                pubs[topic].publish(data)
+                counts[topic] += 1
+            if not loop:
+                break
+        for pub in pubs.values():  # reliable subscribers get the tail before we go
+            pub.wait_for_all_acked(Duration(seconds=5))
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    return {"bag": str(bag_path), "rate": rate, "published": counts,
+            "message_count": sum(counts.values()),
+            "bag_time_s": (last - first) * 1e-9}
