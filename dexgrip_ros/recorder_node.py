@@ -29,9 +29,10 @@ from __future__ import annotations
 
 import datetime as dt
 import os
+import sys
 import time
 
-from rcl_interfaces.msg import ParameterType
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -77,18 +78,18 @@ class RecorderNode(Node):
         output = gp("output").value or default_bag_name()
         self.bag = BagWriter(output, compression=gp("compression").value,
                              chunk_size=int(gp("chunk_size").value))
-        self._subscriptions: dict[str, object] = {}
+        self._recording: dict[str, object] = {}
         self._ignored: set[str] = set()
         self._cpu0 = time.process_time()
         self._wall0 = time.monotonic()
         self.create_timer(float(gp("flush_period_s").value), self.bag.flush)
         self.create_timer(float(gp("discovery_period_s").value), self.discover)
-        self.discover()
         self.get_logger().info(f"recording to {os.path.abspath(output)}")
 
     def _strings(self, name: str) -> list[str]:
-        param = self.get_parameter(name)
-        if param.type_ == Parameter.Type.NOT_SET:
+        try:
+            param = self.get_parameter(name)
+        except ParameterUninitializedException:  # declared by type, not given
             return []
         if param.type_ != Parameter.Type.STRING_ARRAY:
             raise UserError(f"parameter '{name}' must be a list of strings")
@@ -98,7 +99,7 @@ class RecorderNode(Node):
     def discover(self) -> None:
         """Subscribe to every wanted topic that has a publisher and no subscription yet."""
         for name, types in self.get_topic_names_and_types():
-            if name in self._subscriptions or name in self._ignored or not self.filter(name):
+            if name in self._recording or name in self._ignored or not self.filter(name):
                 continue
             if len(types) != 1:
                 self._ignore(name, f"it has {len(types)} types ({', '.join(types)})")
@@ -119,7 +120,7 @@ class RecorderNode(Node):
                 self.bag.write(topic, data, self.get_clock().now().nanoseconds,
                                int(info.get("source_timestamp", 0)) or None)
 
-            self._subscriptions[name] = self.create_subscription(
+            self._recording[name] = self.create_subscription(
                 msg_type, name, on_message, reader_qos(profiles, self.depth), raw=True)
             self.get_logger().info(f"recording {name} ({types[0]})")
 
@@ -137,13 +138,13 @@ class RecorderNode(Node):
         """Close the bag complete (summary, index, metadata.yaml) before the node goes."""
         bag = getattr(self, "bag", None)
         if bag is not None and not bag.closed:
-            for sub in list(self._subscriptions.values()):
+            for sub in list(self._recording.values()):
                 self.destroy_subscription(sub)
             meta = bag.close()
-            self.get_logger().info(
-                f"bag closed: {meta['message_count']} messages on "
-                f"{len(meta['topics_with_message_count'])} topics in {bag.directory} "
-                f"(CPU {100 * self.cpu_share():.1f} %)")
+            # stderr, not the ROS log: after SIGINT the context (and /rosout) is gone
+            print(f"recorder_node: bag closed: {meta['message_count']} messages on "
+                  f"{len(meta['topics_with_message_count'])} topics in {bag.directory} "
+                  f"(CPU {100 * self.cpu_share():.1f} %)", file=sys.stderr, flush=True)
         super().destroy_node()
 
 

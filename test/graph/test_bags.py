@@ -1,0 +1,249 @@
+"""A scripted lift recorded by recorder_node, read back by independent libraries, replayed.
+
+One lift (sim_node in lockstep + afferent_node, driven tick by tick from this
+process with the scripted profile) is recorded by two recorders: one stopped
+with SIGINT (a complete bag), one killed with SIGKILL mid-lift (repaired
+afterwards). The tests then read the bags with ``rosbags`` and ``mcap_ros2``,
+and replay the taxel streams into a fresh afferent_node.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from dexgrip_interfaces.msg import AfferentSpikes, TaxelArray
+from dexgrip_interfaces.msg import GripCommand as GripCommandMsg
+
+from dexgrip_ros import topics
+from dexgrip_ros.control.scripted import lift_command
+from dexgrip_ros.core.materials import load_materials
+from dexgrip_ros.core.objects import ObjectSpec
+from dexgrip_ros.msgutil import from_field, seconds
+
+from .conftest import Graph
+
+TICKS = 130           # 1.3 s of the script: preload, load, lift-off, the object in the air
+KILL_AT = 70          # tick at which the second recorder gets SIGKILL
+SEED = 3
+DEXGRIP = [sys.executable, "-m", "dexgrip_ros.cli"]
+
+
+def _recorder_ready(node, name: str, wanted: list[str]) -> bool:
+    return all(any(ep.node_name == name for ep in node.get_subscriptions_info_by_topic(t))
+               for t in wanted)
+
+
+def _cdr_topics(node) -> list[str]:
+    """Every topic with a publisher other than this test node, as the graph shows it."""
+    out = []
+    for name, _types in node.get_topic_names_and_types():
+        pubs = [ep for ep in node.get_publishers_info_by_topic(name)
+                if ep.node_name not in ("graph_test", "recorder_node", "recorder_killed")]
+        if pubs:
+            out.append(name)
+    return out
+
+
+@pytest.fixture(scope="module")
+def lift(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("lift")
+    g = Graph(tmp)
+    try:
+        g.start("dexgrip_ros.sim_node", "--ros-args", "-p", "lockstep:=true", "-p", "rows:=3",
+                "-p", "cols:=19", "-p", "object.material:=plastic", "-p", f"seed:={SEED}")
+        g.start("dexgrip_ros.afferent_node", "--ros-args", "-p", f"seed:={SEED}")
+        recorder = g.start("dexgrip_ros.recorder_node", "--ros-args",
+                           "-p", f"output:={tmp / 'lift'}")
+        killed = g.start("dexgrip_ros.recorder_node", "--ros-args", "-r",
+                         "__node:=recorder_killed", "-p", f"output:={tmp / 'killed'}",
+                         "-p", "chunk_size:=16384", "-p", "flush_period_s:=0.1")
+        node = g.node
+        taxels = {d: [] for d in topics.DIGITS}
+        spikes = {d: [] for d in topics.DIGITS}
+        for d in topics.DIGITS:
+            node.create_subscription(TaxelArray, topics.taxels(d), taxels[d].append,
+                                     topics.STREAM_QOS)
+            node.create_subscription(AfferentSpikes, topics.spikes(d), spikes[d].append,
+                                     topics.STREAM_QOS)
+        cmd = node.create_publisher(GripCommandMsg, topics.GRIP_COMMAND, topics.COMMAND_QOS)
+        streams = [topics.taxels(d) for d in topics.DIGITS] + [topics.spikes(d)
+                                                              for d in topics.DIGITS]
+        assert g.spin_until(lambda: cmd.get_subscription_count() > 0
+                            and all(node.count_publishers(t) > 0 for t in streams), timeout=60)
+        # both recorders subscribed to everything the nodes publish (and to our command)
+        assert g.spin_until(lambda: all(
+            _recorder_ready(node, r, _cdr_topics(node) + ["/" + topics.GRIP_COMMAND])
+            for r in ("recorder_node", "recorder_killed")), timeout=30), _cdr_topics(node)
+        g.spin_until(lambda: False, timeout=1.0)  # matching settles in both directions
+        spec = ObjectSpec.from_dict({"material": "plastic"}, load_materials())
+        for k in range(TICKS):
+            c = lift_command(k * 0.01, spec)
+            msg = GripCommandMsg(tick=k, grip_force_n=c.grip_force_n,
+                                 load_force_thumb_n=c.load_force_thumb_n,
+                                 load_force_finger_n=c.load_force_finger_n)
+            msg.arm_velocity_mps.z = float(c.arm_velocity_mps[2])
+            cmd.publish(msg)
+            assert g.spin_until(lambda k=k: all(len(taxels[d]) > k and len(spikes[d]) > k
+                                                for d in topics.DIGITS), timeout=20), k
+            if k == KILL_AT:
+                killed.proc.send_signal(signal.SIGKILL)
+        g.spin_until(lambda: False, timeout=0.5)  # the last messages reach the recorder
+        assert recorder.stop(signal.SIGINT) == 0, recorder.output()
+        killed.stop()
+        yield {"dir": tmp / "lift", "killed": tmp / "killed", "taxels": taxels,
+               "spikes": spikes, "graph": g, "recorder_log": recorder.output()}
+    finally:
+        g.close()
+
+
+def _rosbags_read(path: Path) -> tuple[dict, dict, dict]:
+    """(types, counts, messages by topic) read with rosbags' AnyReader from the bag's schemas."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    msgs: dict[str, list] = {}
+    with AnyReader([path], default_typestore=get_typestore(Stores.EMPTY)) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        for conn, _t, raw in reader.messages():
+            msgs.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
+    return types, counts, msgs
+
+
+def test_recorded_lift_reads_back_in_rosbags_and_mcap_ros2(lift):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    meta = __import__("yaml").safe_load((lift["dir"] / "metadata.yaml").read_text())
+    info = meta["rosbag2_bagfile_information"]
+    assert info["version"] == 9 and info["storage_identifier"] == "mcap"
+    expected = {t["topic_metadata"]["name"]: (t["topic_metadata"]["type"], t["message_count"])
+                for t in info["topics_with_message_count"]}
+    # discovered at run time: the sim's, the afferents' and our command's topics
+    for d in topics.DIGITS:
+        assert expected[f"/tactile/{d}/taxels"] == ("dexgrip_interfaces/msg/TaxelArray", TICKS)
+        assert expected[f"/tactile/{d}/spikes"] == ("dexgrip_interfaces/msg/AfferentSpikes",
+                                                    TICKS)
+    assert expected["/grip/command"] == ("dexgrip_interfaces/msg/GripCommand", TICKS)
+    assert expected["/clock"][1] == TICKS and expected["/sim/scene_reset"][1] == 1
+
+    types, counts, msgs = _rosbags_read(lift["dir"])
+    assert {t: (types[t], counts[t]) for t in types} == expected
+    assert {t: len(m) for t, m in msgs.items() if m} == {t: c for t, (_, c) in expected.items()
+                                                         if c}
+    for d in topics.DIGITS:  # our own types decoded from the bag's schemas, values intact
+        got, sent = msgs[f"/tactile/{d}/taxels"], lift["taxels"][d]
+        assert [m.tick for m in got] == list(range(TICKS))
+        assert np.array_equal(np.concatenate([m.normal_n for m in got]),
+                              np.concatenate([from_field(m.normal_n, np.float32) for m in sent]))
+        assert np.array_equal(np.concatenate([m.spike_unit for m in msgs[f"/tactile/{d}/spikes"]]),
+                              np.concatenate([from_field(m.spike_unit, np.uint32)
+                                              for m in lift["spikes"][d]]))
+    assert max(m.grip_force_n for m in msgs["/grip/command"]) > 1.0
+
+    mcap_counts: dict[str, int] = {}
+    with open(lift["dir"] / info["relative_file_paths"][0], "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        header = reader.get_header()
+        assert header.profile == "ros2"
+        summary = reader.get_summary()
+        assert {c.compression for c in summary.chunk_indexes} == {"zstd"}
+        for schema in summary.schemas.values():
+            assert schema.encoding == "ros2msg" and schema.data
+        for ch in summary.channels.values():
+            assert ch.message_encoding == "cdr"
+            assert ch.metadata["topic_type_hash"].startswith("RIHS01_")
+            assert "reliability:" in ch.metadata["offered_qos_profiles"]
+        [record] = [m for m in reader.iter_metadata() if m.name == "rosbag2"]
+        assert "serialized_metadata" in record.metadata
+        for _s, channel, _m, decoded in reader.iter_decoded_messages():
+            mcap_counts[channel.topic] = mcap_counts.get(channel.topic, 0) + 1
+            if channel.topic == "/tactile/thumb/taxels":
+                assert decoded.rows == 3 and decoded.cols == 19
+    assert mcap_counts == {t: c for t, (_, c) in expected.items() if c}
+
+
+def test_qos_of_each_publisher_recorded(lift):
+    from dexgrip_ros.bags.reader import open_bag
+
+    with open_bag(lift["dir"]) as bag:
+        assert bag.qos_profiles("/tactile/thumb/taxels")[0]["reliability"] == "reliable"
+        assert bag.qos_profiles("/vision/percept")[0]["durability"] == "transient_local"
+        assert bag.qos_profiles("/tactile/thumb/taxels")[0]["durability"] == "volatile"
+
+
+def test_bag_info_cli(lift):
+    out = subprocess.run([*DEXGRIP, "bag", "info", str(lift["dir"]), "--json"],
+                         capture_output=True, text=True, timeout=60, env=os.environ)
+    assert out.returncode == 0, out.stderr
+    doc = json.loads(out.stdout)
+    by_name = {t["name"]: t for t in doc["topics"]}
+    assert by_name["/tactile/finger/taxels"]["count"] == TICKS
+    assert doc["compression"] == ["zstd"] and doc["size_bytes"] > 0
+    text = subprocess.run([*DEXGRIP, "bag", "info", str(lift["dir"])], capture_output=True,
+                          text=True, timeout=60, env=os.environ).stdout
+    assert (f"Topic: /tactile/thumb/spikes | Type: dexgrip_interfaces/msg/AfferentSpikes | "
+            f"Count: {TICKS} | Serialization Format: cdr") in text
+
+
+def test_sigkilled_recording_readable_after_repair(lift):
+    bag = lift["killed"]
+    assert not (bag / "metadata.yaml").exists()  # it never closed
+    out = subprocess.run([*DEXGRIP, "bag", "info", str(bag)], capture_output=True, text=True,
+                         timeout=60, env=os.environ)
+    assert out.returncode == 2 and "bag repair" in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1
+    out = subprocess.run([*DEXGRIP, "bag", "repair", str(bag), "--json"], capture_output=True,
+                         text=True, timeout=60, env=os.environ)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["truncated"] is True
+    types, counts, msgs = _rosbags_read(bag)
+    ticks = [m.tick for m in msgs["/tactile/thumb/taxels"]]
+    # every complete chunk up to the kill, in order, no gaps: it flushed every 0.1 s
+    assert ticks == list(range(len(ticks))) and 10 <= len(ticks) <= KILL_AT + 2
+    assert counts["/tactile/thumb/taxels"] == len(ticks)
+    assert types["/tactile/thumb/taxels"] == "dexgrip_interfaces/msg/TaxelArray"
+
+
+def test_replayed_taxels_reproduce_the_recorded_spikes(lift):
+    from dexgrip_ros.bags.reader import open_bag
+
+    g = lift["graph"]
+    aff = g.start("dexgrip_ros.afferent_node", "--ros-args", "-p", f"seed:={SEED}",
+                  "-r", "__ns:=/replayed", "-r", "tactile/thumb/taxels:=/tactile/thumb/taxels",
+                  "-r", "tactile/finger/taxels:=/tactile/finger/taxels")
+    got = {d: [] for d in topics.DIGITS}
+    for d in topics.DIGITS:
+        g.node.create_subscription(AfferentSpikes, f"/replayed/tactile/{d}/spikes",
+                                   got[d].append, topics.STREAM_QOS)
+    assert g.spin_until(lambda: all(g.node.count_publishers(f"/replayed/tactile/{d}/spikes")
+                                    for d in topics.DIGITS), timeout=60), aff.output()
+    player = subprocess.Popen([*DEXGRIP, "replay", str(lift["dir"]), "--rate", "3",
+                               "--topics", "/tactile/thumb/taxels", "/tactile/finger/taxels",
+                               "--wait-for-subscribers", "30"],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                              env=os.environ)
+    assert g.spin_until(lambda: all(len(got[d]) >= TICKS for d in topics.DIGITS)
+                        or player.poll() not in (None, 0), timeout=90)
+    out, err = player.communicate(timeout=30)
+    assert player.returncode == 0, err
+    with open_bag(lift["dir"]) as bag:
+        recorded = {d: [m for _t, _l, m in bag.decoded([f"/tactile/{d}/spikes"])]
+                    for d in topics.DIGITS}
+    for d in topics.DIGITS:
+        assert len(got[d]) == len(recorded[d]) == TICKS
+        total = 0
+        for new, old in zip(got[d], recorded[d], strict=True):
+            assert seconds(new.header.stamp) == old.header.stamp.sec + old.header.stamp.nanosec * 1e-9
+            assert list(new.spike_unit) == list(old.spike_unit)
+            assert list(new.spike_bin) == list(old.spike_bin)
+            total += len(new.spike_unit)
+        assert total > 100, f"{d}: a lift makes spikes ({total})"
+    aff.stop()
