@@ -9,7 +9,7 @@ of its publishers (reliable if they all are, transient local if they all
 are, as rosbag2 does), and its publishers' offered QoS go into the bag so
 replay can offer the same.
 
-Parameters:
+What it takes (ROS parameters, fixed at start):
   ``output`` (string): bag directory to create ('' = ``rosbag2_<date>-<time>``
   in the working directory); it must not exist yet (or be empty).
   ``topics`` / ``exclude`` (string arrays): topic names or shell patterns
@@ -23,6 +23,7 @@ Parameters:
   ``discovery_period_s``: how often the graph is scanned for new topics.
 
 SIGINT or SIGTERM closes the bag complete (summary, index, ``metadata.yaml``).
+
 """
 
 from __future__ import annotations

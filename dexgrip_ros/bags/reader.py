@@ -8,6 +8,7 @@ whose schema cannot be decoded.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
 import io
 import struct
@@ -161,7 +162,9 @@ def _decoder(factory, schema, channel):
     if schema is None or not schema.data:
         raise UserError(f"topic {channel.topic}: type {name} has no definition in the bag")
     try:
-        decoder = factory.decoder_for(channel.message_encoding, schema)
+        # the vendored rosidl parser prints its complaint before raising: keep it off stderr
+        with contextlib.redirect_stderr(io.StringIO()):
+            decoder = factory.decoder_for(channel.message_encoding, schema)
     except Exception as exc:  # noqa: BLE001 - the parser's errors have no common base
         raise UserError(f"topic {channel.topic}: cannot decode type {name} "
                         f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})"
@@ -255,7 +258,7 @@ def _size(n: float) -> str:
 
 
 def _stamp(ns: int) -> str:
-    t = dt.datetime.fromtimestamp(ns // 1_000_000_000, dt.timezone.utc)
+    t = dt.datetime.fromtimestamp(ns // 1_000_000_000, dt.UTC)
     return f"{t:%b %d %Y %H:%M:%S}.{ns % 1_000_000_000:09d} ({ns // 1_000_000_000}." \
            f"{ns % 1_000_000_000:09d})"
 

@@ -104,7 +104,7 @@ def replay(bag_path: str | Path, rate: float = 1.0, clock: bool = False,
             t0 = time.monotonic()
             next_clock = 0.0
             items = zip(messages, due, strict=True)
-            for (topic, log, data), at in progress_bar(items, total=len(messages),
+            for (topic, _log, data), at in progress_bar(items, total=len(messages),
                                                        desc="replay") if progress else items:
                 while True:
                     now = time.monotonic() - t0

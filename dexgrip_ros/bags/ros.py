@@ -60,8 +60,11 @@ def reader_qos(profiles: list[dict[str, Any]], depth: int) -> QoSProfile:
 
 
 def writer_qos(profiles: list[dict[str, Any]], depth: int) -> QoSProfile:
-    """The publisher QoS that replays a topic as it was offered (the first profile's
-    reliability, durability, deadline, lifespan and liveliness; keep-last ``depth``)."""
+    """The publisher QoS that replays a topic as it was offered.
+
+    The first profile's reliability, durability, deadline, lifespan and
+    liveliness, with keep-last ``depth``.
+    """
     if not profiles:
         return QoSProfile(depth=depth)
     p = profiles[0]

@@ -143,9 +143,12 @@ class BagWriter:
     # -- topics ---------------------------------------------------------------------
     def add_topic(self, name: str, type_name: str, offered_qos_profiles: list[dict[str, Any]],
                   type_hash: str = "", definition: str | None = None) -> TopicRecord:
-        """Register a topic (once); returns its record. ``definition`` defaults to
-        the full text from the ament index; a type without one gets an empty
-        schema (its messages are still recorded, readers cannot decode them)."""
+        """Register a topic (once); returns its record.
+
+        ``definition`` defaults to the full text from the ament index; a type
+        without one gets an empty schema (its messages are still recorded,
+        readers cannot decode them).
+        """
         if name in self.topics:
             return self.topics[name]
         schema_id = self._schemas.get(type_name)

@@ -22,6 +22,7 @@ from dexgrip_interfaces.msg import AfferentSpikes, TaxelArray
 from dexgrip_interfaces.msg import GripCommand as GripCommandMsg
 
 from dexgrip_ros import topics
+from dexgrip_ros.cli import main as dexgrip
 from dexgrip_ros.control.scripted import lift_command
 from dexgrip_ros.core.materials import load_materials
 from dexgrip_ros.core.objects import ObjectSpec
@@ -179,31 +180,26 @@ def test_qos_of_each_publisher_recorded(lift):
         assert bag.qos_profiles("/tactile/thumb/taxels")[0]["durability"] == "volatile"
 
 
-def test_bag_info_cli(lift):
-    out = subprocess.run([*DEXGRIP, "bag", "info", str(lift["dir"]), "--json"],
-                         capture_output=True, text=True, timeout=60, env=os.environ)
-    assert out.returncode == 0, out.stderr
-    doc = json.loads(out.stdout)
+def test_bag_info_cli(lift, capsys):
+    assert dexgrip(["bag", "info", str(lift["dir"]), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
     by_name = {t["name"]: t for t in doc["topics"]}
     assert by_name["/tactile/finger/taxels"]["count"] == TICKS
     assert doc["compression"] == ["zstd"] and doc["size_bytes"] > 0
-    text = subprocess.run([*DEXGRIP, "bag", "info", str(lift["dir"])], capture_output=True,
-                          text=True, timeout=60, env=os.environ).stdout
+    assert dexgrip(["bag", "info", str(lift["dir"])]) == 0
+    text = capsys.readouterr().out
     assert (f"Topic: /tactile/thumb/spikes | Type: dexgrip_interfaces/msg/AfferentSpikes | "
             f"Count: {TICKS} | Serialization Format: cdr") in text
 
 
-def test_sigkilled_recording_readable_after_repair(lift):
+def test_sigkilled_recording_readable_after_repair(lift, capsys):
     bag = lift["killed"]
     assert not (bag / "metadata.yaml").exists()  # it never closed
-    out = subprocess.run([*DEXGRIP, "bag", "info", str(bag)], capture_output=True, text=True,
-                         timeout=60, env=os.environ)
-    assert out.returncode == 2 and "bag repair" in out.stderr
-    assert len(out.stderr.strip().splitlines()) == 1
-    out = subprocess.run([*DEXGRIP, "bag", "repair", str(bag), "--json"], capture_output=True,
-                         text=True, timeout=60, env=os.environ)
-    assert out.returncode == 0, out.stderr
-    assert json.loads(out.stdout)["truncated"] is True
+    assert dexgrip(["bag", "info", str(bag)]) == 2
+    err = capsys.readouterr().err
+    assert "bag repair" in err and len(err.strip().splitlines()) == 1
+    assert dexgrip(["bag", "repair", str(bag), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["truncated"] is True
     types, counts, msgs = _rosbags_read(bag)
     ticks = [m.tick for m in msgs["/tactile/thumb/taxels"]]
     # every complete chunk up to the kill, in order, no gaps: it flushed every 0.1 s
@@ -241,9 +237,21 @@ def test_replayed_taxels_reproduce_the_recorded_spikes(lift):
         assert len(got[d]) == len(recorded[d]) == TICKS
         total = 0
         for new, old in zip(got[d], recorded[d], strict=True):
-            assert seconds(new.header.stamp) == old.header.stamp.sec + old.header.stamp.nanosec * 1e-9
+            stamp = old.header.stamp
+            assert seconds(new.header.stamp) == stamp.sec + stamp.nanosec * 1e-9
             assert list(new.spike_unit) == list(old.spike_unit)
             assert list(new.spike_bin) == list(old.spike_bin)
             total += len(new.spike_unit)
         assert total > 100, f"{d}: a lift makes spikes ({total})"
     aff.stop()
+
+
+def test_grip_lift_figure_from_the_bag(lift, tmp_path, capsys):
+    png = tmp_path / "lift.png"
+    assert dexgrip(["plot", str(lift["dir"]), "-o", str(png), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert png.stat().st_size > 30_000 and d["digits"] == ["finger", "thumb"]
+    assert d["duration_s"] == pytest.approx(TICKS * 0.01, abs=0.011)
+    assert 0.005 < d["lift_height_m"] < 0.05      # lifted from 0.65 s at 0.1 m/s
+    assert all(d["peak_grip_n"][g] > 1.0 and d["peak_load_n"][g] > 0.2 for g in d["digits"])
+    assert all(n > 100 for n in d["spikes"].values())

@@ -1,0 +1,253 @@
+"""The bag core without ROS: definitions, QoS YAML, writer, reader, repair, and bad input."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+import yaml
+
+from dexgrip_ros.bags import qos
+from dexgrip_ros.bags.definitions import (
+    SEPARATOR,
+    DefinitionNotFound,
+    dependencies,
+    full_definition,
+    msg_text,
+)
+from dexgrip_ros.bags.filters import TopicFilter
+from dexgrip_ros.bags.reader import info, open_bag
+from dexgrip_ros.bags.repair import repair
+from dexgrip_ros.bags.writer import BagWriter
+from dexgrip_ros.cli import main as dexgrip
+from dexgrip_ros.errors import UserError
+
+TAXELS = "dexgrip_interfaces/msg/TaxelArray"
+
+
+def taxel(k: int) -> dict:
+    return {"header": {"stamp": {"sec": 1, "nanosec": k}, "frame_id": "thumb_pad"}, "tick": k,
+            "digit": "thumb", "rows": 1, "cols": 2, "pitch_m": 1e-3, "sample_period_s": 1e-3,
+            "num_samples": 1, "normal_n": [0.5 * k, 1.0], "shear_x_n": [0.0, 0.1],
+            "shear_y_n": [0.2, 0.0], "contact": [1, 1], "slipping": [0, 0]}
+
+
+def write_bag(path: Path, n: int = 100, chunk_size: int = 4096, snapshot_at: int | None = None,
+              compression: str = "zstd") -> Path | None:
+    """A bag of ``n`` TaxelArrays encoded by mcap_ros2 from our schema; returns a copy of
+    the MCAP file taken right after a flush at message ``snapshot_at`` (a killed recording)."""
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    encode = serialize_dynamic(TAXELS, full_definition(TAXELS))[TAXELS]
+    writer = BagWriter(path, compression=compression, chunk_size=chunk_size)
+    topic = writer.add_topic("/tactile/thumb/taxels", TAXELS, [qos.profile()])
+    snapshot = None
+    for k in range(n):
+        writer.write(topic, encode(taxel(k)), 1_000_000_000 + k * 10_000_000)
+        if k == snapshot_at:
+            writer.flush()
+            snapshot = path.parent / "snapshot.mcap"
+            shutil.copy(path / writer.file_name, snapshot)
+    writer.close()
+    return snapshot
+
+
+def rosbags_messages(path: Path) -> dict[str, list]:
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    out: dict[str, list] = {}
+    with AnyReader([path], default_typestore=get_typestore(Stores.EMPTY)) as reader:
+        for conn, _t, raw in reader.messages():
+            out.setdefault(conn.topic, []).append(reader.deserialize(raw, conn.msgtype))
+    return out
+
+
+# -- definitions --------------------------------------------------------------------------
+def test_full_definition_in_rosbag2_layout():
+    text = full_definition(TAXELS)
+    expected = (msg_text(TAXELS) + "\n" + SEPARATOR + "MSG: std_msgs/Header\n"
+                + msg_text("std_msgs/msg/Header") + "\n" + SEPARATOR
+                + "MSG: builtin_interfaces/Time\n" + msg_text("builtin_interfaces/msg/Time"))
+    assert text == expected
+
+
+def test_dependencies_recursive_sorted_once():
+    files = {"p/A": "# q/Ignored x\nB[] b\nq/D d\nuint8 K = 1\nstring<=5 s\n",
+             "p/B": "q/D d\nfloat64 x\n", "q/D": "builtin_interfaces/Time t\n",
+             "builtin_interfaces/Time": "int32 sec\n"}
+    assert dependencies(files["p/A"], "p") == ["p/B", "q/D"]
+    text = full_definition("p/msg/A", source=lambda name: files[name.replace("/msg/", "/")])
+    assert [line for line in text.splitlines() if line.startswith("MSG:")] == [
+        "MSG: p/B", "MSG: q/D", "MSG: builtin_interfaces/Time"]
+
+
+def test_unknown_type_has_no_definition():
+    with pytest.raises(DefinitionNotFound, match="no_such_pkg"):
+        full_definition("no_such_pkg/msg/Thing")
+    with pytest.raises(DefinitionNotFound, match="no definition"):
+        full_definition("std_msgs/msg/NoSuchType")
+
+
+# -- QoS and filters --------------------------------------------------------------------------
+def test_qos_yaml_round_trip_and_adaptation():
+    offered = [qos.profile("reliable", "transient_local"), qos.profile("best_effort", "volatile")]
+    assert qos.load(qos.dump(offered)) == offered
+    assert offered[0]["deadline"] == {"sec": 9223372036, "nsec": 854775807}
+    assert qos.adapt(offered) == ("best_effort", "volatile")
+    assert qos.adapt(offered[:1]) == ("reliable", "transient_local")
+    assert qos.adapt([qos.profile("reliable", "volatile")]) == ("reliable", "volatile")
+    with pytest.raises(UserError):
+        qos.load("{not: a list}")
+
+
+def test_topic_filter():
+    f = TopicFilter(["tactile/*/taxels", "/clock"], exclude=["/tactile/finger/*"])
+    assert f("/tactile/thumb/taxels") and f("clock")
+    assert not f("/tactile/finger/taxels") and not f("/object/pose")
+    assert not TopicFilter()("/_hidden/topic") and TopicFilter(include_hidden=True)("/_h")
+    assert f.unmatched(["/clock"]) == ["/tactile/*/taxels"]
+    with pytest.raises(UserError, match="not a topic name"):
+        TopicFilter(["bad topic"])
+
+
+# -- write, read, repair ---------------------------------------------------------------------
+def test_written_bag_reads_back_in_rosbags_and_our_reader(tmp_path):
+    write_bag(tmp_path / "bag", n=100)
+    meta = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())
+    info_ = meta["rosbag2_bagfile_information"]
+    assert info_["version"] == 9 and info_["message_count"] == 100
+    assert info_["relative_file_paths"] == ["bag_0.mcap"]
+    assert info_["duration"]["nanoseconds"] == 99 * 10_000_000
+    msgs = rosbags_messages(tmp_path / "bag")["/tactile/thumb/taxels"]
+    assert [m.tick for m in msgs] == list(range(100))
+    assert list(msgs[7].normal_n) == [3.5, 1.0] and msgs[7].header.frame_id == "thumb_pad"
+    d = info(tmp_path / "bag")
+    assert d["message_count"] == 100 and d["compression"] == ["zstd"] and d["chunk_count"] > 1
+    assert d["topics"][0]["count"] == 100 and d["topics"][0]["type"] == TAXELS
+    with open_bag(tmp_path / "bag") as bag:
+        decoded = [m for _t, _l, m in bag.decoded()]
+    assert [m.tick for m in decoded] == list(range(100))
+
+
+def test_lz4_bag(tmp_path):
+    write_bag(tmp_path / "bag", n=20, compression="lz4")
+    assert info(tmp_path / "bag")["compression"] == ["lz4"]
+    assert len(rosbags_messages(tmp_path / "bag")["/tactile/thumb/taxels"]) == 20
+
+
+def test_cut_recording_is_repaired_up_to_its_last_flush(tmp_path):
+    snapshot = write_bag(tmp_path / "full", n=100, snapshot_at=60)
+    bag = tmp_path / "cut"
+    bag.mkdir()
+    data = snapshot.read_bytes()
+    (bag / "cut_0.mcap").write_bytes(data + data[-100:-37])  # and half a record after it
+    with pytest.raises(UserError, match="bag repair"):
+        info(bag)
+    result = repair(bag)
+    assert result["truncated"] and result["message_count"] == 61
+    msgs = rosbags_messages(bag)["/tactile/thumb/taxels"]
+    assert [m.tick for m in msgs] == list(range(61))
+    assert info(bag)["topics"][0]["count"] == 61
+    # the channel's QoS came through the rewrite
+    with open_bag(bag) as b:
+        assert b.qos_profiles("/tactile/thumb/taxels") == [qos.profile()]
+    again = repair(bag)  # a complete bag is rewritten unchanged in content
+    assert not again["truncated"] and again["message_count"] == 61
+
+
+# -- bad input: one line, exit 2 -------------------------------------------------------------
+def _fails(argv, capsys, match: str) -> None:
+    assert dexgrip(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("dexgrip: error: ") and match in err, err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_bad_bags_fail_with_one_line(tmp_path, capsys):
+    _fails(["bag", "info", str(tmp_path / "missing")], capsys, "bag not found")
+    (tmp_path / "text.mcap").write_text("hello, not a bag\n")
+    _fails(["bag", "info", str(tmp_path / "text.mcap")], capsys, "not an MCAP file")
+    _fails(["bag", "repair", str(tmp_path / "text.mcap")], capsys, "not an MCAP file")
+    (tmp_path / "empty").mkdir()
+    _fails(["bag", "info", str(tmp_path / "empty")], capsys, "not a bag")
+    write_bag(tmp_path / "bag", n=30)
+    mcap = tmp_path / "bag" / "bag_0.mcap"
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
+    _fails(["bag", "info", str(cut)], capsys, "truncated")
+    _fails(["replay", str(cut)], capsys, "truncated")
+    _fails(["plot", str(cut), "-o", str(tmp_path / "x.png")], capsys, "truncated")
+
+
+def test_unknown_topic_and_bad_options(tmp_path, capsys):
+    write_bag(tmp_path / "bag", n=10)
+    _fails(["replay", str(tmp_path / "bag"), "--topics", "/nope"], capsys,
+           "topic '/nope' is not in the bag")
+    _fails(["replay", str(tmp_path / "bag"), "--rate", "0"], capsys, "--rate")
+    _fails(["replay", str(tmp_path / "bag"), "--start", "5"], capsys, "past the bag's end")
+
+
+def _bag_with_type(path: Path, type_name: str, definition: str) -> None:
+    writer = BagWriter(path)
+    topic = writer.add_topic("/strange", type_name, [qos.profile()], definition=definition)
+    writer.write(topic, b"\x00\x01\x00\x00" + b"\x00" * 8, 1)
+    writer.close()
+
+
+def test_undecodable_or_uninstalled_types(tmp_path, capsys):
+    # our type's name, but a schema that does not parse
+    _bag_with_type(tmp_path / "broken", TAXELS, "float64[ x\n")
+    _fails(["plot", str(tmp_path / "broken"), "-o", str(tmp_path / "p.png")], capsys,
+           f"cannot decode type {TAXELS}")
+    _bag_with_type(tmp_path / "foreign", "foo_msgs/msg/Bar", "float64 x\n")
+    _fails(["replay", str(tmp_path / "foreign")], capsys,
+           "message type foo_msgs/msg/Bar is not installed")
+    with open_bag(tmp_path / "foreign") as bag:  # decodable from its schema nonetheless
+        assert [m.x for _t, _l, m in bag.decoded()] == [0.0]
+    _bag_with_type(tmp_path / "nodef", "foo_msgs/msg/Baz", "")
+    with open_bag(tmp_path / "nodef") as bag, pytest.raises(UserError, match="no definition"):
+        list(bag.decoded())
+
+
+def test_unwritable_output(tmp_path, capsys):
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(UserError, match="cannot create bag directory"):
+        BagWriter(tmp_path / "file" / "bag")
+    write_bag(tmp_path / "bag", n=5)
+    with pytest.raises(UserError, match="already exists"):
+        BagWriter(tmp_path / "bag")
+    with pytest.raises(UserError, match="compression"):
+        BagWriter(tmp_path / "new", compression="gzip")
+    _fails(["plot", str(tmp_path / "bag"), "-o", str(tmp_path / "file" / "lift.png")], capsys,
+           "cannot write")
+
+
+def test_info_json_and_text(tmp_path, capsys):
+    write_bag(tmp_path / "bag", n=12)
+    assert dexgrip(["bag", "info", str(tmp_path / "bag"), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["topics"][0]["name"] == "/tactile/thumb/taxels" and d["message_count"] == 12
+    assert dexgrip(["bag", "info", str(tmp_path / "bag")]) == 0
+    text = capsys.readouterr().out
+    assert "Storage id:        mcap" in text and "Messages:          12" in text
+    assert ("Topic information: Topic: /tactile/thumb/taxels | Type: "
+            f"{TAXELS} | Count: 12 | Serialization Format: cdr") in text
+    assert "Duration:          0.110000000s" in text
+
+
+def test_plot_series_from_taxel_sums(tmp_path, capsys):
+    from dexgrip_ros.bags.plot import lift_series
+
+    write_bag(tmp_path / "bag", n=20)
+    f = lift_series(tmp_path / "bag")["forces"]["thumb"]
+    assert f["grip"].tolist() == [0.5 * k + 1.0 for k in range(20)]
+    assert f["load"] == pytest.approx([0.1 * 5**0.5] * 20, rel=1e-6)  # |(0.1, 0.2)| N
+    assert f["t"][3] == pytest.approx(1.0 + 3e-9)   # header stamps, not receive times
+    png = tmp_path / "out" / "lift.png"
+    assert dexgrip(["plot", str(tmp_path / "bag"), "-o", str(png), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert png.stat().st_size > 10_000 and d["digits"] == ["thumb"]
+    assert d["peak_grip_n"]["thumb"] == pytest.approx(10.5)
