@@ -221,20 +221,28 @@ def test_replayed_taxels_reproduce_the_recorded_spikes(lift):
                                    got[d].append, topics.STREAM_QOS)
     assert g.spin_until(lambda: all(g.node.count_publishers(f"/replayed/tactile/{d}/spikes")
                                     for d in topics.DIGITS), timeout=60), aff.output()
-    player = subprocess.Popen([*DEXGRIP, "replay", str(lift["dir"]), "--rate", "3",
+    # at the recorded pace (rate 1): the afferent node kept up with it while recording
+    player = subprocess.Popen([*DEXGRIP, "replay", str(lift["dir"]),
                                "--topics", "/tactile/thumb/taxels", "/tactile/finger/taxels",
                                "--wait-for-subscribers", "30"],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                               env=os.environ)
-    assert g.spin_until(lambda: all(len(got[d]) >= TICKS for d in topics.DIGITS)
-                        or player.poll() not in (None, 0), timeout=90)
-    out, err = player.communicate(timeout=30)
+    try:
+        g.spin_until(lambda: all(len(got[d]) >= TICKS for d in topics.DIGITS)
+                     or player.poll() is not None, timeout=90)
+        g.spin_until(lambda: all(len(got[d]) >= TICKS for d in topics.DIGITS), timeout=5)
+        _out, err = player.communicate(timeout=30)
+    finally:
+        if player.poll() is None:  # never leave it publishing into the next tests' graph
+            player.kill()
+            player.wait()
     assert player.returncode == 0, err
+    aff.stop()
     with open_bag(lift["dir"]) as bag:
         recorded = {d: [m for _t, _l, m in bag.decoded([f"/tactile/{d}/spikes"])]
                     for d in topics.DIGITS}
     for d in topics.DIGITS:
-        assert len(got[d]) == len(recorded[d]) == TICKS
+        assert len(got[d]) == len(recorded[d]) == TICKS, (d, len(got[d]), aff.output())
         total = 0
         for new, old in zip(got[d], recorded[d], strict=True):
             stamp = old.header.stamp
@@ -243,7 +251,6 @@ def test_replayed_taxels_reproduce_the_recorded_spikes(lift):
             assert list(new.spike_bin) == list(old.spike_bin)
             total += len(new.spike_unit)
         assert total > 100, f"{d}: a lift makes spikes ({total})"
-    aff.stop()
 
 
 def test_grip_lift_figure_from_the_bag(lift, tmp_path, capsys):
