@@ -55,6 +55,32 @@ def _plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_record(args: argparse.Namespace) -> int:
+    from dexgrip_ros.bags.bench import bench_record
+
+    r = bench_record(args.duration, args.real_time_factor, out_dir=args.keep)
+    dropped = sum(r["dropped"].values())
+    emit(args, r, f"recorded {r['message_count']} messages over {r['sim_s']:.1f} sim s "
+                  f"({r['sim_s'] / r['wall_s']:.2f}x real time): {dropped} dropped on the "
+                  f"tactile streams, {r['mb_per_sim_s']:.2f} MB per sim s, recorder CPU "
+                  f"{100 * r['recorder_cpu_share']:.1f} % (sim {100 * r['sim_cpu_share']:.1f} %)")
+    return 0
+
+
+def register_benches(subparsers) -> None:
+    """Add ``record`` to ``dexgrip bench``."""
+    p = subparsers.add_parser("record", help="the recorder on the free-running default graph: "
+                                             "drops, MB per sim second, CPU share")
+    p.add_argument("--duration", type=float, default=60.0, help="wall seconds (default 60)")
+    p.add_argument("--real-time-factor", type=float, default=1.0,
+                   help="simulator speed (default 1)")
+    p.add_argument("--keep", type=Path, default=None, metavar="DIR",
+                   help="keep the bag and the nodes' logs in DIR (default: a temporary "
+                        "directory, removed)")
+    add_output_args(p, plot=False)
+    p.set_defaults(func=_bench_record)
+
+
 def register_commands(sub: argparse._SubParsersAction) -> None:
     """Add ``bag``, ``replay`` and ``plot`` to the ``dexgrip`` command."""
     from dexgrip_ros.cli import OneLineParser
