@@ -75,6 +75,7 @@ def bench_record(duration_s: float = 60.0, real_time_factor: float = 1.0,
                      log=work / "recorder.log")
         procs.append(rec)
         time.sleep(warmup_s)  # the afferent model's JIT cache and the recorder are ready
+        sim_t0 = time.monotonic()
         sim = _start("dexgrip_ros.sim_node", "-p", f"real_time_factor:={real_time_factor}",
                      log=work / "sim.log")
         procs.append(sim)
@@ -84,6 +85,7 @@ def bench_record(duration_s: float = 60.0, real_time_factor: float = 1.0,
         wall = time.monotonic() - wall0
         rec_cpu, sim_cpu = _cpu_s(rec.pid) - rec0, _cpu_s(sim.pid) - sim0
         _stop(sim)
+        sim_wall = time.monotonic() - sim_t0  # its start-up included: a lower bound
         time.sleep(1.0)  # the tail reaches the recorder
         if _stop(rec) != 0:
             raise UserError(f"the recorder failed: see {work / 'recorder.log'}")
@@ -92,6 +94,7 @@ def bench_record(duration_s: float = 60.0, real_time_factor: float = 1.0,
             _stop(proc)
     result = {**analyse(bag), "wall_s": wall, "real_time_factor_asked": real_time_factor,
               "recorder_cpu_share": rec_cpu / wall, "sim_cpu_share": sim_cpu / wall,
+              "sim_wall_s": sim_wall,
               "bag": str(bag) if out_dir else None}
     if not out_dir:  # tens of MB: kept only where asked
         shutil.rmtree(work, ignore_errors=True)

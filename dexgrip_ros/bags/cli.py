@@ -61,7 +61,7 @@ def _bench_record(args: argparse.Namespace) -> int:
     r = bench_record(args.duration, args.real_time_factor, out_dir=args.keep)
     dropped = sum(r["dropped"].values())
     emit(args, r, f"recorded {r['message_count']} messages over {r['sim_s']:.1f} sim s "
-                  f"({r['sim_s'] / r['wall_s']:.2f}x real time): {dropped} dropped on the "
+                  f"(>= {r['sim_s'] / r['sim_wall_s']:.2f}x real time): {dropped} dropped on the "
                   f"tactile streams, {r['mb_per_sim_s']:.2f} MB per sim s, recorder CPU "
                   f"{100 * r['recorder_cpu_share']:.1f} % (sim {100 * r['sim_cpu_share']:.1f} %)")
     return 0
