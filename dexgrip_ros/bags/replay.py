@@ -6,7 +6,9 @@ lifespan, liveliness; keep-last ``depth``), and every message goes out as the
 CDR bytes that were recorded, at ``log time / rate`` after the start. With
 ``clock`` a ``/clock`` (rosgraph_msgs/Clock) carries the bag's time, so nodes
 with ``use_sim_time`` follow the replay; the bag's own ``/clock``, if
-recorded, is then not replayed (there would be two clocks).
+recorded, is then not replayed (there would be two clocks). ``remap`` takes
+ROS remapping rules (``/tactile/thumb/taxels:=/other/taxels``) to replay a
+topic under another name.
 
 The timing schedule (:func:`schedule`) is plain Python; only :func:`replay`
 touches rclpy.
@@ -58,7 +60,8 @@ def schedule(log_times_ns: Iterable[int], first_ns: int, rate: float) -> list[fl
 def replay(bag_path: str | Path, rate: float = 1.0, clock: bool = False,
            topics: list[str] | None = None, loop: bool = False, start_s: float = 0.0,
            duration_s: float | None = None, wait_for_subscribers_s: float = 0.0,
-           clock_hz: float = 100.0, depth: int = 1000, progress: bool = True) -> dict[str, Any]:
+           clock_hz: float = 100.0, depth: int = 1000, progress: bool = True,
+           remap: list[str] | None = None) -> dict[str, Any]:
     """Replay a bag (once, or until interrupted with ``loop``); returns counts per topic."""
     import rclpy
     from rclpy.context import Context
@@ -70,6 +73,11 @@ def replay(bag_path: str | Path, rate: float = 1.0, clock: bool = False,
     from dexgrip_ros.msgutil import to_time
 
     check_options(rate, start_s, duration_s, clock_hz)
+    ros_args = []
+    for rule in remap or []:  # ROS remapping rules for the replayed topics
+        if ":=" not in rule or rule.startswith(":=") or rule.endswith(":="):
+            raise UserError(f"--remap expects FROM:=TO, got '{rule}'")
+        ros_args += ["-r", rule]
     with open_bag(bag_path) as bag:
         chosen = bag.select(topics) or sorted(bag.topics)
         if clock:
@@ -82,7 +90,7 @@ def replay(bag_path: str | Path, rate: float = 1.0, clock: bool = False,
                     bag.messages(chosen, start_ns=first, end_ns=last + 1)]
 
     context = Context()
-    rclpy.init(context=context, args=[])
+    rclpy.init(context=context, args=["--ros-args", *ros_args] if ros_args else [])
     node = rclpy.create_node("dexgrip_replay", context=context)
     counts = dict.fromkeys(chosen, 0)
     try:

@@ -212,18 +212,24 @@ def test_replayed_taxels_reproduce_the_recorded_spikes(lift):
     from dexgrip_ros.bags.reader import open_bag
 
     g = lift["graph"]
+    # in its own namespace, fed by the replay alone (remapped): nothing else listens there,
+    # so --wait-for-subscribers waits for exactly this node
     aff = g.start("dexgrip_ros.afferent_node", "--ros-args", "-p", f"seed:={SEED}",
-                  "-r", "__ns:=/replayed", "-r", "tactile/thumb/taxels:=/tactile/thumb/taxels",
-                  "-r", "tactile/finger/taxels:=/tactile/finger/taxels")
+                  "-r", "__ns:=/replayed")
     got = {d: [] for d in topics.DIGITS}
     for d in topics.DIGITS:
         g.node.create_subscription(AfferentSpikes, f"/replayed/tactile/{d}/spikes",
                                    got[d].append, topics.STREAM_QOS)
     assert g.spin_until(lambda: all(g.node.count_publishers(f"/replayed/tactile/{d}/spikes")
                                     for d in topics.DIGITS), timeout=60), aff.output()
+    with open_bag(lift["dir"]) as bag:  # skip the recorder's idle start (--start, in ms)
+        first = next(bag.messages(["/tactile/thumb/taxels"]))[1]
+        skip_s = (first - bag.start_ns) // 1_000_000 / 1000
     # at the recorded pace (rate 1): the afferent node kept up with it while recording
-    player = subprocess.Popen([*DEXGRIP, "replay", str(lift["dir"]),
+    player = subprocess.Popen([*DEXGRIP, "replay", str(lift["dir"]), "--start", f"{skip_s}",
                                "--topics", "/tactile/thumb/taxels", "/tactile/finger/taxels",
+                               "--remap", *(f"/tactile/{d}/taxels:=/replayed/tactile/{d}/taxels"
+                                            for d in topics.DIGITS),
                                "--wait-for-subscribers", "30"],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                               env=os.environ)
@@ -262,3 +268,13 @@ def test_grip_lift_figure_from_the_bag(lift, tmp_path, capsys):
     assert 0.005 < d["lift_height_m"] < 0.05      # lifted from 0.65 s at 0.1 m/s
     assert all(d["peak_grip_n"][g] > 1.0 and d["peak_load_n"][g] > 0.2 for g in d["digits"])
     assert all(n > 100 for n in d["spikes"].values())
+
+
+def test_bench_analysis_of_the_recorded_lift(lift):
+    from dexgrip_ros.bags.bench import analyse
+
+    r = analyse(lift["dir"])
+    assert r["dropped"] == {f"/tactile/{d}/{k}": 0 for d in topics.DIGITS
+                            for k in ("taxels", "spikes")}
+    assert r["sim_s"] == pytest.approx((TICKS - 1) * 0.01)
+    assert 0 < r["mb_per_sim_s"] < 10

@@ -188,6 +188,7 @@ def test_unknown_topic_and_bad_options(tmp_path, capsys):
            "topic '/nope' is not in the bag")
     _fails(["replay", str(tmp_path / "bag"), "--rate", "0"], capsys, "--rate")
     _fails(["replay", str(tmp_path / "bag"), "--start", "5"], capsys, "past the bag's end")
+    _fails(["replay", str(tmp_path / "bag"), "--remap", "/a/b"], capsys, "--remap expects")
 
 
 def _bag_with_type(path: Path, type_name: str, definition: str) -> None:
@@ -251,3 +252,12 @@ def test_plot_series_from_taxel_sums(tmp_path, capsys):
     d = json.loads(capsys.readouterr().out)
     assert png.stat().st_size > 10_000 and d["digits"] == ["thumb"]
     assert d["peak_grip_n"]["thumb"] == pytest.approx(10.5)
+
+
+def test_sample_bag_reads_back():
+    bag = Path(__file__).resolve().parents[3] / "bags" / "scripted_lift"
+    msgs = rosbags_messages(bag)
+    for d in ("thumb", "finger"):
+        assert [m.tick for m in msgs[f"/tactile/{d}/taxels"]] == list(range(250))
+        assert len(msgs[f"/tactile/{d}/spikes"]) == 250
+    assert len(msgs["/vision/percept"]) == 1 and msgs["/vision/percept"][0].material == "plastic"
