@@ -40,7 +40,7 @@ def _replay(args: argparse.Namespace) -> int:
     result = replay(args.bag, rate=args.rate, clock=args.clock, topics=args.topics,
                     loop=args.loop, start_s=args.start, duration_s=args.duration,
                     wait_for_subscribers_s=args.wait_for_subscribers, clock_hz=args.clock_hz,
-                    remap=args.remap)
+                    remap=args.remap, delay_s=args.delay)
     emit(args, result, f"replayed {result['message_count']} messages on "
                        f"{len(result['published'])} topics "
                        f"({result['bag_time_s']:.3f} s of bag time at {args.rate:g}x)")
@@ -115,6 +115,8 @@ def register_commands(sub: argparse._SubParsersAction) -> None:
                    help="skip the first S seconds of the bag")
     p.add_argument("--duration", type=float, default=None, metavar="D",
                    help="replay D seconds of the bag")
+    p.add_argument("--delay", type=float, default=0.0, metavar="S",
+                   help="sleep S seconds before playing (after --wait-for-subscribers)")
     p.add_argument("--remap", nargs="+", metavar="FROM:=TO", default=None,
                    help="publish a topic under another name (ROS remapping rules)")
     p.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",

@@ -61,7 +61,7 @@ def replay(bag_path: str | Path, rate: float = 1.0, clock: bool = False,
            topics: list[str] | None = None, loop: bool = False, start_s: float = 0.0,
            duration_s: float | None = None, wait_for_subscribers_s: float = 0.0,
            clock_hz: float = 100.0, depth: int = 1000, progress: bool = True,
-           remap: list[str] | None = None) -> dict[str, Any]:
+           remap: list[str] | None = None, delay_s: float = 0.0) -> dict[str, Any]:
     """Replay a bag (once, or until interrupted with ``loop``); returns counts per topic."""
     import rclpy
     from rclpy.context import Context
@@ -73,6 +73,8 @@ def replay(bag_path: str | Path, rate: float = 1.0, clock: bool = False,
     from dexgrip_ros.msgutil import to_time
 
     check_options(rate, start_s, duration_s, clock_hz)
+    if not (math.isfinite(delay_s) and 0 <= delay_s <= 3600):
+        raise UserError(f"--delay must be in [0, 3600] s, got {delay_s:g}")
     ros_args = []
     for rule in remap or []:  # ROS remapping rules for the replayed topics
         if ":=" not in rule or rule.startswith(":=") or rule.endswith(":="):
@@ -106,6 +108,7 @@ def replay(bag_path: str | Path, rate: float = 1.0, clock: bool = False,
             if missing:
                 print(f"dexgrip replay: no subscriber on {', '.join(missing)} after "
                       f"{wait_for_subscribers_s:g} s; replaying anyway", file=sys.stderr)
+        time.sleep(delay_s)  # the subscribers' side of the matching settles too
         due = schedule((m[1] for m in messages), first, rate)
         tick = 1.0 / clock_hz
         while True:

@@ -34,6 +34,16 @@ TICKS = 130           # 1.3 s of the script: preload, load, lift-off, the object
 KILL_AT = 70          # tick at which the second recorder gets SIGKILL
 SEED = 3
 DEXGRIP = [sys.executable, "-m", "dexgrip_ros.cli"]
+SHORT_LEASE_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="short_lease" is_default_profile="true">
+    <rtps><builtin><discovery_config>
+      <leaseDuration><sec>1</sec></leaseDuration>
+      <leaseAnnouncement><nanosec>250000000</nanosec></leaseAnnouncement>
+    </discovery_config></builtin></rtps>
+  </participant>
+</profiles>
+"""
 
 
 def _recorder_ready(node, name: str, wanted: list[str]) -> bool:
@@ -62,9 +72,17 @@ def lift(tmp_path_factory):
         g.start("dexgrip_ros.afferent_node", "--ros-args", "-p", f"seed:={SEED}")
         recorder = g.start("dexgrip_ros.recorder_node", "--ros-args",
                            "-p", f"output:={tmp / 'lift'}")
-        killed = g.start("dexgrip_ros.recorder_node", "--ros-args", "-r",
-                         "__node:=recorder_killed", "-p", f"output:={tmp / 'killed'}",
-                         "-p", "chunk_size:=16384", "-p", "flush_period_s:=0.1")
+        # A SIGKILLed participant stays in everyone's graph until its DDS lease runs out
+        # (20 s by default), where later tests' "is my reader matched yet" checks would
+        # count it: this one announces a 1 s lease.
+        (tmp / "lease.xml").write_text(SHORT_LEASE_PROFILE)
+        os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(tmp / "lease.xml")
+        try:
+            killed = g.start("dexgrip_ros.recorder_node", "--ros-args", "-r",
+                             "__node:=recorder_killed", "-p", f"output:={tmp / 'killed'}",
+                             "-p", "chunk_size:=16384", "-p", "flush_period_s:=0.1")
+        finally:
+            del os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"]
         node = g.node
         taxels = {d: [] for d in topics.DIGITS}
         spikes = {d: [] for d in topics.DIGITS}
@@ -96,6 +114,7 @@ def lift(tmp_path_factory):
             if k == KILL_AT:
                 killed.proc.send_signal(signal.SIGKILL)
         g.spin_until(lambda: False, timeout=0.5)  # the last messages reach the recorder
+        assert g.spin_until(lambda: "recorder_killed" not in node.get_node_names(), timeout=15)
         assert recorder.stop(signal.SIGINT) == 0, recorder.output()
         killed.stop()
         yield {"dir": tmp / "lift", "killed": tmp / "killed", "taxels": taxels,
@@ -225,8 +244,10 @@ def test_replayed_taxels_reproduce_the_recorded_spikes(lift):
     with open_bag(lift["dir"]) as bag:  # skip the recorder's idle start (--start, in ms)
         first = next(bag.messages(["/tactile/thumb/taxels"]))[1]
         skip_s = (first - bag.start_ns) // 1_000_000 / 1000
-    # at the recorded pace (rate 1): the afferent node kept up with it while recording
+    # at half the recorded pace, which the afferent node kept up with while recording (a
+    # replay has no flow control: a subscriber stalled for 100 messages loses the oldest)
     player = subprocess.Popen([*DEXGRIP, "replay", str(lift["dir"]), "--start", f"{skip_s}",
+                               "--rate", "0.5", "--delay", "0.5",
                                "--topics", "/tactile/thumb/taxels", "/tactile/finger/taxels",
                                "--remap", *(f"/tactile/{d}/taxels:=/replayed/tactile/{d}/taxels"
                                             for d in topics.DIGITS),
