@@ -95,6 +95,13 @@ class Bag:
         schema = self.summary.schemas.get(schema_id)
         return schema.name if schema is not None else ""
 
+    def type_hash(self, topic: str) -> str:
+        """The recorded ``topic_type_hash`` (RIHS01_...) of a topic, '' if none was recorded."""
+        for channel in self.summary.channels.values():
+            if channel.topic == topic:
+                return channel.metadata.get("topic_type_hash", "")
+        raise UserError(f"topic '{topic}' is not in the bag")
+
     def qos_profiles(self, topic: str) -> list[dict[str, Any]]:
         for channel in self.summary.channels.values():
             if channel.topic == topic:
@@ -127,11 +134,15 @@ class Bag:
 
     def messages(self, topics: Iterable[str] | None = None, start_ns: int | None = None,
                  end_ns: int | None = None) -> Iterator[tuple[str, int, int, bytes]]:
-        """(topic, log_time_ns, publish_time_ns, cdr bytes) in log-time order."""
+        """(topic, log_time_ns, publish_time_ns, cdr bytes) in log-time order.
+
+        ``start_ns`` and ``end_ns``: log times, the end excluded.
+        """
         chosen = self.select(topics)
         try:
             for _schema, channel, msg in self.reader.iter_messages(
-                    topics=chosen, start_time=start_ns, end_time=end_ns, log_time_order=True):
+                    topics=chosen, starting_at=start_ns, ending_before=end_ns,
+                    log_time_order=True):
                 yield channel.topic, msg.log_time, msg.publish_time, msg.data
         except READ_ERRORS as exc:
             raise UserError(f"'{self.path}' is damaged ({exc}): "

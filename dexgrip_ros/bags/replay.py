@@ -87,6 +87,7 @@ def replay(bag_path: str | Path, rate: float = 1.0, clock: bool = False,
         types = {t: bag.topics[t] for t in chosen}
         classes = {t: message_class(types[t]) for t in chosen}  # UserError if not installed
         profiles = {t: bag.qos_profiles(t) for t in chosen}
+        hashes = {t: bag.type_hash(t) for t in chosen}
         first, last = window(bag.start_ns, bag.end_ns, start_s, duration_s)
         messages = [(topic, log) + (data,) for topic, log, _pub, data in
                     bag.messages(chosen, start_ns=first, end_ns=last + 1)]
@@ -99,6 +100,15 @@ def replay(bag_path: str | Path, rate: float = 1.0, clock: bool = False,
         pubs = {t: node.create_publisher(classes[t], t, writer_qos(profiles[t], depth))
                 for t in chosen}
         clock_pub = node.create_publisher(Clock, CLOCK_TOPIC, 10) if clock else None
+        for t, pub in pubs.items():  # recorded bytes only make sense as the same type
+            installed = {str(ep.topic_type_hash)
+                         for ep in node.get_publishers_info_by_topic(pub.topic_name)
+                         if ep.node_name == node.get_name()}
+            if hashes[t].startswith("RIHS") and installed and hashes[t] not in installed:
+                raise UserError(f"topic {t}: the bag's {types[t]} differs from the installed "
+                                f"one (type hash {hashes[t][:15]}... vs "
+                                f"{sorted(installed)[0][:15]}...): its messages would not "
+                                f"decode")
         if wait_for_subscribers_s > 0:
             deadline = time.monotonic() + wait_for_subscribers_s
             while time.monotonic() < deadline and not all(

@@ -261,3 +261,15 @@ def test_sample_bag_reads_back():
         assert [m.tick for m in msgs[f"/tactile/{d}/taxels"]] == list(range(250))
         assert len(msgs[f"/tactile/{d}/spikes"]) == 250
     assert len(msgs["/vision/percept"]) == 1 and msgs["/vision/percept"][0].material == "plastic"
+
+
+def test_replay_window_and_schedule():
+    from dexgrip_ros.bags.replay import schedule, window
+
+    assert window(1_000_000_000, 3_000_000_000, 0.5, 1.0) == (1_500_000_000, 2_500_000_000)
+    assert window(1_000_000_000, 3_000_000_000, 1.5, 10.0) == (2_500_000_000, 3_000_000_000)
+    assert window(1_000_000_000, 3_000_000_000, 0.0, None) == (1_000_000_000, 3_000_000_000)
+    with pytest.raises(UserError, match="past the bag's end"):
+        window(1_000_000_000, 3_000_000_000, 2.5, None)
+    assert schedule([1_000_000_000, 1_500_000_000, 2_000_000_000], 1_000_000_000, 2.0) == [
+        0.0, 0.25, 0.5]
