@@ -56,6 +56,29 @@ def _plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _record(args: argparse.Namespace) -> int:
+    import json
+
+    from dexgrip_ros import recorder_node
+    from dexgrip_ros.bags.filters import TopicFilter
+    from dexgrip_ros.bags.writer import make_bag_directory
+
+    TopicFilter(args.topics or [], args.exclude or [])  # a bad entry: one line, exit 2
+    output = args.output or Path(recorder_node.default_bag_name())
+    make_bag_directory(output)  # unwritable or existing: one line, exit 2
+    params = {"output": str(output), "compression": args.compression,
+              "chunk_size": args.chunk_size, "flush_period_s": args.flush_period,
+              "include_hidden": args.include_hidden, "use_sim_time": args.use_sim_time}
+    if args.topics:
+        params["topics"] = args.topics
+    if args.exclude:
+        params["exclude"] = args.exclude
+    ros_args = []
+    for name, value in params.items():
+        ros_args += ["-p", f"{name}:={json.dumps(value)}"]  # JSON is YAML: lists, quoting
+    return recorder_node.main(["dexgrip-record", "--ros-args", *ros_args])
+
+
 def _bench_record(args: argparse.Namespace) -> int:
     from dexgrip_ros.bags.bench import bench_record
 
@@ -101,6 +124,25 @@ def register_commands(sub: argparse._SubParsersAction) -> None:
                    help="chunk compression of the rewritten file (default zstd)")
     add_output_args(p, plot=False)
     p.set_defaults(func=_bag_repair)
+
+    p = sub.add_parser("record", help="record every topic (or --topics) into an MCAP bag "
+                                      "until Ctrl-C: recorder_node in this process")
+    p.add_argument("-o", "--output", type=Path, default=None, metavar="DIR",
+                   help="bag directory to create (default rosbag2_<date>-<time>)")
+    p.add_argument("--topics", nargs="+", metavar="TOPIC", default=None,
+                   help="topic names or shell patterns to record (default: every topic)")
+    p.add_argument("--exclude", nargs="+", metavar="TOPIC", default=None,
+                   help="topic names or shell patterns not to record")
+    p.add_argument("--include-hidden", action="store_true", help="also record hidden topics")
+    p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
+                   help="MCAP chunk compression (default zstd)")
+    p.add_argument("--chunk-size", type=int, default=1024 * 1024, metavar="BYTES",
+                   help="MCAP chunk size (default 1 MiB)")
+    p.add_argument("--flush-period", type=float, default=1.0, metavar="S",
+                   help="write a chunk at least every S seconds (what a crash can lose)")
+    p.add_argument("--use-sim-time", action="store_true",
+                   help="stamp messages with /clock time instead of the wall clock")
+    p.set_defaults(func=_record)
 
     p = sub.add_parser("replay", help="republish a bag's messages with their timing and QoS")
     p.add_argument("bag", type=Path, help="bag directory or .mcap file")

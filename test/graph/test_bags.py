@@ -1,10 +1,11 @@
 """A scripted lift recorded by recorder_node, read back by independent libraries, replayed.
 
 One lift (sim_node in lockstep + afferent_node, driven tick by tick from this
-process with the scripted profile) is recorded by two recorders: one stopped
-with SIGINT (a complete bag), one killed with SIGKILL mid-lift (repaired
-afterwards). The tests then read the bags with ``rosbags`` and ``mcap_ros2``,
-and replay the taxel streams into a fresh afferent_node.
+process with the scripted profile) is recorded by two recorders: one started
+by ``dexgrip record`` and stopped with SIGINT (a complete bag), one
+recorder_node killed with SIGKILL mid-lift (repaired afterwards). The tests
+then read the bags with ``rosbags`` and ``mcap_ros2``, and replay the taxel
+streams into a fresh afferent_node.
 """
 
 from __future__ import annotations
@@ -70,8 +71,8 @@ def lift(tmp_path_factory):
         g.start("dexgrip_ros.sim_node", "--ros-args", "-p", "lockstep:=true", "-p", "rows:=3",
                 "-p", "cols:=19", "-p", "object.material:=plastic", "-p", f"seed:={SEED}")
         g.start("dexgrip_ros.afferent_node", "--ros-args", "-p", f"seed:={SEED}")
-        recorder = g.start("dexgrip_ros.recorder_node", "--ros-args",
-                           "-p", f"output:={tmp / 'lift'}")
+        # one recorder started the user's way (dexgrip record), one as a node (below)
+        recorder = g.start("dexgrip_ros.cli", "record", "-o", str(tmp / "lift"))
         # A SIGKILLed participant stays in everyone's graph until its DDS lease runs out
         # (20 s by default), where later tests' "is my reader matched yet" checks would
         # count it: this one announces a 1 s lease.

@@ -224,6 +224,11 @@ def test_unwritable_output(tmp_path, capsys):
         BagWriter(tmp_path / "new", compression="gzip")
     _fails(["plot", str(tmp_path / "bag"), "-o", str(tmp_path / "file" / "lift.png")], capsys,
            "cannot write")
+    _fails(["record", "-o", str(tmp_path / "file" / "bag")], capsys,
+           "cannot create bag directory")
+    _fails(["record", "-o", str(tmp_path / "bag")], capsys, "already exists")
+    _fails(["record", "-o", str(tmp_path / "r"), "--topics", "two words"], capsys,
+           "not a topic name")
 
 
 def test_info_json_and_text(tmp_path, capsys):
