@@ -43,6 +43,9 @@ from dexgrip_ros.bags.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagWriter
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.nodeutil import float_param, int_param, plain_param, run_node
 
+#: after this long, include entries that match no topic are reported (once)
+UNMATCHED_WARN_S = 5.0
+
 
 def default_bag_name(now: dt.datetime | None = None) -> str:
     """rosbag2's default bag directory name."""
@@ -81,6 +84,7 @@ class RecorderNode(Node):
                              chunk_size=int(gp("chunk_size").value))
         self._recording: dict[str, object] = {}
         self._ignored: set[str] = set()
+        self._unmatched_warned = False
         self._cpu0 = time.process_time()
         self._wall0 = time.monotonic()
         self.create_timer(float(gp("flush_period_s").value), self.bag.flush)
@@ -99,7 +103,13 @@ class RecorderNode(Node):
     # -- discovery -------------------------------------------------------------------
     def discover(self) -> None:
         """Subscribe to every wanted topic that has a publisher and no subscription yet."""
-        for name, types in self.get_topic_names_and_types():
+        graph = self.get_topic_names_and_types()
+        if not self._unmatched_warned and time.monotonic() - self._wall0 > UNMATCHED_WARN_S:
+            self._unmatched_warned = True
+            missing = self.filter.unmatched(name for name, _ in graph)
+            if missing:  # most likely a misspelt name; it is still recorded if it appears
+                self.get_logger().warning(f"no topic matches {', '.join(missing)} yet")
+        for name, types in graph:
             if name in self._recording or name in self._ignored or not self.filter(name):
                 continue
             if len(types) != 1:

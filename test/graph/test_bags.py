@@ -116,7 +116,7 @@ def lift(tmp_path_factory):
                 killed.proc.send_signal(signal.SIGKILL)
         g.spin_until(lambda: False, timeout=0.5)  # the last messages reach the recorder
         assert g.spin_until(lambda: "recorder_killed" not in node.get_node_names(), timeout=15)
-        assert recorder.stop(signal.SIGINT) == 0, recorder.output()
+        assert recorder.stop(signal.SIGTERM) == 0, recorder.output()  # as a launcher stops it
         killed.stop()
         yield {"dir": tmp / "lift", "killed": tmp / "killed", "taxels": taxels,
                "spikes": spikes, "graph": g, "recorder_log": recorder.output()}
