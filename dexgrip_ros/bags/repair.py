@@ -6,7 +6,7 @@ complete chunk before the cut is intact: this reads the file sequentially up
 to the first record that is incomplete or fails its CRC, and rewrites what it
 read (schemas, channels with their QoS, messages) into a complete bag in the
 same place: summary, chunk and message indexes, the ``rosbag2`` metadata record
-and ``metadata.yaml``. A complete bag is rewritten unchanged in content.
+and (for a bag directory) ``metadata.yaml``. A complete bag is rewritten unchanged in content.
 """
 
 from __future__ import annotations
@@ -32,7 +32,9 @@ def repair(path: str | Path, compression: str = "zstd") -> dict[str, Any]:
     if not os.access(directory, os.W_OK):
         raise UserError(f"bag directory '{directory}' is not writable")
     tmp = source.with_name(source.name + ".repair")
-    writer = BagWriter(directory, compression=compression, mcap_path=tmp, file_name=source.name)
+    # metadata.yaml belongs to a bag directory, not next to a lone .mcap file
+    writer = BagWriter(directory, compression=compression, mcap_path=tmp, file_name=source.name,
+                       metadata_file=Path(path).is_dir())
     schemas: dict[int, Schema] = {}
     topics: dict[int, TopicRecord] = {}
     stopped = None

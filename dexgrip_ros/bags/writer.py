@@ -113,7 +113,7 @@ class BagWriter:
 
     def __init__(self, directory: str | os.PathLike, compression: str = "zstd",
                  chunk_size: int = DEFAULT_CHUNK_SIZE, mcap_path: Path | None = None,
-                 file_name: str | None = None) -> None:
+                 file_name: str | None = None, metadata_file: bool = True) -> None:
         if compression not in COMPRESSIONS:
             raise UserError(f"compression must be one of {', '.join(COMPRESSIONS)}, "
                             f"got '{compression}'")
@@ -126,6 +126,7 @@ class BagWriter:
         #: the MCAP file's name in metadata.yaml (repair writes a temporary file first)
         self.file_name = file_name or mcap_path.name
         self.compression = compression
+        self.metadata_file = metadata_file
         try:
             self._stream = open(mcap_path, "wb")  # noqa: SIM115 (closed in close())
         except OSError as exc:
@@ -209,5 +210,6 @@ class BagWriter:
         self._writer.finish()
         self._stream.close()
         self.closed = True
-        write_metadata_file(self.directory, meta)
+        if self.metadata_file:
+            write_metadata_file(self.directory, meta)
         return meta

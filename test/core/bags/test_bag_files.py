@@ -156,6 +156,11 @@ def test_cut_recording_is_repaired_up_to_its_last_flush(tmp_path):
         assert b.qos_profiles("/tactile/thumb/taxels") == [qos.profile()]
     again = repair(bag)  # a complete bag is rewritten unchanged in content
     assert not again["truncated"] and again["message_count"] == 61
+    lone = tmp_path / "lone" / "x.mcap"  # a bare file: no metadata.yaml beside it
+    lone.parent.mkdir()
+    lone.write_bytes(data)
+    assert repair(lone)["message_count"] == 61
+    assert sorted(p.name for p in lone.parent.iterdir()) == ["x.mcap"]
 
 
 # -- bad input: one line, exit 2 -------------------------------------------------------------
