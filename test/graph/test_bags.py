@@ -121,6 +121,12 @@ def lift(tmp_path_factory):
         yield {"dir": tmp / "lift", "killed": tmp / "killed", "taxels": taxels,
                "spikes": spikes, "graph": g, "recorder_log": recorder.output()}
     finally:
+        # Leave no node behind in the domain (a process that had to be killed stays
+        # visible until its DDS lease expires) for the next tests' reader counts.
+        for proc in g.procs:
+            proc.stop()
+        g.spin_until(lambda: not {"sim_node", "afferent_node", "recorder_node",
+                                  "recorder_killed"} & set(g.node.get_node_names()), timeout=25)
         g.close()
 
 
