@@ -68,10 +68,11 @@ def rosbags_messages(path: Path) -> dict[str, list]:
 # -- definitions --------------------------------------------------------------------------
 def test_full_definition_in_rosbag2_layout():
     text = full_definition(TAXELS)
-    expected = (msg_text(TAXELS) + "\n" + SEPARATOR + "MSG: std_msgs/Header\n"
-                + msg_text("std_msgs/msg/Header") + "\n" + SEPARATOR
+    rule = "=" * 80 + "\n"  # rosbag2's separator, spelt out (not our constant)
+    expected = (msg_text(TAXELS) + "\n" + rule + "MSG: std_msgs/Header\n"
+                + msg_text("std_msgs/msg/Header") + "\n" + rule
                 + "MSG: builtin_interfaces/Time\n" + msg_text("builtin_interfaces/msg/Time"))
-    assert text == expected
+    assert text == expected and SEPARATOR == rule
 
 
 def test_dependencies_recursive_sorted_once():
