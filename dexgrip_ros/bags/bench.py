@@ -7,7 +7,8 @@ with SIGINT (a complete bag), and reports from the bag:
 
 - dropped messages on the reliable streams: each digit's taxel ticks must
   run without a gap (``tick`` of the last minus the first, plus one, minus the
-  count), and each digit's spike messages must number its taxel messages;
+  count), and every taxel message between the first and the last recorded
+  spike message must have its spike message (same stamp);
 - the bag's size per simulated second (sim time from ``/clock``);
 - the recorder's CPU share (user + system time over wall time, from
   ``/proc/<pid>/stat``, measured while it records), the simulator's beside it,
@@ -86,7 +87,7 @@ def bench_record(duration_s: float = 60.0, real_time_factor: float = 1.0,
         rec_cpu, sim_cpu = _cpu_s(rec.pid) - rec0, _cpu_s(sim.pid) - sim0
         _stop(sim)
         sim_wall = time.monotonic() - sim_t0  # its start-up included: a lower bound
-        time.sleep(1.0)  # the tail reaches the recorder
+        time.sleep(3.0)  # the tail (the afferent node may lag a second) reaches the recorder
         if _stop(rec) != 0:
             raise UserError(f"the recorder failed: see {work / 'recorder.log'}")
     finally:
