@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from dexgrip_ros.cliutil import add_output_args, emit
+from dexgrip_ros.cliutil import add_output_args, emit, parse_float_list
 
 
 def _bag_info(args: argparse.Namespace) -> int:
@@ -50,7 +50,8 @@ def _replay(args: argparse.Namespace) -> int:
 def _plot(args: argparse.Namespace) -> int:
     from dexgrip_ros.bags.plot import plot_bag
 
-    result = plot_bag(args.bag, args.output)
+    at = parse_float_list(args.at, "--at") if args.at else []
+    result = plot_bag(args.bag, args.output, at)
     emit(args, result, f"wrote {args.output} ({result['duration_s']:.2f} s of "
                        f"{', '.join(result['digits'])})")
     return 0
@@ -171,5 +172,7 @@ def register_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("bag", type=Path, help="bag directory or .mcap file")
     p.add_argument("-o", "--output", type=Path, default=Path("lift.png"),
                    help="PNG to write (default lift.png)")
+    p.add_argument("--at", default=None, metavar="T1,T2,...",
+                   help="add taxel heat maps at these times (s from the first sample)")
     add_output_args(p, plot=False)
     p.set_defaults(func=_plot)

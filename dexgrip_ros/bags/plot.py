@@ -2,7 +2,8 @@
 
 Panels, on the bag's sim-time axis (header stamps): grip force (normal taxel
 sum) and load force (tangential taxel sum) per digit, the grip:load ratio,
-the object's height, and spike rasters of the four afferent classes. The
+the object's height, spike rasters of the four afferent classes, and optionally
+taxel heat maps (normal force per taxel) of each digit at chosen instants. The
 streams are found by type, not by name: every ``TaxelArray`` and
 ``AfferentSpikes`` topic (the digit from the message), and the object's
 ``PoseStamped`` (a topic with "object" in its name, ground truth). Messages
@@ -51,13 +52,15 @@ def lift_series(bag_path: str | Path) -> dict[str, Any]:
                 height.append((_stamp(msg), msg.pose.position.z))
             elif topic in taxel_topics:
                 n, size = int(msg.num_samples), int(msg.rows) * int(msg.cols)
-                f = forces.setdefault(msg.digit or topic, {"t": [], "grip": [], "load": []})
+                f = forces.setdefault(msg.digit or topic, {"t": [], "grip": [], "load": [],
+                                                           "normal": []})
                 normal = from_field(msg.normal_n, np.float64).reshape(n, size)
                 sx = from_field(msg.shear_x_n, np.float64).reshape(n, size).sum(1)
                 sy = from_field(msg.shear_y_n, np.float64).reshape(n, size).sum(1)
                 f["t"].append(_stamp(msg) + np.arange(n) * msg.sample_period_s)
                 f["grip"].append(normal.sum(1))
                 f["load"].append(np.hypot(sx, sy))
+                f["normal"].append(normal.reshape(n, int(msg.rows), int(msg.cols)))
             else:
                 s = spikes.setdefault(msg.digit or topic, {"t": [], "unit": [], "cls": None})
                 s["cls"] = from_field(msg.unit_class, np.uint8)  # uint8[] decodes as bytes
@@ -65,7 +68,7 @@ def lift_series(bag_path: str | Path) -> dict[str, Any]:
                 s["t"].append(_stamp(msg) + bins * msg.bin_width_s)
                 s["unit"].append(from_field(msg.spike_unit, np.int64))
     for f in forces.values():
-        for key in ("t", "grip", "load"):
+        for key in ("t", "grip", "load", "normal"):
             f[key] = np.concatenate(f[key])
     for s in spikes.values():
         s["t"] = np.concatenate(s["t"]) if s["t"] else np.zeros(0)
@@ -74,8 +77,15 @@ def lift_series(bag_path: str | Path) -> dict[str, Any]:
     return {"forces": forces, "spikes": spikes, "height_t": h[:, 0], "height_m": h[:, 1]}
 
 
-def draw(series: dict[str, Any], out: Path) -> None:
-    """The figure: forces, ratio, height, rasters."""
+def frame_at(series: dict[str, Any], digit: str, t_s: float) -> np.ndarray:
+    """The normal force per taxel [rows, cols] of ``digit`` nearest ``t_s`` (s from the start)."""
+    f = series["forces"][digit]
+    t0 = min(float(g["t"][0]) for g in series["forces"].values())
+    return f["normal"][int(np.argmin(np.abs(f["t"] - t0 - t_s)))]
+
+
+def draw(series: dict[str, Any], out: Path, at_s: list[float] = ()) -> None:
+    """The figure: forces, ratio, height, rasters; taxel heat maps at ``at_s``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -84,9 +94,11 @@ def draw(series: dict[str, Any], out: Path) -> None:
     forces, spikes = series["forces"], series["spikes"]
     t0 = min(float(f["t"][0]) for f in forces.values())
     raster_digit = "finger" if "finger" in spikes else next(iter(spikes), None)
-    fig, ax = plt.subplots(4 + (raster_digit is not None), 1, figsize=(9, 11), sharex=True,
-                           gridspec_kw={"height_ratios": [1.2, 1.2, 0.8, 0.8]
-                                        + ([2.0] if raster_digit is not None else [])})
+    fig = plt.figure(figsize=(9, 11 + 2.2 * bool(at_s)), layout="constrained")
+    top, bottom = (fig.subfigures(2, 1, height_ratios=[11, 2.2]) if at_s else (fig, None))
+    ax = top.subplots(4 + (raster_digit is not None), 1, sharex=True,
+                      gridspec_kw={"height_ratios": [1.2, 1.2, 0.8, 0.8]
+                                   + ([2.0] if raster_digit is not None else [])})
     for digit, f in sorted(forces.items()):
         t = f["t"] - t0
         ax[0].plot(t, f["grip"], lw=1, label=f"{digit}")
@@ -117,8 +129,20 @@ def draw(series: dict[str, Any], out: Path) -> None:
         ax[4].set_ylabel(f"{raster_digit} afferent units")
         ax[4].legend(loc="upper right", fontsize=8, markerscale=5)
     ax[-1].set_xlabel("time (s)")
-    fig.suptitle("grip-lift (Johansson & Westling)")
-    fig.tight_layout()
+    for t in at_s:
+        ax[0].axvline(t, color="0.5", lw=0.8, ls=":")
+    if bottom is not None:
+        digits = sorted(forces)
+        maps = bottom.subplots(1, len(at_s) * len(digits), squeeze=False)[0]
+        vmax = max(float(frame_at(series, d, t).max()) for d in digits for t in at_s) or 1.0
+        for i, (t, d) in enumerate((t, d) for t in at_s for d in digits):
+            image = maps[i].imshow(frame_at(series, d, t), vmin=0.0, vmax=vmax, cmap="viridis",
+                                   aspect="auto")
+            maps[i].set_title(f"{d} {t:g} s", fontsize=8)
+            maps[i].set_xticks([])
+            maps[i].set_yticks([])
+        bottom.colorbar(image, ax=list(maps), label="taxel normal force (N)")
+    top.suptitle("grip-lift (Johansson & Westling)")
     try:
         fig.savefig(out, dpi=110)
     except OSError as exc:
@@ -127,17 +151,25 @@ def draw(series: dict[str, Any], out: Path) -> None:
         plt.close(fig)
 
 
-def plot_bag(bag_path: str | Path, out: str | Path) -> dict[str, Any]:
-    """Draw the grip-lift figure of a bag to the PNG ``out``; returns what it showed."""
+def plot_bag(bag_path: str | Path, out: str | Path, at_s: list[float] = ()) -> dict[str, Any]:
+    """Draw the grip-lift figure of a bag to the PNG ``out``; returns what it showed.
+
+    ``at_s``: times (s from the first taxel sample) of taxel heat maps to add.
+    """
     out = Path(out)
     if out.suffix.lower() != ".png":
         raise UserError(f"-o expects a .png path, got '{out}'")
     series = lift_series(bag_path)
+    span = max(float(f["t"][-1]) for f in series["forces"].values()) - min(
+        float(f["t"][0]) for f in series["forces"].values())
+    for t in at_s:
+        if not 0.0 <= t <= span:
+            raise UserError(f"--at {t:g} s is outside the recorded 0 .. {span:.3f} s")
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"cannot write '{out}': {exc.strerror or exc}") from None
-    draw(series, out)
+    draw(series, out, list(at_s))
     forces = series["forces"]
     t = np.concatenate([f["t"] for f in forces.values()])
     z = series["height_m"]

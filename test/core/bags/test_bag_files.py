@@ -28,7 +28,8 @@ TAXELS = "dexgrip_interfaces/msg/TaxelArray"
 
 
 def taxel(k: int) -> dict:
-    return {"header": {"stamp": {"sec": 1, "nanosec": k}, "frame_id": "thumb_pad"}, "tick": k,
+    return {"header": {"stamp": {"sec": 1, "nanosec": k * 10_000_000}, "frame_id": "thumb_pad"},
+            "tick": k,
             "digit": "thumb", "rows": 1, "cols": 2, "pitch_m": 1e-3, "sample_period_s": 1e-3,
             "num_samples": 1, "normal_n": [0.5 * k, 1.0], "shear_x_n": [0.0, 0.1],
             "shear_y_n": [0.2, 0.0], "contact": [1, 1], "slipping": [0, 0]}
@@ -251,18 +252,23 @@ def test_info_json_and_text(tmp_path, capsys):
 
 
 def test_plot_series_from_taxel_sums(tmp_path, capsys):
-    from dexgrip_ros.bags.plot import lift_series
+    from dexgrip_ros.bags.plot import frame_at, lift_series
 
     write_bag(tmp_path / "bag", n=20)
     f = lift_series(tmp_path / "bag")["forces"]["thumb"]
     assert f["grip"].tolist() == [0.5 * k + 1.0 for k in range(20)]
     assert f["load"] == pytest.approx([0.1 * 5**0.5] * 20, rel=1e-6)  # |(0.1, 0.2)| N
-    assert f["t"][3] == pytest.approx(1.0 + 3e-9)   # header stamps, not receive times
+    assert f["t"][3] == pytest.approx(1.03)   # header stamps, not receive times
+    series = lift_series(tmp_path / "bag")
+    assert frame_at(series, "thumb", 0.07).tolist() == [[0.5 * 7, 1.0]]  # [row][col]
     png = tmp_path / "out" / "lift.png"
-    assert dexgrip(["plot", str(tmp_path / "bag"), "-o", str(png), "--json"]) == 0
+    assert dexgrip(["plot", str(tmp_path / "bag"), "-o", str(png), "--json",
+                    "--at", "0.0,0.1"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert png.stat().st_size > 10_000 and d["digits"] == ["thumb"]
     assert d["peak_grip_n"]["thumb"] == pytest.approx(10.5)
+    _fails(["plot", str(tmp_path / "bag"), "-o", str(png), "--at", "5"], capsys,
+           "outside the recorded")
 
 
 def test_sample_bag_reads_back():
