@@ -17,10 +17,10 @@ from collections.abc import Sequence
 from dexgrip_ros import __version__
 from dexgrip_ros.errors import UserError
 
-# Parts that contribute experiments / benchmarks, in the order they are listed.
-PARTS = ("dexgrip_ros.sim", "dexgrip_ros.afferents", "dexgrip_ros.graph")
-# Modules that add top-level sub-commands through ``register(sub)``, in help order.
-COMMANDS = ("dexgrip_ros.memory.cli", "dexgrip_ros.launch")
+# Parts that contribute commands, experiments or benchmarks, in the order they are listed
+# (each through its ``cli`` module's register_commands / _experiments / _benches).
+PARTS = ("dexgrip_ros.memory", "dexgrip_ros.graph", "dexgrip_ros.sim", "dexgrip_ros.afferents",
+         "dexgrip_ros.bags")
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -43,9 +43,6 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
 
-    for name in COMMANDS:
-        importlib.import_module(name).register(sub)
-
     experiment = sub.add_parser("experiment", help="run one of the thesis's simulated experiments")
     experiments = experiment.add_subparsers(dest="experiment", metavar="NAME",
                                             parser_class=OneLineParser)
@@ -57,6 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
         module = _part_cli(part)
         if module is None:
             continue
+        if hasattr(module, "register_commands"):  # top-level sub-commands of the part
+            module.register_commands(sub)
         if hasattr(module, "register_experiments"):
             module.register_experiments(experiments)
         if hasattr(module, "register_benches"):

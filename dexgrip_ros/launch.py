@@ -313,8 +313,8 @@ def _node_list(text: str) -> list[str]:
     return names
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    """Add the ``launch`` sub-command."""
+def register_command(sub: argparse._SubParsersAction) -> None:
+    """Add the ``launch`` sub-command (the graph part's cli registers it)."""
     p = sub.add_parser("launch", help="bring up the node graph, one process per node",
                        description=__doc__.split("\n\n")[0])
     p.add_argument("--nodes", type=_node_list, default=None, metavar="A,B",

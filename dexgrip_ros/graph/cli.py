@@ -56,6 +56,13 @@ def _bench_starts(args: argparse.Namespace) -> int:
     return 0 if res["hangs"] == 0 else 1
 
 
+def register_commands(sub) -> None:
+    """Add ``dexgrip launch``: the launcher brings the graph up."""
+    from dexgrip_ros.launch import register_command
+
+    register_command(sub)
+
+
 def register_benches(subparsers) -> None:
     """Add ``graph`` and ``starts`` to ``dexgrip bench``."""
     p = subparsers.add_parser("graph", help="tick time of the lockstep lift, composed and "

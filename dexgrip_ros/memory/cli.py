@@ -12,7 +12,7 @@ from dexgrip_ros.memory.store import MemoryStore
 from dexgrip_ros.paths import default_memory_database
 
 
-def register(sub: argparse._SubParsersAction) -> None:
+def register_commands(sub: argparse._SubParsersAction) -> None:
     """Add the ``memory`` sub-command."""
     parser = sub.add_parser("memory", help="inspect, export and import the material memory")
     parser.add_argument("--database", type=Path, default=None, metavar="PATH",

@@ -228,7 +228,8 @@ def test_every_graph_node_is_an_installed_executable():
     for entry in GRAPH:
         assert nodes[entry.name] == entry.module
         assert entry.load().NAME == entry.name          # the class is the node it names
-    assert set(nodes) - {e.name for e in GRAPH} <= {RECORDER.name}
+    assert set(nodes) - {e.name for e in GRAPH} == {RECORDER.name}
+    assert nodes[RECORDER.name] == RECORDER.module and RECORDER.load().NAME == RECORDER.name
 
 
 @pytest.mark.parametrize("argv, message", [
