@@ -1,7 +1,9 @@
 """The ``dexgrip`` command: experiments, benchmarks and tools around the node graph.
 
 Sub-commands are registered by the parts of the package that own them
-(``dexgrip_ros.<part>.cli``), so each part's options live next to its code.
+(``dexgrip_ros.<part>.cli``), so each part's options live next to its code:
+``register_experiments`` and ``register_benches`` add to ``dexgrip experiment``
+and ``dexgrip bench``, ``register_commands`` adds top-level sub-commands.
 Every sub-command prints a short summary (``--json`` for machines) and exits
 non-zero with a one-line reason on bad input, never a traceback.
 """
@@ -18,7 +20,7 @@ from dexgrip_ros import __version__
 from dexgrip_ros.errors import UserError
 
 # Parts that contribute experiments / benchmarks, in the order they are listed.
-PARTS = ("dexgrip_ros.sim", "dexgrip_ros.afferents")
+PARTS = ("dexgrip_ros.sim", "dexgrip_ros.afferents", "dexgrip_ros.estimation")
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -60,6 +62,8 @@ def build_parser() -> argparse.ArgumentParser:
             module.register_experiments(experiments)
         if hasattr(module, "register_benches"):
             module.register_benches(benches)
+        if hasattr(module, "register_commands"):
+            module.register_commands(sub)
     return parser
 
 

@@ -13,7 +13,7 @@ Each returns a JSON-able dict (lists, floats, bools); ``plot_*`` write PNG figur
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -183,7 +183,8 @@ def run_slip_ramp(mu: float, normal_n: float = 2.0, steps: int = 200, seed: int 
 def run_same_ratio(mus: Iterable[float] = (0.5, 0.7, 0.9), mass_kg: float = 0.2,
                    load_per_grip: float = 0.6, grip_max_n: float = 1.8, ramp_s: float = 0.5,
                    hold_s: float = 0.3, seed: int = 0, skin: SkinConfig | None = None,
-                   sample_every: int = 5) -> dict[str, Any]:
+                   sample_every: int = 5, sequential: bool = False,
+                   observe: Callable[[float, int, Any], None] | None = None) -> dict[str, Any]:
     """Fig. 5.29-5.31: the same grip:load ratio for several mu.
 
     Grip and load forces rise in parallel at the same ratio (load per digit =
@@ -194,6 +195,13 @@ def run_same_ratio(mus: Iterable[float] = (0.5, 0.7, 0.9), mass_kg: float = 0.2,
     than 1 mm; the actuator damping limits the rise speed), ``max_height_m``, the
     slipping share and the force ratio GF/LF over time (``t``, ``height_m``,
     ``slip_fraction``, ``force_ratio``) and the slip ratio 1/mu.
+    ``sequential``: grip first, then load (§5.3: the grip rises to ``grip_max_n`` over
+    the first half of the ramp, then the load to ``load_per_grip`` x ``grip_max_n``
+    at constant grip, so the contact slips from its edge as Cattaneo-Mindlin; in the
+    parallel rise at Q/P < mu nothing slips, Mindlin-Deresiewicz).
+    ``observe(mu, step, result)``, if given, sees every step's
+    :class:`~dexgrip_ros.sim.world.StepResult` (taxel frames included): the slip
+    datasets of :mod:`dexgrip_ros.estimation` record this experiment through it.
     """
     mus = [check_mu(m) for m in mus]
     if not mus:
@@ -214,11 +222,17 @@ def run_same_ratio(mus: Iterable[float] = (0.5, 0.7, 0.9), mass_kg: float = 0.2,
             for i in range(n_pre + n_ramp + n_hold):
                 if i < n_pre:
                     gf, lf = 0.3, 0.0
+                elif sequential:
+                    x = (i - n_pre) / n_ramp
+                    gf = 0.3 + (grip_max_n - 0.3) * min(1.0, 2.0 * x)
+                    lf = load_per_grip * grip_max_n * min(1.0, max(0.0, 2.0 * x - 1.0))
                 else:
                     gf = 0.3 + (grip_max_n - 0.3) * min(1.0, (i - n_pre) / n_ramp)
                     lf = load_per_grip * gf * min(1.0, (i - n_pre) / (0.2 * n_ramp))
                 r = world.step(GripCommand(grip_force_n=gf, load_force_thumb_n=lf,
                                            load_force_finger_n=lf))
+                if observe is not None:
+                    observe(mu, i, r)
                 if z0 is None:
                     z0 = float(r.object_position[2])
                 if i % sample_every == 0:

@@ -1,0 +1,144 @@
+"""``dexgrip train|eval friction|slip`` and ``dexgrip experiment slip-histogram``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from dexgrip_ros.cliutil import add_output_args, emit, parse_float_list, plot_path
+from dexgrip_ros.errors import UserError
+
+_TASKS = ("friction", "slip")
+_TARGET = {"friction": "mu", "slip": "slipping share"}
+
+
+def _jobs(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got '{text}'") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got '{text}'")
+    return v
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("task", choices=_TASKS, help="friction (§5.2) or slip (§5.3)")
+    p.add_argument("--protocol", default="thesis", choices=("thesis", "thesis-rings"),
+                   help="dataset protocol (default thesis; thesis-rings: friction only, "
+                        "every FA-I of the pad in radius rings)")
+    p.add_argument("--models-dir", type=Path, default=None,
+                   help="where the models are (default: the package's models/)")
+    p.add_argument("--cache-dir", type=Path, default=None,
+                   help="dataset cache (default $DEXGRIP_CACHE_DIR or ~/.cache/dexgrip/datasets)")
+    p.add_argument("--jobs", type=_jobs, default=None,
+                   help="processes that simulate trials (default: every core)")
+
+
+def _fmt(m: dict) -> str:
+    return (f"MAE {m['mae']:.4f}  MSE {m['mse']:.5f}  R {m['r']:.4f}  "
+            f"slope {m['slope']:.3f}  intercept {m['intercept']:+.4f}  n {m['n']}")
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from dexgrip_ros.estimation.pipeline import TRAIN, model_paths, train_task
+
+    if args.seed < 0:
+        raise UserError(f"--seed must be >= 0, got {args.seed}")
+    cfg = dataclasses.replace(TRAIN[args.task], seed=args.seed)
+    doc = train_task(args.task, args.protocol, args.models_dir, cfg, jobs=args.jobs,
+                     cache=args.cache_dir)
+    paths = model_paths(args.task, args.protocol, args.models_dir)
+    lines = [f"train {args.task} ({args.protocol}): {doc['dataset']['n_patterns']} patterns "
+             f"from {doc['dataset']['n_trials']} trials"]
+    for split in ("trial", "pattern"):
+        s = doc["splits"][split]
+        lines.append(f"  {split:7s} train {_fmt(s['train'])}")
+        lines.append(f"  {split:7s} test  {_fmt(s['test'])}")
+        lines.append(f"          fit in {doc['training'][split]['train_time_s']:.1f} s")
+    lines.append(f"models: {paths['trial']}, {paths['pattern']}; metrics: {paths['metrics']}")
+    emit(args, doc, "\n".join(lines))
+    return 0
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from dexgrip_ros.estimation.evaluation import plot_regression
+    from dexgrip_ros.estimation.pipeline import evaluate_task
+
+    path = plot_path(args)
+    mus = None
+    if args.mu_values is not None:
+        mus = parse_float_list(args.mu_values, "--mu-values")
+    elif args.seed is not None:
+        raise UserError("--seed goes with --mu-values (fresh trials)")
+    if args.seed is not None and args.seed < 0:
+        raise UserError(f"--seed must be >= 0, got {args.seed}")
+    doc, panels = evaluate_task(args.task, args.protocol, args.models_dir, jobs=args.jobs,
+                                mu_values=mus, seed=args.seed, cache=args.cache_dir,
+                                cached_only=args.cached_only)
+    if mus is not None:
+        summary = (f"eval {args.task} ({args.protocol}) on fresh trials mu={doc['mu_values']} "
+                   f"seed={doc['seed']}: {_fmt(doc)}")
+    else:
+        summary = "\n".join([f"eval {args.task} ({args.protocol}), test sets:"]
+                            + [f"  {s:7s} {_fmt(doc['splits'][s])}" for s in ("trial", "pattern")]
+                            + [f"  thesis  {_fmt(doc['thesis_pattern_split'])} (pattern split)"])
+    if path:
+        plot_regression(panels, path, f"{args.task} estimator ({args.protocol} protocol)",
+                        _TARGET[args.task])
+        summary += f"\nfigure: {path}"
+    emit(args, doc, summary)
+    return 0
+
+
+def cmd_slip_histogram(args: argparse.Namespace) -> int:
+    from dexgrip_ros.estimation import datasets
+    from dexgrip_ros.estimation.evaluation import plot_histogram, share_histogram
+
+    path = plot_path(args)
+    ds = datasets.get(datasets.default_params("slip", "thesis"), args.cache_dir, jobs=args.jobs)
+    res = {"experiment": "slip-histogram", "n_patterns": int(ds.y.size),
+           "n_trials": ds.n_trials, **share_histogram(ds.y)}
+    summary = (f"slip-histogram: {res['n_patterns']} patterns of {res['n_trials']} lifts; "
+               f"slipping share <= 40 %: {res['share_at_most_40pct']:.1%}, 50-90 %: "
+               f"{res['share_50_to_90pct']:.1%}, 100 %: {res['share_100pct']:.1%}\n"
+               "counts per 10 % bin: " + " ".join(str(c) for c in res["counts"]))
+    if path:
+        plot_histogram(ds.y, path, f"Slipping contact taxels, {res['n_patterns']} patterns "
+                                   "(thesis Fig. 5.28)")
+        summary += f"\nfigure: {path}"
+    emit(args, res, summary)
+    return 0
+
+
+def register_commands(subparsers) -> None:
+    """Add ``train`` and ``eval`` to ``dexgrip``."""
+    p = subparsers.add_parser("train", help="generate the dataset and fit an estimator "
+                                            "(models/ and its metrics JSON)")
+    _common(p)
+    p.add_argument("--seed", type=int, default=0, help="training seed (default 0, committed)")
+    add_output_args(p, plot=False)
+    p.set_defaults(func=cmd_train)
+    p = subparsers.add_parser("eval", help="test an estimator: pattern and trial splits, "
+                                           "or fresh trials")
+    _common(p)
+    p.add_argument("--mu-values", default=None, metavar="A,B,C",
+                   help="simulate fresh trials at these mu and test on them")
+    p.add_argument("--seed", type=int, default=None,
+                   help="seed of the fresh trials (with --mu-values; default 0)")
+    p.add_argument("--cached-only", action="store_true",
+                   help="fail instead of (re)generating a missing or stale dataset")
+    add_output_args(p)
+    p.set_defaults(func=cmd_eval)
+
+
+def register_experiments(subparsers) -> None:
+    """Add ``slip-histogram`` to ``dexgrip experiment``."""
+    p = subparsers.add_parser("slip-histogram",
+                              help="Fig. 5.28: histogram of the slipping share, slip dataset")
+    p.add_argument("--cache-dir", type=Path, default=None, help="dataset cache directory")
+    p.add_argument("--jobs", type=_jobs, default=None, help="processes (default: every core)")
+    add_output_args(p)
+    p.set_defaults(func=cmd_slip_histogram)

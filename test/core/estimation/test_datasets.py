@@ -1,0 +1,118 @@
+"""Datasets: the thesis's features, trial ids and seeds, the on-disk cache."""
+
+import json
+
+import numpy as np
+import pytest
+
+from dexgrip_ros.errors import UserError
+from dexgrip_ros.estimation import datasets as D
+
+
+def small_friction(**kw):
+    p = D.default_params("friction")
+    p.update(mu={"values": [0.1, 1.0]}, seeds=[0], **kw)
+    return p
+
+
+def test_friction_features_fold_and_compress():
+    K, C = 100, 19
+    fa = np.zeros((K, C), bool)
+    fa[3, 9] = True          # apex, interval 0
+    fa[15, 10] = True        # x = +1 mm, interval 1
+    fa[16, 8] = True         # x = -1 mm (mirror of col 10), interval 1
+    fa[99, 18] = True        # x = +9 mm, last interval
+    x = D.friction_features(fa, 10, fold=True).reshape(10, 10)   # [taxel, interval]
+    assert x.sum() == 4 and x[0, 0] == 1 and x[1, 1] == 2 and x[9, 9] == 1
+    x = D.friction_features(fa, 10, fold=False).reshape(10, 10)
+    assert x[1, 1] == 1 and x.sum() == 3    # the thesis's half line only
+    # ceil(K / c) intervals when c does not divide K
+    assert D.friction_features(fa[:95], 10, fold=True).size == 100
+
+
+def test_trial_seeds_are_independent_per_trial():
+    seeds = {D.trial_seed(mu, s) for mu in (0.1, 0.105, 0.5) for s in (0, 1)}
+    assert len(seeds) == 6
+    assert D.trial_seed(0.1, 0) == D.trial_seed(0.1, 0)
+
+
+def test_press_trial_carries_the_friction_signature():
+    p = small_friction()
+    lo = D.friction_trial(p, 0.1, 0)["X"]
+    hi = D.friction_trial(p, 1.0, 0)["X"]
+    assert lo.shape == hi.shape == (1, 100)
+    # more FA-I spikes from the flattening shear at high friction (6 N press)
+    assert hi.sum() > lo.sum() + 10
+    rings = D.friction_trial({**p, "afferents": "rings"}, 1.0, 0)["X"]
+    assert rings.sum() > 5 * hi.sum()     # every FA-I of the pad, not one line
+
+
+def test_generate_keeps_trial_ids():
+    ds = D.generate(small_friction(), jobs=1)
+    assert ds.X.shape == (2, 100) and ds.n_trials == 2
+    np.testing.assert_allclose(ds.y, [0.1, 1.0], rtol=1e-6)
+    assert list(ds.trials["mu"][ds.trial]) == pytest.approx([0.1, 1.0])
+    assert set(ds.trials) == {"mu", "seed", "object", "protocol"}
+
+
+def test_cache_reuses_regenerates_and_refuses(tmp_path, monkeypatch):
+    p = small_friction()
+    ds = D.get(p, tmp_path, jobs=1)
+    (path,) = tmp_path.glob("*.npz")
+
+    def no_generate(*a, **k):
+        raise AssertionError("regenerated a valid cache")
+
+    monkeypatch.setattr(D, "generate", no_generate)
+    again = D.get(p, tmp_path)
+    np.testing.assert_array_equal(again.X, ds.X)
+    # a cache whose JSON says other parameters is regenerated, never reused
+    meta = json.loads(path.with_suffix(".json").read_text())
+    meta["params"]["depth_ratio"] = 0.05
+    path.with_suffix(".json").write_text(json.dumps(meta))
+    with pytest.raises(UserError, match="other parameters .*depth_ratio"):
+        D.load(path, p)
+    with pytest.raises(UserError, match="other parameters"):
+        D.get(p, tmp_path, regenerate=False)
+    monkeypatch.undo()
+    logs = []
+    D.get(p, tmp_path, jobs=1, log=logs.append)
+    assert len(logs) == 1 and "regenerating" in logs[0]
+    assert D.load(path, p).params == p
+    # other code version, corrupt file, missing file
+    meta = json.loads(path.with_suffix(".json").read_text())
+    meta["code_version"] = "0" * 16
+    path.with_suffix(".json").write_text(json.dumps(meta))
+    with pytest.raises(UserError, match="other code"):
+        D.load(path, p)
+    path.write_bytes(b"not an npz")
+    with pytest.raises(UserError, match="corrupt"):
+        D.load(path, check_version=False)
+    with pytest.raises(UserError, match="not found"):
+        D.load(tmp_path / "nothing.npz")
+
+
+def test_fresh_params_validate():
+    p = D.fresh_params("friction", "thesis", [0.33, 0.77], 42)
+    assert list(D.mu_values(p)) == [0.33, 0.77] and p["seeds"] == [42]
+    assert D.cache_name(p) != D.cache_name(D.default_params("friction"))
+    with pytest.raises(UserError, match="outside"):
+        D.fresh_params("friction", "thesis", [1.5], 0)
+    with pytest.raises(UserError, match="unknown protocol"):
+        D.default_params("slip", "thesis-rings")
+
+
+def test_slip_trial_targets_follow_the_mechanics():
+    p = D.default_params("slip")
+    lo = D.slip_trial(p, 0.5, 0)
+    hi = D.slip_trial(p, 0.9, 0)
+    for r in (lo, hi):
+        assert r["X"].shape[1] == 38 and r["X"].shape[0] == r["y"].size
+        assert np.all((r["y"] >= 0) & (r["y"] <= 1))
+        # targets are k / (contact taxels of the line)
+        np.testing.assert_allclose(r["y"] * r["contact"], np.rint(r["y"] * r["contact"]),
+                                   atol=1e-5)
+        assert set(np.unique(r["digit"])) == {0, 1}
+    # mu 0.5 cannot hold the load: the whole line slides; mu 0.9 lifts with partial slip
+    assert lo["y"].max() == 1.0
+    assert 0.1 < hi["y"].max() <= 0.5
