@@ -1,4 +1,4 @@
-"""``dexgrip train|eval friction|slip`` and ``dexgrip experiment slip-histogram``."""
+"""``dexgrip train|eval friction|slip``, ``experiment slip-histogram``, ``bench estimators``."""
 
 from __future__ import annotations
 
@@ -142,3 +142,28 @@ def register_experiments(subparsers) -> None:
     p.add_argument("--jobs", type=_jobs, default=None, help="processes (default: every core)")
     add_output_args(p)
     p.set_defaults(func=cmd_slip_histogram)
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from dexgrip_ros.estimation.bench import bench_estimators
+
+    if not 100 <= args.ticks <= 100000:
+        raise UserError(f"--ticks must be in [100, 100000], got {args.ticks}")
+    res = bench_estimators(ticks=args.ticks)
+    s = res["slip_update_us"]
+    summary = (f"bench estimators ({res['grid']} digit, {res['units']} units, 1 ms blocks): "
+               f"SlipEstimator.update median {s['median']:.1f} us (p90 {s['p90']:.1f}), "
+               f"FrictionEstimator.estimate {res['friction_estimate_us']['median']:.1f} us; "
+               f"target <= {res['target_us']:g} us per digit and tick -> "
+               f"{'met' if res['meets_target'] else 'NOT met'}")
+    emit(args, res, summary)
+    return 0
+
+
+def register_benches(subparsers) -> None:
+    """Add ``estimators`` to ``dexgrip bench``."""
+    p = subparsers.add_parser("estimators", help="microseconds per digit and tick of the "
+                                                 "slip and friction estimators")
+    p.add_argument("--ticks", type=int, default=2000, help="1 ms blocks per pass (2000)")
+    add_output_args(p, plot=False)
+    p.set_defaults(func=cmd_bench)

@@ -176,38 +176,53 @@ def trial_seed(mu: float, seed: int, salt: int = 0) -> int:
     return int(ss.generate_state(1)[0] & 0x7FFFFFFF)
 
 
-def _central_line(pop, cls: int) -> np.ndarray:
-    """Unit indices of class ``cls`` on the central row (the longitudinal line), by column."""
-    u = pop.units
-    idx = np.flatnonzero((u["cls"] == cls) & (u["row"] == pop.rows // 2))
-    return idx[np.argsort(u["col"][idx], kind="stable")]
+def unit_channels(units: np.ndarray, pitch_m: float, params: dict[str, Any]) -> np.ndarray:
+    """The input channel of every afferent unit (-1: not an input), for ``params``.
 
+    ``units`` is an :class:`~dexgrip_ros.afferents.model.AfferentPopulation`'s unit
+    table. Channels are columns of the grid (``cols`` of them per class):
 
-def ring_matrix(pop) -> np.ndarray:
-    """[units of FA-I, cols] summing each FA-I unit into the column c0 + its ring.
+    - friction, ``central-line``: FA-I of the central row, channel = column;
+      ``rings``: every FA-I, channel = c0 + its ring k (k - 1/2 <= r / pitch < k + 1/2,
+      k up to the half line): the press is axisymmetric, so every taxel of a ring
+      carries the central line's signal at that radius (the thesis: "similar outputs
+      are generated on the other rows"), with its own afferent noise;
+    - slip: FA-I then SA-I (channel + cols), of the central row (``central-line``) or
+      every unit summed into its column (``columns``).
 
-    Ring k holds the taxels at k - 1/2 <= r / pitch < k + 1/2 from the apex, for k up to
-    the half line's length: the press is axisymmetric, so every taxel of a ring carries
-    the central line's signal at that radius (the thesis: "similar outputs are generated
-    on the other rows"), with its own afferent noise.
+    Datasets and the run-time estimators both map spikes to inputs through this.
     """
-    from dexgrip_ros.afferents.model import FA_I
+    from dexgrip_ros.afferents.model import FA_I, SA_I
 
-    u = pop.units[pop.class_slice(FA_I)]
-    c0 = pop.cols // 2
-    k = np.rint(np.hypot(u["x_m"], u["y_m"]) / pop.pitch_m).astype(int)
-    M = np.zeros((u.size, pop.cols), np.float32)
-    ok = k <= pop.cols - 1 - c0
-    M[np.flatnonzero(ok), c0 + k[ok]] = 1.0
-    return M
+    cls = units["cls"]
+    fa = cls == FA_I
+    rows = int(units["row"][fa].max()) + 1
+    cols = int(units["col"][fa].max()) + 1
+    c0 = cols // 2
+    col = units["col"].astype(np.int64)
+    central = units["row"] == rows // 2
+    ch = np.full(units.size, -1, np.int64)
+    how = params["afferents"]
+    if params["task"] == "friction":
+        if how == "rings":
+            k = np.rint(np.hypot(units["x_m"], units["y_m"]) / pitch_m).astype(np.int64)
+            ok = fa & (k <= cols - 1 - c0)
+            ch[ok] = c0 + k[ok]
+        else:
+            ch[fa & central] = col[fa & central]
+    else:
+        for j, code in enumerate((FA_I, SA_I)):
+            sel = (cls == code) & (central if how == "central-line" else True)
+            ch[sel] = col[sel] + j * cols
+    return ch
 
 
-def column_matrix(pop, cls: int) -> np.ndarray:
-    """[units of ``cls``, cols] summing every unit of the class into its column."""
-    u = pop.units[pop.class_slice(cls)]
-    M = np.zeros((u.size, pop.cols), np.float32)
-    M[np.arange(u.size), u["col"]] = 1.0
-    return M
+def channel_counts(spikes: np.ndarray, channels: np.ndarray, n_channels: int) -> np.ndarray:
+    """Dense spikes [T, units] -> spike counts per channel [T, n_channels] (float32)."""
+    sel = np.flatnonzero(channels >= 0)
+    M = np.zeros((sel.size, n_channels), np.float32)
+    M[np.arange(sel.size), channels[sel]] = 1.0
+    return spikes[:, sel].astype(np.float32) @ M
 
 
 def friction_features(fa_line: np.ndarray, compression: int, fold: bool) -> np.ndarray:
@@ -232,7 +247,7 @@ def friction_features(fa_line: np.ndarray, compression: int, fold: bool) -> np.n
 
 def friction_trial(params: dict[str, Any], mu: float, seed: int) -> dict[str, np.ndarray]:
     """One §5.2 press at ``mu`` with sensor and afferent seed ``seed``: one pattern."""
-    from dexgrip_ros.afferents.model import FA_I, AfferentPopulation
+    from dexgrip_ros.afferents.model import AfferentPopulation
     from dexgrip_ros.sim.experiments import run_press
 
     rs = trial_seed(mu, seed)
@@ -243,19 +258,15 @@ def friction_trial(params: dict[str, Any], mu: float, seed: int) -> dict[str, np
                              seed=trial_seed(mu, seed, 1))
     spikes = pop.process(normal, np.asarray(res["shear_x_n"], np.float32),
                          np.asarray(res["shear_y_n"], np.float32), t0=0.0).dense()
-    if params["afferents"] == "rings":
-        fa = spikes[:, pop.class_slice(FA_I)].astype(np.float32)
-        fa = fa @ ring_matrix(pop)   # [K, 19]: ring k in column c0 + k
-        x = friction_features(fa, params["compression"], False)
-    else:
-        fa = spikes[:, _central_line(pop, FA_I)]
-        x = friction_features(fa, params["compression"], params["fold"])
+    line = channel_counts(spikes, unit_channels(pop.units, pop.pitch_m, params), pop.cols)
+    x = friction_features(line, params["compression"],
+                          params["fold"] and params["afferents"] == "central-line")
     return {"X": x[None], "y": np.array([mu], np.float32)}
 
 
 def slip_trial(params: dict[str, Any], mu: float, seed: int) -> dict[str, np.ndarray]:
     """One §5.3 grip-and-lift at ``mu``: a pattern per digit and force increment."""
-    from dexgrip_ros.afferents.model import FA_I, SA_I, AfferentPopulation
+    from dexgrip_ros.afferents.model import AfferentPopulation
     from dexgrip_ros.core.constants import DIGITS
     from dexgrip_ros.sim.experiments import run_same_ratio
 
@@ -288,12 +299,7 @@ def slip_trial(params: dict[str, Any], mu: float, seed: int) -> dict[str, np.nda
                                  seed=trial_seed(mu, seed, 1 + j))
         sp = pop.process(n.astype(np.float32), sx.astype(np.float32), sy.astype(np.float32),
                          t0=0.0).dense()
-        if params["afferents"] == "columns":
-            line = np.concatenate([sp[:, pop.class_slice(c)].astype(np.float32)
-                                   @ column_matrix(pop, c) for c in (FA_I, SA_I)], axis=1)
-        else:
-            line = sp[:, np.concatenate([_central_line(pop, FA_I),
-                                         _central_line(pop, SA_I)])].astype(np.float32)
+        line = channel_counts(sp, unit_channels(pop.units, pop.pitch_m, params), 2 * pop.cols)
         K = line.shape[0] // W
         last = np.arange(1, K + 1) * W - 1
         # spike counts over the window_s before each increment's end (running sums)

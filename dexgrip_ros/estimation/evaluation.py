@@ -56,8 +56,9 @@ def split_masks(ds: Dataset, split: str, seed: int = 0) -> tuple[np.ndarray, np.
         return ~test, test
     if split != "trial":
         raise ValueError(f"unknown split {split!r}")
-    mus = np.unique(ds.trials["mu"])
-    seeds = np.unique(ds.trials["seed"])
+    pm, ps = ds.pattern_mu(), ds.pattern_seed()
+    mus = np.unique(pm)     # of the trials that have patterns here
+    seeds = np.unique(ps)
     n_mu = max(2, int(round(TEST_SHARE * mus.size)))
     if mus.size < n_mu + 1 or seeds.size < TRIAL_TEST_SEEDS + 1:
         raise ValueError("a trial split needs more mu values and seeds")
@@ -66,7 +67,6 @@ def split_masks(ds: Dataset, split: str, seed: int = 0) -> tuple[np.ndarray, np.
     strata = np.array_split(np.arange(inner.size), n_mu)
     test_mu = np.array([inner[rng.choice(s)] for s in strata])
     test_seed = seeds[-TRIAL_TEST_SEEDS:]
-    pm, ps = ds.pattern_mu(), ds.pattern_seed()
     in_mu = np.isin(np.round(pm, 6), np.round(test_mu, 6))
     in_seed = np.isin(ps, test_seed)
     return (~in_mu & ~in_seed), (in_mu & in_seed)

@@ -1,0 +1,51 @@
+"""Benchmark of the run-time estimators: microseconds per digit and control tick.
+
+A 19 x 19 digit's population is fed the stimulus of the afferent benchmark
+(every taxel working, a worst case for the spike counts) in 1 ms blocks; the
+spike blocks are made first, then :meth:`SlipEstimator.update` is timed on each
+(median over the blocks, ``repeats`` passes). :meth:`FrictionEstimator.estimate`
+is timed on a 100-increment press window of the same spikes.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from dexgrip_ros.afferents.bench import stimulus
+from dexgrip_ros.afferents.model import AfferentPopulation
+from dexgrip_ros.estimation.inference import FrictionEstimator, SlipEstimator
+
+TARGET_US = 100.0
+
+
+def bench_estimators(ticks: int = 2000, repeats: int = 3, protocol: str = "thesis"
+                     ) -> dict[str, Any]:
+    rows = cols = 19
+    pop = AfferentPopulation(rows, cols, dt=1e-3, seed=0)
+    z, x, y = stimulus(rows, cols, ticks)
+    blocks = [pop.process(z[i:i + 1], x[i:i + 1], y[i:i + 1]) for i in range(ticks)]
+    slip = SlipEstimator.from_file(None, pop.units, dt=1e-3)
+    times = []
+    for _ in range(repeats):
+        slip.reset()
+        for b in blocks:
+            t0 = time.perf_counter()
+            slip.update(b)
+            times.append(time.perf_counter() - t0)
+    dense = np.vstack([b.dense() for b in blocks[:100]])
+    fric = FrictionEstimator.from_file(None, pop.units, protocol=protocol)
+    ft = []
+    for _ in range(50):
+        t0 = time.perf_counter()
+        fric.estimate(dense)
+        ft.append(time.perf_counter() - t0)
+    slip_us = float(np.median(times) * 1e6)
+    return {"bench": "estimators", "grid": f"{rows}x{cols}", "units": int(pop.n_units),
+            "ticks": ticks, "repeats": repeats,
+            "slip_update_us": {"median": slip_us, "p90": float(np.percentile(times, 90) * 1e6),
+                               "max": float(np.max(times) * 1e6)},
+            "friction_estimate_us": {"median": float(np.median(ft) * 1e6)},
+            "target_us": TARGET_US, "meets_target": slip_us <= TARGET_US}
