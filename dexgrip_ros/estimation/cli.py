@@ -24,9 +24,11 @@ def _jobs(text: str) -> int:
 
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("task", choices=_TASKS, help="friction (§5.2) or slip (§5.3)")
-    p.add_argument("--protocol", default="thesis", choices=("thesis", "thesis-rings"),
-                   help="dataset protocol (default thesis; thesis-rings: friction only, "
-                        "every FA-I of the pad in radius rings)")
+    p.add_argument("--protocol", default="thesis",
+                   choices=("thesis", "thesis-rings", "thesis-forces"),
+                   help="dataset protocol (default thesis; thesis-rings: friction, every "
+                        "FA-I of the pad in radius rings; thesis-forces: slip, the central "
+                        "line's taxel forces)")
     p.add_argument("--models-dir", type=Path, default=None,
                    help="where the models are (default: the package's models/)")
     p.add_argument("--cache-dir", type=Path, default=None,
@@ -43,11 +45,13 @@ def _fmt(m: dict) -> str:
 def cmd_train(args: argparse.Namespace) -> int:
     import dataclasses
 
+    from dexgrip_ros.estimation import datasets
     from dexgrip_ros.estimation.pipeline import TRAIN, model_paths, train_task
 
     if args.seed < 0:
         raise UserError(f"--seed must be >= 0, got {args.seed}")
-    cfg = dataclasses.replace(TRAIN[args.task], seed=args.seed)
+    datasets.default_params(args.task, args.protocol)   # a one-line error if unknown
+    cfg = dataclasses.replace(TRAIN[(args.task, args.protocol)], seed=args.seed)
     doc = train_task(args.task, args.protocol, args.models_dir, cfg, jobs=args.jobs,
                      cache=args.cache_dir)
     paths = model_paths(args.task, args.protocol, args.models_dir)

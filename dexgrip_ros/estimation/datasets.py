@@ -24,6 +24,8 @@ Protocols (thesis, §5.2 and §5.3):
   force increment (10 ms) and digit the FA-I and SA-I spike counts of the 19
   central-line taxels (38 inputs); target = slipping / contact taxels of that
   line at the end of the increment (simulator ground truth).
+- ``slip/thesis-forces``: the same lifts read by a tactile sensor (0.2 mN noise):
+  the 19 central-line taxels' normal and |shear_x| forces at each increment's end.
 
 Datasets are cached on disk as ``.npz`` plus a JSON of the generating
 parameters and the code version (a hash of the generating sources); a cache
@@ -47,7 +49,7 @@ from dexgrip_ros.cliutil import progress
 from dexgrip_ros.errors import UserError
 
 TASKS = ("friction", "slip")
-PROTOCOLS = {"friction": ("thesis", "thesis-rings"), "slip": ("thesis",)}
+PROTOCOLS = {"friction": ("thesis", "thesis-rings"), "slip": ("thesis", "thesis-forces")}
 FORMAT = "dexgrip-dataset-v1"
 
 #: Default generating parameters per (task, protocol). ``mu`` is (start, stop, step)
@@ -77,9 +79,14 @@ SLIP_THESIS: dict[str, Any] = {
     "afferents": "central-line",  # or "columns": every unit summed into its column
 }
 FRICTION_THESIS_RINGS = {**FRICTION_THESIS, "protocol": "thesis-rings", "afferents": "rings"}
+#: The same lifts read by a tactile sensor instead of afferents: the central line's
+#: taxel normal and |shear_x| forces at each increment's end, with a 0.2 mN sensor's noise.
+SLIP_THESIS_FORCES = {**SLIP_THESIS, "protocol": "thesis-forces", "afferents": "forces",
+                      "sensor_noise_n": 2e-4}
 DEFAULTS = {("friction", "thesis"): FRICTION_THESIS,
             ("friction", "thesis-rings"): FRICTION_THESIS_RINGS,
-            ("slip", "thesis"): SLIP_THESIS}
+            ("slip", "thesis"): SLIP_THESIS,
+            ("slip", "thesis-forces"): SLIP_THESIS_FORCES}
 
 # Sources whose change changes the data (the code version of a cache).
 _SOURCES = ("sim", "afferents", "control", "core", "estimation/datasets.py")
@@ -264,9 +271,21 @@ def friction_trial(params: dict[str, Any], mu: float, seed: int) -> dict[str, np
     return {"X": x[None], "y": np.array([mu], np.float32)}
 
 
+def _window_counts(n, sx, sy, dt, mu, seed, j, last, params) -> np.ndarray:
+    """Digit ``j``'s FA-I/SA-I spike counts over the ``window_s`` before each ``last`` step."""
+    from dexgrip_ros.afferents.model import AfferentPopulation
+
+    pop = AfferentPopulation(n.shape[1], n.shape[2], dt=dt, seed=trial_seed(mu, seed, 1 + j))
+    sp = pop.process(n.astype(np.float32), sx.astype(np.float32), sy.astype(np.float32),
+                     t0=0.0).dense()
+    line = channel_counts(sp, unit_channels(pop.units, pop.pitch_m, params), 2 * pop.cols)
+    Wn = max(1, int(round(params["window_s"] / dt)))
+    cs = np.concatenate([np.zeros((1, line.shape[1]), np.float32), np.cumsum(line, 0)])
+    return cs[last + 1] - cs[np.maximum(last + 1 - Wn, 0)]
+
+
 def slip_trial(params: dict[str, Any], mu: float, seed: int) -> dict[str, np.ndarray]:
     """One §5.3 grip-and-lift at ``mu``: a pattern per digit and force increment."""
-    from dexgrip_ros.afferents.model import AfferentPopulation
     from dexgrip_ros.core.constants import DIGITS
     from dexgrip_ros.sim.experiments import run_same_ratio
 
@@ -285,27 +304,26 @@ def slip_trial(params: dict[str, Any], mu: float, seed: int) -> dict[str, np.nda
             buf[4].append(f.slipping[r0])
         meta["dt"] = r.t / (_i + 1)
 
+    from dexgrip_ros.sim.skin import SkinConfig
+
+    skin = SkinConfig(noise_n=params["sensor_noise_n"]) if "sensor_noise_n" in params else None
     run_same_ratio([mu], mass_kg=params["mass_kg"], load_per_grip=params["load_per_grip"],
                    grip_max_n=params["grip_max_n"], ramp_s=params["ramp_s"],
                    hold_s=params["hold_s"], sequential=params["sequential"],
-                   seed=trial_seed(mu, seed),
+                   seed=trial_seed(mu, seed), skin=skin,
                    sample_every=10 ** 9, observe=observe)
     dt = meta["dt"]
     W = max(1, int(round(params["increment_s"] / dt)))
     Xs, ys, dig, inc, ncon = [], [], [], [], []
     for j, d in enumerate(DIGITS):
         n, sx, sy, con, slp = (np.asarray(b) for b in frames[d])
-        pop = AfferentPopulation(n.shape[1], n.shape[2], dt=dt,
-                                 seed=trial_seed(mu, seed, 1 + j))
-        sp = pop.process(n.astype(np.float32), sx.astype(np.float32), sy.astype(np.float32),
-                         t0=0.0).dense()
-        line = channel_counts(sp, unit_channels(pop.units, pop.pitch_m, params), 2 * pop.cols)
-        K = line.shape[0] // W
+        K = n.shape[0] // W
         last = np.arange(1, K + 1) * W - 1
-        # spike counts over the window_s before each increment's end (running sums)
-        Wn = max(1, int(round(params["window_s"] / dt)))
-        cs = np.concatenate([np.zeros((1, line.shape[1]), np.float32), np.cumsum(line, 0)])
-        counts = cs[last + 1] - cs[np.maximum(last + 1 - Wn, 0)]
+        if params["afferents"] == "forces":
+            r0 = n.shape[1] // 2
+            counts = np.concatenate([n[last, r0], np.abs(sx[last, r0])], axis=1)
+        else:
+            counts = _window_counts(n, sx, sy, dt, mu, seed, j, last, params)
         c = con[last].sum(axis=1)
         s = (con[last] & slp[last]).sum(axis=1)
         keep = c > 0
@@ -328,7 +346,8 @@ def feature_names(params: dict[str, Any]) -> list[str]:
         n_int = -(-params["increments"] // params["compression"])
         where = "r=" if params.get("afferents") == "rings" else "x+"
         return [f"FA_I[{where}{t}]@{k}" for t in range(10) for k in range(n_int)]
-    return [f"{c}[x{t - 9:+d}]" for c in ("FA_I", "SA_I") for t in range(19)]
+    kinds = ("Fz", "|Fx|") if params["afferents"] == "forces" else ("FA_I", "SA_I")
+    return [f"{c}[x{t - 9:+d}]" for c in kinds for t in range(19)]
 
 
 def _run_trial(job: tuple[dict[str, Any], int, float, int]):
@@ -388,8 +407,12 @@ def cache_name(params: dict[str, Any]) -> str:
     return f"{base}-{digest}"
 
 
-def save(ds: Dataset, path: Path) -> Path:
-    """Write ``ds`` as ``path`` (.npz, no pickles) and ``path.json`` (params, version)."""
+def save(ds: Dataset, path: Path, version: str | None = None) -> Path:
+    """Write ``ds`` as ``path`` (.npz, no pickles) and ``path.json`` (params, version).
+
+    ``version``: the :func:`code_version` the data was generated with (taken before
+    generating, so a source edited meanwhile marks the cache stale); default now.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     arrays = {"X": ds.X, "y": ds.y, "trial": ds.trial,
@@ -398,7 +421,7 @@ def save(ds: Dataset, path: Path) -> Path:
     tmp = path.with_suffix(".tmp.npz")
     np.savez_compressed(tmp, **arrays)
     os.replace(tmp, path)
-    meta = {"format": FORMAT, "params": ds.params, "code_version": code_version(),
+    meta = {"format": FORMAT, "params": ds.params, "code_version": version or code_version(),
             "n_patterns": int(ds.y.size), "n_trials": ds.n_trials,
             "feature_names": ds.feature_names}
     path.with_suffix(".json").write_text(json.dumps(meta, indent=1) + "\n")
@@ -459,6 +482,7 @@ def get(params: dict[str, Any], directory: Path | None = None, jobs: int | None 
             log(f"{exc}; regenerating")
     elif not regenerate:
         raise UserError(f"dataset {path}: not found (run without --cached-only to generate it)")
+    version = code_version()
     ds = generate(params, jobs=jobs)
-    save(ds, path)
+    save(ds, path, version)
     return ds

@@ -121,6 +121,9 @@ class SlipEstimator:
                  pitch_m: float = 1e-3) -> None:
         self.params = meta["features"]
         self.meta = meta
+        if self.params.get("afferents") == "forces":
+            raise ModelFileError("slip model: it reads taxel forces, SlipEstimator feeds "
+                                 "spikes (protocol thesis-forces has no run-time estimator)")
         cols = int(units["col"].max()) + 1
         self.n_channels = 2 * cols
         if int(meta["n_inputs"]) != self.n_channels:

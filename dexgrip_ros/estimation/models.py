@@ -98,9 +98,13 @@ def load_model(path: str | Path) -> tuple[MLP, dict[str, Any]]:
     try:
         blob = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else "unsafe pickle"
-        raise ModelFileError(f"model file {path}: refused, it is not plain tensor data "
-                             f"({first[:120]})") from None
+        # torch's weights-only unpickler names the callable a pickle wanted to import
+        why = [ln.strip() for ln in str(exc).splitlines() if "GLOBAL" in ln]
+        if why:
+            raise ModelFileError(f"model file {path}: refused, it carries code, not only "
+                                 f"tensors ({why[0][:100]})") from None
+        raise ModelFileError(f"model file {path}: unreadable or corrupt (not a tensor "
+                             "file)") from None
     except (RuntimeError, EOFError, OSError, ValueError, zipfile.BadZipFile) as exc:
         raise ModelFileError(f"model file {path}: unreadable or corrupt "
                              f"({type(exc).__name__})") from None

@@ -33,9 +33,13 @@ THESIS = {"friction": {"mae": 0.0853, "mse": 0.0118, "r": 0.981, "slope": 0.973,
           "slip": {"mae": 0.0178, "mse": 0.0016, "r": 0.998, "slope": 0.995,
                    "intercept": 0.00234, "n": 210}}
 SPLIT_SEED = 0
-#: Training configuration per task (the seed is the CLI's --seed, 0 committed): the
-#: L2 weight was chosen on the training trials of the trial split (docs/ESTIMATION.md).
-TRAIN = {"friction": TrainConfig(l2=3e-3), "slip": TrainConfig(l2=1e-4)}
+#: Training configuration per (task, protocol) (the seed is the CLI's --seed, 0
+#: committed). The L2 weight was chosen by a validation split *inside* the training
+#: trials of the trial split (other mu, other seeds; docs/ESTIMATION.md).
+TRAIN = {("friction", "thesis"): TrainConfig(l2=3e-3),
+         ("friction", "thesis-rings"): TrainConfig(l2=3e-3),
+         ("slip", "thesis"): TrainConfig(l2=1e-4),
+         ("slip", "thesis-forces"): TrainConfig(l2=1e-6)}
 
 
 def models_dir() -> Path:
@@ -66,7 +70,7 @@ def train_task(task: str, protocol: str = "thesis", directory: Path | None = Non
                ) -> dict[str, Any]:
     """Fit and save both splits' models of ``task``; returns the metrics document."""
     params = params or datasets.default_params(task, protocol)
-    cfg = cfg or TRAIN[task]
+    cfg = cfg or TRAIN[(task, protocol)]
     ds = datasets.get(params, cache, jobs=jobs)
     paths = model_paths(task, protocol, directory)
     doc: dict[str, Any] = {"task": task, "protocol": protocol,

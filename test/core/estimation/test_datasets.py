@@ -116,3 +116,6 @@ def test_slip_trial_targets_follow_the_mechanics():
     # mu 0.5 cannot hold the load: the whole line slides; mu 0.9 lifts with partial slip
     assert lo["y"].max() == 1.0
     assert 0.1 < hi["y"].max() <= 0.5
+    forces = D.slip_trial(D.default_params("slip", "thesis-forces"), 0.9, 0)
+    np.testing.assert_array_equal(forces["y"], hi["y"])      # the same lift, other inputs
+    assert forces["X"].shape[1] == 38 and forces["X"][:, 19:].max() > 0.01

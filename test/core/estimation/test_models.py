@@ -49,7 +49,7 @@ def test_pickle_carrying_code_is_refused(tmp_path):
         os.remove(marker)
     path = tmp_path / "evil.pt"
     torch.save({"format": "dexgrip-mlp-v1", "payload": _Evil()}, path)
-    with pytest.raises(ModelFileError, match="refused"):
+    with pytest.raises(ModelFileError, match="refused, it carries code.*posix.system"):
         load_model(path)
     assert not os.path.exists(marker)
     raw = tmp_path / "raw.pt"

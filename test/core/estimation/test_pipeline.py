@@ -27,7 +27,8 @@ def run(argv, capsys):
 
 @pytest.mark.parametrize("task,protocol", [("friction", "thesis"),
                                            ("friction", "thesis-rings"),
-                                           ("slip", "thesis")])
+                                           ("slip", "thesis"),
+                                           ("slip", "thesis-forces")])
 def test_committed_models_reproduce_committed_metrics(task, protocol):
     res = P.check_committed(task, protocol)
     for split in ("trial", "pattern"):
