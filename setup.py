@@ -27,6 +27,9 @@ DATA_FILES = [
     ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
     (f"share/{PACKAGE}", ["package.xml"]),
     (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
+    # the committed estimator models, their metrics and test sets (dexgrip_ros.estimation)
+    (f"share/{PACKAGE}/models", sorted(glob("models/*.pt") + glob("models/*.json")
+                                      + glob("models/*.npz"))),
 ]
 
 if __name__ == "__main__":  # setuptools and colcon both run this file as __main__
