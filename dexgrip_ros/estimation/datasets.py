@@ -16,8 +16,8 @@ Protocols (thesis, §5.2 and §5.3):
   summed over 10 intervals of 10 increments (the thesis's 10:1 compression):
   10 taxels x 10 intervals = 100 inputs; target mu.
 - ``friction/thesis-rings``: the same press, every FA-I of the pad summed per
-  radius ring from the apex (rings 0-9 mm) instead of the central line: the same
-  100 inputs, from some 20 x more afferents (our deviation, to beat the thesis).
+  radius ring from the apex (rings 0-9 mm) instead of the central line, from some
+  20 x more afferents, compressed 5:1: 200 inputs (our deviation, to beat the thesis).
 - ``slip/thesis``: two digits grip, then load the 0.2 kg box at constant grip
   (the same-ratio experiment of Fig. 5.29-5.31, ``sequential``, as the FEM lift
   of §5.3: grip 1.8 N, load up to 0.6 x grip per digit) for mu 0.5-0.9; per
@@ -78,7 +78,10 @@ SLIP_THESIS: dict[str, Any] = {
     "window_s": 0.010,
     "afferents": "central-line",  # or "columns": every unit summed into its column
 }
-FRICTION_THESIS_RINGS = {**FRICTION_THESIS, "protocol": "thesis-rings", "afferents": "rings"}
+#: Every FA-I of the pad in radius rings, and 5:1 compression (20 intervals of 5 ms: the
+#: timing of the rings' saturation is the signature; 10 rings x 20 = 200 inputs).
+FRICTION_THESIS_RINGS = {**FRICTION_THESIS, "protocol": "thesis-rings", "afferents": "rings",
+                         "compression": 5}
 #: The same lifts read by a tactile sensor instead of afferents: the central line's
 #: taxel normal and |shear_x| forces at each increment's end, with a 0.2 mN sensor's noise.
 SLIP_THESIS_FORCES = {**SLIP_THESIS, "protocol": "thesis-forces", "afferents": "forces",

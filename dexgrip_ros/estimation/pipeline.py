@@ -8,8 +8,9 @@ split on its training part and writes, under ``models/``:
   ``<task>-<protocol>-pattern.pt``: the thesis's pattern-split model;
 - ``<task>-<protocol>.metrics.json``: train/test metrics of both splits, the
   dataset's parameters and code version, the training configuration;
-- ``<task>-<protocol>.testset.npz``: both splits' test patterns, so the committed
-  metrics can be checked without simulating anything.
+- ``<task>-<protocol>.testset.npz``: both splits' test patterns with their trials'
+  mu and seed, so the committed metrics can be checked without simulating anything
+  (and a trial re-simulated to check that the code still makes the same data).
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ SPLIT_SEED = 0
 #: committed). The L2 weight was chosen by a validation split *inside* the training
 #: trials of the trial split (other mu, other seeds; docs/ESTIMATION.md).
 TRAIN = {("friction", "thesis"): TrainConfig(l2=3e-3),
-         ("friction", "thesis-rings"): TrainConfig(l2=3e-3),
+         ("friction", "thesis-rings"): TrainConfig(l2=1e-3),
          ("slip", "thesis"): TrainConfig(l2=1e-4),
          ("slip", "thesis-forces"): TrainConfig(l2=1e-6)}
 
@@ -96,6 +97,8 @@ def train_task(task: str, protocol: str = "thesis", directory: Path | None = Non
         doc["training"][split] = report
         test_arrays[f"X_{split}"] = ds.X[te]
         test_arrays[f"y_{split}"] = ds.y[te]
+        test_arrays[f"mu_{split}"] = ds.pattern_mu()[te]     # the trial of each pattern
+        test_arrays[f"seed_{split}"] = ds.pattern_seed()[te]
     np.savez_compressed(paths["testset"], **test_arrays)
     paths["metrics"].write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n")
     return doc

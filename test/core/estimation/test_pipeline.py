@@ -111,3 +111,19 @@ def test_slip_histogram_from_a_cached_set(tmp_path, capsys, monkeypatch):
     assert d["counts"] == [2, 0, 1, 0, 1, 0, 0, 0, 0, 0, 1]
     assert d["share_100pct"] == pytest.approx(0.2)
     assert (tmp_path / "h.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize("protocol", ["thesis", "thesis-rings"])
+def test_committed_friction_test_set_is_what_the_code_generates(protocol):
+    """Re-simulate two committed test trials: the simulator and afferents still make them.
+
+    Tolerant to a few spikes (a re-ordered float sum may move a threshold crossing), not
+    to a changed press or feature.
+    """
+    path = P.model_paths("friction", protocol)["testset"]
+    params = D.default_params("friction", protocol)
+    with np.load(path, allow_pickle=False) as z:
+        X, mu, seed = z["X_trial"], z["mu_trial"], z["seed_trial"]
+    for k in (0, len(mu) - 1):
+        x = D.friction_trial(params, float(mu[k]), int(seed[k]))["X"][0]
+        assert np.abs(x - X[k]).sum() <= 0.02 * X[k].sum(), (mu[k], seed[k])
