@@ -127,3 +127,21 @@ def test_committed_friction_test_set_is_what_the_code_generates(protocol):
     for k in (0, len(mu) - 1):
         x = D.friction_trial(params, float(mu[k]), int(seed[k]))["X"][0]
         assert np.abs(x - X[k]).sum() <= 0.02 * X[k].sum(), (mu[k], seed[k])
+
+
+@pytest.mark.parametrize("args", [
+    ["train", "slip", "--protocol", "thesis-rings"],
+    ["eval", "friction", "--protocol", "thesis-forces", "--cached-only"],
+    ["eval", "friction", "--mu-values", "0.2,abc"],
+    ["eval", "slip", "--cached-only", "--cache-dir", "/nonexistent/dexgrip-cache"],
+    ["train", "friction", "--jobs", "0"],
+])
+def test_command_line_errors_are_one_line(args):
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "dexgrip_ros.cli", *args],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert "Traceback" not in proc.stderr
