@@ -37,11 +37,32 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="processes that simulate trials (default: every core)")
 
 
+def _os_errors(func):
+    """A file that cannot be read or written (cache, models, figure) is a one-line error."""
+    import functools
+
+    @functools.wraps(func)
+    def run(args: argparse.Namespace) -> int:
+        from dexgrip_ros.estimation.datasets import cache_dir
+
+        try:
+            # before any simulation: a cache that cannot be written fails at once
+            Path(getattr(args, "cache_dir", None) or cache_dir()).mkdir(parents=True,
+                                                                         exist_ok=True)
+            return func(args)
+        except OSError as exc:
+            where = exc.filename or ""
+            raise UserError(f"{where}: {exc.strerror or exc}" if where else str(exc)) from None
+
+    return run
+
+
 def _fmt(m: dict) -> str:
     return (f"MAE {m['mae']:.4f}  MSE {m['mse']:.5f}  R {m['r']:.4f}  "
             f"slope {m['slope']:.3f}  intercept {m['intercept']:+.4f}  n {m['n']}")
 
 
+@_os_errors
 def cmd_train(args: argparse.Namespace) -> int:
     import dataclasses
 
@@ -67,6 +88,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+@_os_errors
 def cmd_eval(args: argparse.Namespace) -> int:
     from dexgrip_ros.estimation.evaluation import plot_regression
     from dexgrip_ros.estimation.pipeline import evaluate_task
@@ -97,6 +119,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+@_os_errors
 def cmd_slip_histogram(args: argparse.Namespace) -> int:
     from dexgrip_ros.estimation import datasets
     from dexgrip_ros.estimation.evaluation import plot_histogram, share_histogram

@@ -135,6 +135,7 @@ def test_committed_friction_test_set_is_what_the_code_generates(protocol):
     ["eval", "friction", "--mu-values", "0.2,abc"],
     ["eval", "slip", "--cached-only", "--cache-dir", "/nonexistent/dexgrip-cache"],
     ["train", "friction", "--jobs", "0"],
+    ["experiment", "slip-histogram", "--cache-dir", "/proc/dexgrip-unwritable"],
 ])
 def test_command_line_errors_are_one_line(args):
     import subprocess
