@@ -1,7 +1,9 @@
 """The ``dexgrip`` command: experiments, benchmarks and tools around the node graph.
 
 Sub-commands are registered by the parts of the package that own them
-(``dexgrip_ros.<part>.cli``), so each part's options live next to its code.
+(``dexgrip_ros.<part>.cli``), so each part's options live next to its code:
+``register_experiments`` and ``register_benches`` add to ``dexgrip experiment``
+and ``dexgrip bench``, ``register_commands`` adds top-level sub-commands.
 Every sub-command prints a short summary (``--json`` for machines) and exits
 non-zero with a one-line reason on bad input, never a traceback.
 """
@@ -20,7 +22,7 @@ from dexgrip_ros.errors import UserError
 # Parts that contribute commands, experiments or benchmarks, in the order they are listed
 # (each through its ``cli`` module's register_commands / _experiments / _benches).
 PARTS = ("dexgrip_ros.memory", "dexgrip_ros.graph", "dexgrip_ros.sim", "dexgrip_ros.afferents",
-         "dexgrip_ros.bags")
+         "dexgrip_ros.estimation", "dexgrip_ros.bags")
 
 
 class OneLineParser(argparse.ArgumentParser):

@@ -85,6 +85,16 @@ def plot_path(args: argparse.Namespace) -> Path | None:
     return path
 
 
+def pyplot():
+    """``matplotlib.pyplot`` on the non-interactive Agg backend (figures go to files)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
 def save_figure(fig, path: str | Path, dpi: int = 110) -> Path:
     """Lay out, write as PNG and close a matplotlib figure; UserError if it can't be written."""
     import matplotlib.pyplot as plt
