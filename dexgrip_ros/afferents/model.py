@@ -38,7 +38,6 @@ from dexgrip_ros.afferents.params import (
     AfferentParams,
     ClassParams,
 )
-from dexgrip_ros.core.sensing import MAX_GRID
 from dexgrip_ros.errors import UserError
 
 __all__ = [
@@ -55,13 +54,12 @@ UNIT_DTYPE = np.dtype([("cls", np.int8), ("x_m", np.float64), ("y_m", np.float64
 #: noise around zero (a 0.2 mN tactile sensor's; the simulator's own floor is
 #: 10 nN) and clipped to 0; anything more negative is rejected as bad input.
 NEG_TOL_N = 5e-3
-#: Bounds of a population's input grid and sampling, checked before anything is
-#: allocated (a stream's first message defines the population, so they are what a
-#: hostile first message could ask for). Grid: the shared sensing bound
-#: (core.sensing.MAX_GRID per side). Pitch: 10 µm to 10 cm. dt: 10 µs (a 100 kHz
-#: sensor) to 10 ms; the FA-II band also bounds dt from above through its Nyquist
-#: check.
-MAX_GRID_SIDE = MAX_GRID
+#: Bounds of a population's grid and sampling, checked before anything is allocated.
+#: Grid: 256 per side (the afferent benchmark's 100 000-unit population is 216 x 216;
+#: messages are bounded tighter, to core.sensing.MAX_GRID, before they get here).
+#: Pitch: 10 µm to 10 cm. dt: 10 µs (a 100 kHz sensor) to 10 ms; the FA-II band also
+#: bounds dt from above through its Nyquist check.
+MAX_GRID_SIDE = 256
 PITCH_RANGE_M = (1e-5, 0.1)
 DT_MIN_S, DT_MAX_S = 1e-5, 1e-2
 _REF_DT = 1e-3  # intensity noise is specified for 1 ms samples

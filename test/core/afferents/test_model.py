@@ -415,3 +415,15 @@ def test_original_intensity_noise_mode_runs_and_is_seeded():
     a = AfferentPopulation(R, C, params=params, seed=1).process(z, x, y).dense()
     b = AfferentPopulation(R, C, params=params, seed=1).process(z, x, y).dense()
     assert np.array_equal(a, b)
+
+
+def test_the_benchmark_populations_fit_the_grid_bound():
+    """`dexgrip bench afferents` (up to 100 000 units) stays inside the population's bounds."""
+    from dexgrip_ros.afferents.bench import DEFAULT_UNITS, grid_for_units
+    from dexgrip_ros.afferents.model import MAX_GRID_SIDE
+
+    for n in DEFAULT_UNITS:
+        rows, cols = grid_for_units(n)
+        assert rows <= MAX_GRID_SIDE and cols <= MAX_GRID_SIDE, (n, rows, cols)
+    with pytest.raises(UserError, match="rows: expected an integer in 1..256"):
+        AfferentPopulation(MAX_GRID_SIDE + 1, 3)
