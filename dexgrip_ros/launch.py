@@ -42,6 +42,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO, Any
 
+from dexgrip_ros.cliutil import bounded
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.nodes import GRAPH, RECORDER, NodeEntry, graph_entries
 
@@ -296,16 +297,6 @@ def _print_line(line: str) -> None:
 
 
 # ------------------------------------------------------------------- the CLI
-def _domain_id(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got '{text}'") from None
-    if not 0 <= value <= DOMAIN_ID_MAX:
-        raise argparse.ArgumentTypeError(f"must be in 0..{DOMAIN_ID_MAX}, got {value}")
-    return value
-
-
 def _node_list(text: str) -> list[str]:
     names = [n.strip() for n in text.split(",") if n.strip()]
     if not names:
@@ -325,7 +316,7 @@ def register_command(sub: argparse._SubParsersAction) -> None:
                         "default: the package's config/graph.yaml")
     p.add_argument("--record", type=Path, default=None, metavar="DIR",
                    help="record every topic to a bag directory DIR (recorder_node)")
-    p.add_argument("--domain-id", type=_domain_id, default=None, metavar="N",
+    p.add_argument("--domain-id", type=bounded(int, 0, DOMAIN_ID_MAX), default=None, metavar="N",
                    help="ROS_DOMAIN_ID for the graph (default: the environment's)")
     p.add_argument("--composed", action="store_true",
                    help="run the graph's nodes in one process on one executor")

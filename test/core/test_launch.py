@@ -128,19 +128,23 @@ def test_without_respawn_an_exit_is_only_reported(stand_ins, monkeypatch):
     assert lines.count("[launch] afferent_node exited with code 1") == 1
 
 
-def test_a_killed_launcher_leaves_no_orphans(stand_ins, tmp_path):
-    """SIGKILL of the launcher: the kernel stops its children (PR_SET_PDEATHSIG)."""
+def launcher_process(tmp_path: Path, names: tuple[str, ...], **popen) -> subprocess.Popen:
+    """A launcher of stand-ins ``names`` in a process of its own (to signal or kill it)."""
     script = tmp_path / "run_launcher.py"
-    script.write_text(textwrap.dedent("""
+    script.write_text(textwrap.dedent(f"""
         import sys
         from dexgrip_ros.launch import Launcher, NodeEntry
-        la = Launcher([NodeEntry(n, "standin", "") for n in ("sim_node", "afferent_node")])
+        la = Launcher([NodeEntry(n, "standin", "") for n in {names!r}])
         for c in la.children:
             c.argv = [c.name, *c.argv]
         sys.exit(la.run())
     """))
-    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.DEVNULL,
-                            env=os.environ)
+    return subprocess.Popen([sys.executable, str(script)], env=os.environ, **popen)
+
+
+def test_a_killed_launcher_leaves_no_orphans(stand_ins, tmp_path):
+    """SIGKILL of the launcher: the kernel stops its children (PR_SET_PDEATHSIG)."""
+    proc = launcher_process(tmp_path, ("sim_node", "afferent_node"), stdout=subprocess.DEVNULL)
     try:
         assert wait_for(lambda: stand_ins.exists() and sum(
             "started" in w for _, _, w in trace_events(stand_ins)) == 2)
@@ -154,17 +158,8 @@ def test_a_killed_launcher_leaves_no_orphans(stand_ins, tmp_path):
 
 
 def test_sigterm_stops_the_graph_in_order_and_exits_zero(stand_ins, tmp_path):
-    script = tmp_path / "run_launcher.py"
-    script.write_text(textwrap.dedent("""
-        import sys
-        from dexgrip_ros.launch import Launcher, NodeEntry
-        la = Launcher([NodeEntry(n, "standin", "") for n in ("memory_node", "sim_node")])
-        for c in la.children:
-            c.argv = [c.name, *c.argv]
-        sys.exit(la.run())
-    """))
-    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True,
-                            env=os.environ)
+    proc = launcher_process(tmp_path, ("memory_node", "sim_node"), stdout=subprocess.PIPE,
+                            text=True)
     assert wait_for(lambda: stand_ins.exists() and sum(
         "started" in w for _, _, w in trace_events(stand_ins)) == 2)
     proc.send_signal(signal.SIGTERM)
@@ -234,8 +229,8 @@ def test_every_graph_node_is_an_installed_executable():
 
 @pytest.mark.parametrize("argv, message", [
     (["launch", "--nodes", "nope"], "unknown node(s) nope"),
-    (["launch", "--domain-id", "300"], "must be in 0..232"),
-    (["launch", "--domain-id", "x"], "expected an integer"),
+    (["launch", "--domain-id", "300"], "expected a number in [0, 232], got '300'"),
+    (["launch", "--domain-id", "x"], "expected a number in [0, 232], got 'x'"),
     (["launch", "--params", "/nonexistent/p.yaml"], "params file not found"),
     (["launch", "--respawn-max", "-1"], "--respawn-max must be >= 0"),
     (["launch", "--record", "/nonexistent-dir/bag"], "cannot create it in /nonexistent-dir"),

@@ -15,6 +15,12 @@ import pytest
 from dexgrip_ros.nodes import GRAPH
 
 
+def lockstep_params(tmp_path: Path) -> Path:
+    """A parameters file: sim_node in lockstep, the memory in ``tmp_path``."""
+    params = lockstep_params(tmp_path)
+    return params
+
+
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -28,10 +34,7 @@ def _alive(pid: int) -> bool:
 
 @pytest.mark.parametrize("composed", [False, True], ids=["processes", "composed"])
 def test_launch_starts_every_node_and_sigterm_leaves_no_orphan(graph, tmp_path, composed):
-    params = tmp_path / "params.yaml"
-    params.write_text("sim_node:\n  ros__parameters:\n    lockstep: true\n"
-                      "memory_node:\n  ros__parameters:\n"
-                      f"    database: {tmp_path / 'mem.sqlite3'}\n")
+    params = lockstep_params(tmp_path)
     proc = subprocess.Popen([sys.executable, "-m", "dexgrip_ros.launch", "--params", str(params),
                              "--log-dir", str(tmp_path / "logs")]
                             + (["--composed"] if composed else []),
@@ -78,10 +81,7 @@ def test_a_lift_through_the_launcher_is_recorded_and_the_bag_is_complete(graph, 
     )
 
     ticks = 100                               # to 1.0 s: lift-off and 30 mm of rise
-    params = tmp_path / "params.yaml"
-    params.write_text("sim_node:\n  ros__parameters:\n    lockstep: true\n"
-                      "memory_node:\n  ros__parameters:\n"
-                      f"    database: {tmp_path / 'mem.sqlite3'}\n")
+    params = lockstep_params(tmp_path)
     bag = tmp_path / "lift_bag"
     proc = subprocess.Popen([sys.executable, "-m", "dexgrip_ros.launch", "--params", str(params),
                              "--record", str(bag)], stdout=subprocess.PIPE,
