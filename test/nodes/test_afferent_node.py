@@ -126,3 +126,34 @@ def test_lost_messages_are_counted_from_tick_jumps_and_reset_with_the_scene(ros,
     pub.publish(msg)
     assert ros.spin_until(lambda: len(got) == 7)
     assert node.lost["thumb"] == 0
+
+
+@pytest.mark.parametrize("field, value", [
+    ("sample_period_s", 1e-8),          # grew the node's RSS to 5 GB before
+    ("sample_period_s", 9e-3),          # FA-II band edge above the Nyquist frequency
+    ("sample_period_s", float("nan")),
+    ("pitch_m", 5.0),
+    ("pitch_m", float("nan")),
+])
+def test_a_hostile_first_message_cannot_define_the_population(ros, graph, field, value):
+    """issue 12: the first message of a digit was trusted to size and tune its population."""
+    node, _, pub, got = graph
+    bad = taxel_msg(0, 0.02)
+    setattr(bad, field, value)
+    pub.publish(bad)
+    assert ros.spin_until(lambda: node.rejected == 1)
+    assert not node.populations and not got
+    pub.publish(taxel_msg(0, 0.02))                        # a valid stream still starts
+    assert ros.spin_until(lambda: len(got) == 1)
+    assert node.populations["thumb"].dt == 1e-3
+
+
+def test_an_unbounded_grid_is_refused_before_anything_is_allocated(ros, graph):
+    """rows 1, cols 10^7 left the node silent for minutes (issue 12)."""
+    node, _, pub, got = graph
+    msg = taxel_msg(0, 0.0, rows=1, cols=1)
+    msg.cols = 10_000_000
+    pub.publish(msg)
+    assert ros.spin_until(lambda: node.rejected == 1, timeout=5)
+    pub.publish(taxel_msg(0, 0.02))
+    assert ros.spin_until(lambda: len(got) == 1)
