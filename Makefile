@@ -11,7 +11,7 @@ export MPLBACKEND := Agg
 # The skin's matrix products are tiny: a second BLAS thread only spins on the other core.
 export OPENBLAS_NUM_THREADS := 1
 
-.PHONY: setup demo test test-core test-nodes test-graph fuzz lint clean figures
+.PHONY: setup demo test test-core test-nodes test-graph fuzz lint clean
 
 setup:
 	@python3 tools/setup_env.py
