@@ -306,7 +306,8 @@ def _node_list(text: str) -> list[str]:
 
 def register_command(sub: argparse._SubParsersAction) -> None:
     """Add the ``launch`` sub-command (the graph part's cli registers it)."""
-    p = sub.add_parser("launch", help="bring up the node graph: one process per node, or --composed",
+    p = sub.add_parser("launch",
+                       help="bring up the node graph: one process per node, or --composed",
                        description=__doc__.split("\n\n")[0])
     p.add_argument("--nodes", type=_node_list, default=None, metavar="A,B",
                    help="start only these nodes (known: "
