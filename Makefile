@@ -11,7 +11,7 @@ export MPLBACKEND := Agg
 # The skin's matrix products are tiny: a second BLAS thread only spins on the other core.
 export OPENBLAS_NUM_THREADS := 1
 
-.PHONY: setup demo test test-core test-nodes test-graph fuzz lint clean
+.PHONY: setup demo test test-core test-nodes test-graph fuzz figures lint clean
 
 setup:
 	@python3 tools/setup_env.py
@@ -35,6 +35,11 @@ test-graph: setup
 # service for every node (make test runs a fast seeded subset of the same tests).
 fuzz: setup
 	@DEXGRIP_FUZZ_N=10000 $(PY) -m pytest test/fuzz
+
+# Every figure under docs/figures/ from the code (dexgrip figures; minutes: it reruns the
+# experiments and evaluations behind them).
+figures: setup
+	@$(PY) -m dexgrip_ros.cli figures
 
 lint: setup
 	@$(PY) -m ruff check dexgrip_ros test tools launch

@@ -62,6 +62,9 @@ def build_parser() -> argparse.ArgumentParser:
             module.register_experiments(experiments)
         if hasattr(module, "register_benches"):
             module.register_benches(benches)
+    from dexgrip_ros.figures import register_command as register_figures  # spans every part
+
+    register_figures(sub)
     return parser
 
 
