@@ -17,7 +17,10 @@ from dexgrip_ros.nodes import GRAPH
 
 def lockstep_params(tmp_path: Path) -> Path:
     """A parameters file: sim_node in lockstep, the memory in ``tmp_path``."""
-    params = lockstep_params(tmp_path)
+    params = tmp_path / "params.yaml"
+    params.write_text("sim_node:\n  ros__parameters:\n    lockstep: true\n"
+                      "memory_node:\n  ros__parameters:\n"
+                      f"    database: {tmp_path / 'mem.sqlite3'}\n")
     return params
 
 
