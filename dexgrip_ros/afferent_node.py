@@ -126,38 +126,41 @@ class AfferentNode(Node):
         self.get_logger().info("afferent parameters changed: populations rebuild on next reset")
 
     # -- streams -----------------------------------------------------------------
-    def _population(self, index: int, taxels: TaxelBlock) -> AfferentPopulation:
+    def _population(self, index: int, taxels: TaxelBlock) -> tuple[AfferentPopulation, bool]:
+        """The digit's population and whether it is new (kept only once a block passed)."""
         digit = taxels.digit
         pop = self.populations.get(digit)
         if pop is None:
             seed = int(self.get_parameter("seed").value) * 2 + index
-            pop = AfferentPopulation(taxels.rows, taxels.cols, pitch_m=float(taxels.pitch_m),
-                                     dt=float(taxels.sample_period_s), params=self.params,
-                                     seed=seed)
-            self.populations[digit] = pop
-            self._units[digit] = UnitTable.from_units(pop.units)  # constant per population
-            self.get_logger().info(
-                f"{digit}: {pop.n_units} afferent units on a {taxels.rows}x{taxels.cols} grid, "
-                f"dt {taxels.sample_period_s * 1e3:g} ms")
-        elif not (abs(pop.dt - taxels.sample_period_s) <= 1e-12
+            return AfferentPopulation(taxels.rows, taxels.cols, pitch_m=float(taxels.pitch_m),
+                                      dt=float(taxels.sample_period_s), params=self.params,
+                                      seed=seed), True
+        if not (abs(pop.dt - taxels.sample_period_s) <= 1e-12
                   and abs(pop.pitch_m - taxels.pitch_m) <= 1e-12):   # NaN fails too
             raise UserError(f"sample period or pitch changed mid-stream "
                             f"({taxels.sample_period_s:g} s, {taxels.pitch_m:g} m)")
-        return pop
+        return pop, False
 
     def _on_taxels(self, digit: str, index: int, msg: TaxelArray) -> None:
         try:
             if msg.digit != digit:
                 raise UserError(f"message for digit '{msg.digit}' on the {digit} topic")
             taxels = taxels_from_msg(msg)
-            pop = self._population(index, taxels)
+            pop, new = self._population(index, taxels)
             block = pop.process(taxels.normal_n, taxels.shear_x_n, taxels.shear_y_n,
                                 t0=taxels.stamp)
         except UserError as exc:
             self.rejected += 1
+            self._last_tick[digit] = int(msg.tick)   # it came: dropped, not lost
             self.get_logger().warning(f"{digit}: taxel message dropped: {exc}",
                                       throttle_duration_sec=1.0)
             return
+        if new:   # a population is defined by a message whose block passed, not by any first one
+            self.populations[digit] = pop
+            self._units[digit] = UnitTable.from_units(pop.units)  # constant per population
+            self.get_logger().info(
+                f"{digit}: {pop.n_units} afferent units on a {taxels.rows}x{taxels.cols} grid, "
+                f"dt {taxels.sample_period_s * 1e3:g} ms")
         self._count_lost(digit, taxels.tick)
         self.publishers_[digit].publish(spikes_to_msg(digit, self._units[digit], block))
 

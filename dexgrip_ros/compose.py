@@ -65,12 +65,13 @@ def private_domain() -> str:
     """Keep this process and the graph it starts off the network and other graphs.
 
     Unless the environment says otherwise: DDS discovery on this machine only and
-    a random ROS domain in 101..200 (tests claim 1..100). Returns the domain id.
+    a random ROS domain in 51..101 (the tests claim 1..50; above 101 the DDS ports
+    reach into Linux's ephemeral port range). Returns the domain id.
     """
     import random
 
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(101, 200)))
+    os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(51, 101)))
     return os.environ["ROS_DOMAIN_ID"]
 
 
@@ -172,8 +173,12 @@ class NodeProcesses:
         self.log_dir = log_dir
         self.log_level = log_level
         self.children: list = []
-        for spec in specs:
-            self.start(spec)
+        try:
+            for spec in specs:
+                self.start(spec)
+        except BaseException:       # none of what did start may outlive the failure
+            self.close()
+            raise
 
     @property
     def procs(self) -> list[subprocess.Popen]:
@@ -218,18 +223,21 @@ def main(argv: list[str] | None = None) -> int:
     ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
     own = argv[:len(argv) - len(ros_args)]
     parser = argparse.ArgumentParser(prog="python -m dexgrip_ros.compose",
-                                     description=__doc__.split("\n\n")[0])
+                                     description="Run several of the graph's nodes in this "
+                                                 "process, on one executor.")
     parser.add_argument("--nodes", default="sim_node,afferent_node,memory_node",
                         help="comma-separated node names to run in this process "
                              f"(of {', '.join(NODES)}); parameters per node go in a "
                              "--ros-args --params-file")
     args = parser.parse_args(own)
     names = [n.strip() for n in args.nodes.split(",") if n.strip()]
-    unknown = [n for n in names if n not in NODES]
-    if unknown or not names:
-        parser.error(f"unknown node(s) {', '.join(unknown) or '(none)'}; "
-                     f"known: {', '.join(NODES)}")
-    return run_composed(list(node_classes(names).values()), [sys.argv[0], *ros_args])
+    try:
+        classes = node_classes(names or None) if names else {}
+    except UserError as exc:
+        parser.error(str(exc))
+    if not classes:
+        parser.error("--nodes names no node")
+    return run_composed(list(classes.values()), [sys.argv[0], *ros_args])
 
 
 if __name__ == "__main__":

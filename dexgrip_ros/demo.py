@@ -109,6 +109,7 @@ def summarise(ctl: Controller, spec, out_png: Path) -> dict:
 
     from dexgrip_ros.afferents.params import CLASS_NAMES
     from dexgrip_ros.control.scripted import T_HOLD, T_REPLACE
+    from dexgrip_ros.lockstep import lift_outcome
     from dexgrip_ros.msgconv import (
         object_truth_from_msg,
         spikes_from_msg,
@@ -137,6 +138,9 @@ def summarise(ctl: Controller, spec, out_png: Path) -> dict:
     hold = (t > T_HOLD + 0.1) & (t < T_REPLACE)
     load_total = tangential["thumb"] + tangential["finger"]
     weight = float(np.median(load_total[hold])) if hold.any() else float("nan")
+    # the grip:load ratio each digit held with, from its own taxels (what memory keeps)
+    ratio = {d: float(np.median(normal[d][hold] / np.maximum(tangential[d][hold], 1e-6)))
+             if hold.any() else float("nan") for d in taxels}
 
     fig, ax = plt.subplots(5, 1, figsize=(9, 10), sharex=True,
                            gridspec_kw={"height_ratios": [1.2, 1.2, 0.8, 0.8, 2.0]})
@@ -177,13 +181,10 @@ def summarise(ctl: Controller, spec, out_png: Path) -> dict:
     out_png.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out_png, dpi=100)
     plt.close(fig)
-    counts = np.zeros(4, int)
-    for d in ctl.spikes:
-        for _, units, block in map(spikes_from_msg, ctl.spikes[d]):
-            np.add.at(counts, units.unit_class[block.unit_index], 1)
-    return {"lift_height_mm": float((z.max() - z[0]) * 1e3), "weight_n": weight,
-            "max_slip_share": float(max(share[d].max() for d in share)),
-            "spikes": {CLASS_NAMES[c]: int(counts[c]) for c in CLASS_NAMES}}
+    outcome = lift_outcome(ctl.lockstep.received)
+    return {"lift_height_mm": outcome["lift_height_mm"], "weight_n": weight,
+            "force_ratio": ratio, "max_slip_share": float(max(share[d].max() for d in share)),
+            "spikes": outcome["spikes"]}
 
 
 def lift_demo(material: str, mass_kg: float, out_png: Path) -> int:
@@ -240,10 +241,11 @@ def lift_demo(material: str, mass_kg: float, out_png: Path) -> int:
                   f"share {result['max_slip_share']:.2f}")
             print("afferent spikes (both digits): " + ", ".join(
                 f"{k} {v}" for k, v in result["spikes"].items()))
+            # what the lift measured (taxel forces), not the simulator's mu
             last = LastObject(visual_id=spec.visual_id, material=material,
-                              force_ratio_thumb=1.0, force_ratio_finger=1.0,
+                              force_ratio_thumb=result["force_ratio"]["thumb"],
+                              force_ratio_finger=result["force_ratio"]["finger"],
                               weight_n=result["weight_n"])
-            last.force_ratio_thumb = last.force_ratio_finger = 1.6 / spec.material.mu_static
             ok = ctl.call(SetLastObject, "memory/set_last_object",
                           SetLastObject.Request(last_object=last))
             if not ok.success:
@@ -251,8 +253,12 @@ def lift_demo(material: str, mass_kg: float, out_png: Path) -> int:
             procs.stop("memory_node")
             procs.start(NodeSpec(node_classes()["memory_node"], {"database": str(db)}))
             got = ctl.call(GetLastObject, "memory/get_last_object", GetLastObject.Request())
+            if not got.found:
+                raise SystemExit("demo: the restarted memory_node holds no last object")
             print(f"memory_node restarted; short-term memory holds {got.last_object.visual_id}, "
-                  f"weight {got.last_object.weight_n:.3f} N")
+                  f"weight {got.last_object.weight_n:.3f} N, grip:load "
+                  f"{got.last_object.force_ratio_thumb:.2f} / "
+                  f"{got.last_object.force_ratio_finger:.2f}")
             print(f"figure: {out_png}")
         finally:
             ctl.close()

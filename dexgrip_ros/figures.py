@@ -41,16 +41,22 @@ def default_out_dir() -> Path:
 
 
 def command_for(name: str, out_dir: Path) -> list[str]:
-    """The full argv of figure ``name`` writing into ``out_dir``."""
+    """The full argv of figure ``name`` writing into ``out_dir``.
+
+    Paths in the command (the sample bag) are relative to the repository root.
+    """
     if name not in FIGURES:
         raise UserError(f"unknown figure '{name}' (known: {', '.join(sorted(FIGURES))})")
-    return [*FIGURES[name], str(out_dir / name)]
+    root = Path(__file__).resolve().parents[1]
+    argv = [str(root / a) if a.startswith("bags/") else a for a in FIGURES[name]]
+    return [*argv, str(out_dir / name)]
 
 
 def register_command(sub: argparse._SubParsersAction) -> None:
     """Add the ``figures`` sub-command."""
     p = sub.add_parser("figures", help="regenerate every figure under docs/figures/ from the code",
-                       description=__doc__.split("\n\n")[0])
+                       description="Regenerate every figure under docs/figures/ from the "
+                                   "command listed for it (dexgrip figures --list).")
     p.add_argument("--only", default=None, metavar="A,B",
                    help="just these figures (file names, with or without .png)")
     p.add_argument("--out", type=Path, default=None, metavar="DIR",

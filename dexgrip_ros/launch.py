@@ -96,8 +96,10 @@ def read_params_file(path: Path) -> dict[str, dict[str, Any]]:
         doc = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise UserError(f"params file not found: {path}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"cannot read params file {path}: {exc}") from None
+    except OSError as exc:
+        raise UserError(f"cannot read params file {path}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise UserError(f"params file {path} is not UTF-8 text") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" (line {mark.line + 1})" if mark is not None else ""
@@ -308,7 +310,8 @@ def register_command(sub: argparse._SubParsersAction) -> None:
     """Add the ``launch`` sub-command (the graph part's cli registers it)."""
     p = sub.add_parser("launch",
                        help="bring up the node graph: one process per node, or --composed",
-                       description=__doc__.split("\n\n")[0])
+                       description="Bring up the node graph, supervise it, stop it in order "
+                                   "(the recorder last).")
     p.add_argument("--nodes", type=_node_list, default=None, metavar="A,B",
                    help="start only these nodes (known: "
                         + ", ".join(e.name for e in GRAPH) + ")")
@@ -344,6 +347,8 @@ def _launch(args: argparse.Namespace) -> int:
             args.log_dir.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise UserError(f"cannot create --log-dir {args.log_dir}: {exc.strerror}") from None
+        if not os.access(args.log_dir, os.W_OK):
+            raise UserError(f"--log-dir {args.log_dir} is not writable")
     launcher = Launcher(nodes, params=params, record_dir=args.record, domain_id=args.domain_id,
                         respawn=args.respawn, respawn_max=args.respawn_max,
                         log_dir=args.log_dir, log_level=args.log_level,

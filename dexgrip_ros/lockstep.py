@@ -7,7 +7,7 @@ may read; a scorer adds :func:`truth_streams`); tick k+1 is only sent after that
 the simulator never runs ahead of its readers.
 
 Before tick 0 it waits for *named peers*, not subscriber counts: a readiness probe
-(``graph/probe``, answered by every dexgrip node's
+(``graph/probe``, answered by every graph node's
 :class:`~dexgrip_ros.nodeutil.EndpointReporter`) reports, per endpoint, how many
 peers the DDS endpoint has matched and which nodes the graph shows. Every hop the
 lift relies on (client → sim_node command, sim_node → afferent_node taxels and

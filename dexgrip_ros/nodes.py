@@ -41,7 +41,7 @@ def graph_entries(names: Iterable[str] | None = None) -> list[NodeEntry]:
     if names is None:
         return list(GRAPH)
     wanted = list(names)
-    known = {e.name for e in GRAPH}
+    known = [e.name for e in GRAPH]
     unknown = [n for n in wanted if n not in known]
     if unknown:
         from dexgrip_ros.errors import UserError

@@ -46,7 +46,7 @@ def check_params_files(argv: Sequence[str]) -> str | None:
     rcl would report the same problems, but with extra log lines and C source
     locations; checking first gives the user one clear line.
     """
-    import yaml
+    from dexgrip_ros.launch import read_params_file  # the one loader, the launcher's too
 
     args = list(argv)
     for i, arg in enumerate(args):
@@ -54,20 +54,10 @@ def check_params_files(argv: Sequence[str]) -> str | None:
             continue
         if i + 1 >= len(args):
             return "--params-file needs a file name"
-        path = args[i + 1]
         try:
-            with open(path, encoding="utf-8") as handle:
-                doc = yaml.safe_load(handle)
-        except FileNotFoundError:
-            return f"params file not found: {path}"
-        except OSError as exc:
-            return f"cannot read params file {path}: {exc.strerror}"
-        except yaml.YAMLError as exc:
-            mark = getattr(exc, "problem_mark", None)
-            where = f" (line {mark.line + 1})" if mark is not None else ""
-            return f"params file {path} is not valid YAML{where}"
-        if not isinstance(doc, dict):
-            return f"params file {path} must map node names to 'ros__parameters'"
+            read_params_file(args[i + 1])
+        except UserError as exc:
+            return str(exc)
     return None
 
 
@@ -83,7 +73,9 @@ def make_executor(context: Context | None = None) -> Executor:
     executor (``rclpy.experimental``, callbacks queued by rcl in C++) runs our
     nodes' subscriptions, services, timers and event handlers (QoS "matched"
     events are Waitables) at 2-3x less overhead; see docs/BENCHMARKS.md, "Node graph".
-    It refuses guard conditions, which no dexgrip node uses.
+    It refuses guard conditions, which no dexgrip node uses, and fails on raw
+    subscriptions (``SystemError`` in ``spin_once``): the recorder, whose are all
+    raw, spins the SingleThreadedExecutor instead (``recorder_node.main``).
 
     ``DEXGRIP_EXECUTOR=single`` in the environment selects the SingleThreadedExecutor
     instead (for comparisons: ``dexgrip bench graph`` under both).
@@ -390,7 +382,8 @@ def endpoints_from_msg(msg) -> list[Endpoint]:
 class EndpointReporter:
     """Answers readiness probes (``graph/probe``) with :func:`endpoint_status`.
 
-    Every dexgrip node has one, so a client (the lockstep client, a launcher) can
+    Every graph node (sim, afferent, memory) has one, so a client (the lockstep
+    client) can
     check that named peers have matched each other *both ways* before it relies on
     a volatile stream, which a count of subscribers cannot tell (a recorder or a
     ``ros2 topic echo`` counts too). Costs nothing between probes.

@@ -33,6 +33,8 @@ import os
 import sys
 import time
 
+from rclpy.clock import Clock
+from rclpy.clock_type import ClockType
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -89,8 +91,11 @@ class RecorderNode(Node):
         self._unmatched_warned = False
         self._cpu0 = time.process_time()
         self._wall0 = time.monotonic()
-        self.create_timer(float(gp("flush_period_s").value), self.bag.flush)
-        self.create_timer(float(gp("discovery_period_s").value), self.discover)
+        # wall-clock periods even under use_sim_time: in lockstep /clock only moves once
+        # the simulator ticks, and discovery must come before the first tick
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(float(gp("flush_period_s").value), self.bag.flush, clock=steady)
+        self.create_timer(float(gp("discovery_period_s").value), self.discover, clock=steady)
         self.get_logger().info(f"recording to {os.path.abspath(output)}")
 
     def _strings(self, name: str) -> list[str]:

@@ -7,10 +7,10 @@ Publishes, per control tick of ``samples_per_tick`` physics steps:
                                slipping share and true contact forces per step
   ``sim/ground_truth/object``  ObjectGroundTruth: pose, table contact, true mu, mass
   ``/clock``                   rosgraph_msgs/Clock, sim time
-Ground truth is for the recorder, datasets and scoring only (``topics.py``); it is
-built only while a reader is matched.
 and, latched on every scene reset, ``vision/percept`` (ObjectPercept: what the
 simulated vision module sees) and ``sim/scene_reset`` (std_msgs/Header).
+Ground truth is for the recorder, datasets and scoring only (``topics.py``); it is
+built only while a reader is matched.
 Subscribes to ``grip/command`` (GripCommand). Serves ``sim/reset_scene``
 (ResetScene) to spawn an object from a specification.
 
@@ -144,6 +144,7 @@ class SimNode(Node):
         self.dt = 1.0 / gp("step_hz").value
         self.n = int(gp("samples_per_tick").value)
         self.lockstep = bool(gp("lockstep").value)
+        start_spec = self._start_spec()   # checked before a PyBullet world exists to leak
         warm_up(skin, self.dt)     # the first tick must not wait for numba's cache
         self.world = GripperWorld(skin=skin, dt=self.dt, gui=bool(gp("gui").value),
                                   seed=int(gp("seed").value))
@@ -177,7 +178,7 @@ class SimNode(Node):
                                  topics.COMMAND_QOS)
         self.create_service(ResetScene, topics.RESET_SCENE_SRV, self._on_reset_scene)
 
-        self._reset(self._start_spec())
+        self._reset(start_spec)
         # The node's own timers run on the steady clock: with use_sim_time the node
         # clock follows /clock, which this node itself publishes only when it ticks.
         self._steady = RosClock(clock_type=ClockType.STEADY_TIME)
@@ -232,6 +233,7 @@ class SimNode(Node):
         try:
             spec = spec_from_msg(req.spec, self.materials)
             self.world.reseed(int(req.seed))
+            self.rng = np.random.default_rng(int(req.seed))   # vision noise, like the world's
             self._reset(spec)
         except UserError as exc:
             self.get_logger().warning(f"reset_scene rejected: {exc}")

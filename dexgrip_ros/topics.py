@@ -78,7 +78,7 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 # Readiness probe (dexgrip_ros.nodeutil.EndpointReporter, dexgrip_ros.lockstep): a
-# std_msgs/Header on GRAPH_PROBE asks every dexgrip node to answer on GRAPH_ENDPOINTS
+# std_msgs/Header on GRAPH_PROBE asks every graph node to answer on GRAPH_ENDPOINTS
 # (diagnostic_msgs/DiagnosticArray) with what its endpoints have matched.
 GRAPH_PROBE = "graph/probe"
 GRAPH_ENDPOINTS = "graph/endpoints"

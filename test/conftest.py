@@ -23,9 +23,9 @@ _DOMAIN_LOCK = None
 
 
 def _claim_domain_id() -> int:
-    """Lock /tmp/dexgrip-ros-domain-N.lock for the first free N in 1..100."""
+    """Lock /tmp/dexgrip-ros-domain-N.lock for the first free N in 1..50."""
     global _DOMAIN_LOCK
-    for domain in range(1, 101):
+    for domain in range(1, 51):   # demo and benchmarks take 51..101 (compose.private_domain)
         handle = open(f"/tmp/dexgrip-ros-domain-{domain}.lock", "w")  # noqa: SIM115
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -34,7 +34,7 @@ def _claim_domain_id() -> int:
             continue
         _DOMAIN_LOCK = handle
         return domain
-    raise RuntimeError("no free ROS domain id in 1..100")
+    raise RuntimeError("no free ROS domain id in 1..50")
 
 
 def pytest_configure(config: pytest.Config) -> None:

@@ -264,3 +264,14 @@ def test_the_ros2_launch_file_is_installed_and_names_the_same_graph():
     share_params = installed.parents[1] / "config" / "graph.yaml"
     assert launch.read_params_file(share_params) == launch.read_params_file(
         launch.default_params_path())
+
+
+def test_a_binary_params_file_is_one_line_for_nodes_and_launcher(tmp_path):
+    from dexgrip_ros.nodeutil import check_params_files
+
+    path = tmp_path / "bin.yaml"
+    path.write_bytes(b"\xff\xfe\x00binary")
+    assert check_params_files(["--params-file", str(path)]) == \
+        f"params file {path} is not UTF-8 text"
+    with pytest.raises(UserError, match="is not UTF-8 text"):
+        launch.read_params_file(path)

@@ -157,3 +157,16 @@ def test_an_unbounded_grid_is_refused_before_anything_is_allocated(ros, graph):
     assert ros.spin_until(lambda: node.rejected == 1, timeout=5)
     pub.publish(taxel_msg(0, 0.02))
     assert ros.spin_until(lambda: len(got) == 1)
+
+
+def test_a_rejected_first_message_leaves_no_population_behind(ros, graph):
+    """A first message that fails the model's checks must not fix pitch or period."""
+    node, _, pub, got = graph
+    bad = taxel_msg(0, -1.0)            # negative normal force: rejected by the model
+    bad.pitch_m = 2e-3
+    pub.publish(bad)
+    assert ros.spin_until(lambda: node.rejected == 1)
+    assert not node.populations
+    pub.publish(taxel_msg(0, 0.02))     # 1 mm pitch: a valid stream starts
+    assert ros.spin_until(lambda: len(got) == 1)
+    assert node.populations["thumb"].pitch_m == 1e-3 and node.rejected == 1

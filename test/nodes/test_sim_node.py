@@ -264,3 +264,30 @@ def test_press_load_lift_and_slip_give_known_values(ros):
             n_slip = (t.slipping & t.contact).sum(axis=(1, 2))
             assert np.allclose(t.slip_share, n_slip / np.maximum(n_contact, 1), atol=1e-6)
         assert truth[d][-1].slipping[-1].sum() == truth[d][-1].contact[-1].sum() > 20
+
+
+def test_the_reset_seed_fixes_the_vision_noise_too(ros):
+    """Two resets with one seed give one percept, whatever ran before (the README's claim)."""
+    sim = ros.add(SimNode(context=ros.context, parameter_overrides=[
+        Parameter("lockstep", value=True), Parameter("rows", value=3),
+        Parameter("cols", value=5), Parameter("percept.size_noise_m", value=0.005)]))
+    peer = ros.add(Node("vision_reader", context=ros.context))
+    percepts: list = []
+    peer.create_subscription(ObjectPercept, topics.PERCEPT, percepts.append, topics.LATCHED_QOS)
+    client = peer.create_client(ResetScene, topics.RESET_SCENE_SRV)
+    req = ResetScene.Request(seed=11)
+    s = req.spec
+    s.material, s.mass_kg = "wood", 0.2
+    s.size_m.x, s.size_m.y, s.size_m.z = 0.05, 0.04, 0.08
+    sizes = []
+    for other_seed in (3, 11, 7):
+        assert ros.call(client, ResetScene.Request(seed=other_seed, spec=s)).success  # noise used
+        ros.spin_until(lambda: False, 0.2)
+        before = len(percepts)
+        assert ros.call(client, req).success
+        assert ros.spin_until(lambda b=before: len(percepts) > b)
+        p = percepts[-1].size_m
+        sizes.append((p.x, p.y, p.z))
+    assert sizes[0] == sizes[1] == sizes[2]
+    assert sizes[0] != (0.05, 0.04, 0.08)            # the noise is on
+    assert sim.tick == 0
