@@ -11,7 +11,7 @@ export MPLBACKEND := Agg
 # The skin's matrix products are tiny: a second BLAS thread only spins on the other core.
 export OPENBLAS_NUM_THREADS := 1
 
-.PHONY: setup demo test test-core test-nodes test-graph fuzz lint clean figures
+.PHONY: setup demo test test-core test-nodes test-graph fuzz faults lint clean figures
 
 setup:
 	@python3 tools/setup_env.py
@@ -35,6 +35,11 @@ test-graph: setup
 # service for every node (make test runs a fast seeded subset of the same tests).
 fuzz: setup
 	@DEXGRIP_FUZZ_N=10000 $(PY) -m pytest test/fuzz
+
+# Every fault case (make test skips the ones marked slow): nodes killed and stopped
+# mid-lift, the launcher's respawn, full and read-only disks, DDS delays and drops.
+faults: setup
+	@DEXGRIP_FAULTS_ALL=1 $(PY) -m pytest test/faults
 
 lint: setup
 	@$(PY) -m ruff check dexgrip_ros test tools launch

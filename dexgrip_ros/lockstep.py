@@ -225,10 +225,22 @@ class LockstepClient(Spinner):
                 msgs.clear()   # in place: callers may hold these lists
         return res
 
+    def _stalled(self, k: int, timeout: float) -> str:
+        """One line naming the nodes whose streams have not delivered tick ``k``."""
+        late: dict[str, list[str]] = {}
+        for s in self.streams:
+            if len(self.received[s.name]) <= k:
+                late.setdefault(s.source, []).append(s.name)
+        return (f"lockstep: tick {k} not complete after {timeout:g} s: no message of tick {k} "
+                "from " + "; ".join(f"{node} ({', '.join(names)})"
+                                    for node, names in late.items()))
+
     def step(self, command: GripCommand, timeout: float = 20.0) -> dict:
         """Run tick ``self.tick`` with ``command``; its message of every stream.
 
-        Tick 0 first waits for the peers (:meth:`wait_ready`).
+        Tick 0 first waits for the peers (:meth:`wait_ready`). After a
+        :class:`LockstepTimeout` the same tick may be stepped again: a tick whose
+        messages came in late is returned without a second command.
         """
         if not self.ready:
             self.wait_ready()
@@ -241,13 +253,16 @@ class LockstepClient(Spinner):
         # to Python once per tick, not once per message.
         self._tick_done = done = Future()
         t0 = time.perf_counter()
-        self._cmd.publish(msg)
-        self.executor.spin_until_future_complete(done, timeout_sec=timeout)
+        if all(len(m) > k for m in received.values()):
+            # Retried after a timeout and the tick came in late (a peer stopped, then
+            # resumed): the simulator has run it, a second command would be ignored.
+            done.set_result(True)
+        else:
+            self._cmd.publish(msg)
+            self.executor.spin_until_future_complete(done, timeout_sec=timeout)
         self._tick_done = None
         if not done.done():
-            raise LockstepTimeout(f"lockstep: tick {k} not complete after {timeout:g} s ("
-                                  + ", ".join(f"{s.name} {len(received[s.name])} messages"
-                                              for s in self.streams) + ")")
+            raise LockstepTimeout(self._stalled(k, timeout))
         self.tick_s.append(time.perf_counter() - t0)
         out = {name: msgs[k] for name, msgs in received.items()}
         for name, m in out.items():

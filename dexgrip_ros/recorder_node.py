@@ -23,12 +23,15 @@ What it takes (ROS parameters, fixed at start):
   ``discovery_period_s``: how often the graph is scanned for new topics.
 
 SIGINT or SIGTERM closes the bag complete (summary, index, ``metadata.yaml``).
+A full disk (or another write error) stops the recorder with one line and exit
+code 1; its bag is then as after a SIGKILL (``dexgrip bag repair``).
 
 """
 
 from __future__ import annotations
 
 import datetime as dt
+import errno
 import os
 import sys
 import time
@@ -89,7 +92,7 @@ class RecorderNode(Node):
         self._unmatched_warned = False
         self._cpu0 = time.process_time()
         self._wall0 = time.monotonic()
-        self.create_timer(float(gp("flush_period_s").value), self.bag.flush)
+        self.create_timer(float(gp("flush_period_s").value), lambda: self._guarded(self.bag.flush))
         self.create_timer(float(gp("discovery_period_s").value), self.discover)
         self.get_logger().info(f"recording to {os.path.abspath(output)}")
 
@@ -130,12 +133,29 @@ class RecorderNode(Node):
                                        str(publishers[0].topic_type_hash))
 
             def on_message(data: bytes, info: dict, topic=topic) -> None:
-                self.bag.write(topic, data, self.get_clock().now().nanoseconds,
-                               int(info.get("source_timestamp", 0)) or None)
+                self._guarded(self.bag.write, topic, data, self.get_clock().now().nanoseconds,
+                              int(info.get("source_timestamp", 0)) or None)
 
             self._recording[name] = self.create_subscription(
                 msg_type, name, on_message, reader_qos(profiles, self.depth), raw=True)
             self.get_logger().info(f"recording {name} ({types[0]})")
+
+    def _guarded(self, write, *args) -> None:
+        """A write to the bag; a full disk or an I/O error stops the recorder in one line.
+
+        The file is closed as it is (the chunks written so far stay readable after
+        ``dexgrip bag repair``); the UserError ends the spin (exit code 1).
+        """
+        if self.bag.closed:
+            return
+        try:
+            write(*args)
+        except OSError as exc:
+            self.bag.abort()
+            why = "the disk is full" if exc.errno == errno.ENOSPC else exc.strerror
+            raise UserError(f"recorder_node: bag {os.path.abspath(self.bag.directory)}: {why}; "
+                            "recording stopped, 'dexgrip bag repair' makes the chunks "
+                            "written so far readable") from None
 
     def _ignore(self, name: str, why: str) -> None:
         self._ignored.add(name)

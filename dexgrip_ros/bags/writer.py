@@ -198,8 +198,11 @@ class BagWriter:
     def abort(self) -> None:
         """Close the file as it is (no summary, no metadata.yaml)."""
         if not self.closed:
-            self._stream.close()
             self.closed = True
+            try:
+                self._stream.close()
+            except OSError:      # the buffered tail could not be written (a full disk)
+                pass
 
     def close(self) -> dict[str, Any]:
         """Write the ``rosbag2`` record, the summary and ``metadata.yaml``; returns the metadata."""

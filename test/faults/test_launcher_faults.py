@@ -1,0 +1,74 @@
+"""`dexgrip launch --respawn` with the real nodes: a SIGKILLed node is reported, restarted, serves.
+
+Specified outcome: the launcher prints ``<node> exited with code -9`` and
+``restarted <node>``; the restarted memory_node answers a lookup with the
+update acknowledged before the kill; SIGTERM to the launcher then stops every
+node (the restarted one too) in order, exit code 0, no process left. The plain
+start/SIGTERM case is test/graph/test_launch_graph.py.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+
+import pytest
+from dexgrip_interfaces.msg import MaterialRecord as MaterialRecordMsg
+from dexgrip_interfaces.srv import LookupMaterial, UpdateMaterial
+
+from dexgrip_ros.nodes import GRAPH
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.slow
+def test_a_sigkilled_node_is_reported_restarted_and_serves_again(graph, short_lease, tmp_path):
+    params = tmp_path / "params.yaml"
+    params.write_text("sim_node:\n  ros__parameters:\n    lockstep: true\n"
+                      "memory_node:\n  ros__parameters:\n"
+                      f"    database: {tmp_path / 'mem.sqlite3'}\n")
+    proc = subprocess.Popen([sys.executable, "-m", "dexgrip_ros.launch", "--params", str(params),
+                             "--respawn", "--respawn-max", "2"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=os.environ)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+    reader.start()
+    text = lambda: "".join(lines)                                     # noqa: E731
+    try:
+        update = graph.node.create_client(UpdateMaterial, "memory/update_material")
+        lookup = graph.node.create_client(LookupMaterial, "memory/lookup_material")
+        res = graph.call_once(update, UpdateMaterial.Request(observed=MaterialRecordMsg(
+            material="suede", friction=0.6, density_kg_m3=350.0, force_ratio=1.5)), 30.0)
+        assert res.success, res.message
+        pid = int(re.search(r"started memory_node \(pid (\d+)\)", text()).group(1))
+        os.kill(pid, signal.SIGKILL)
+        assert graph.spin_until(lambda: "restarted memory_node" in text(), 15), text()
+        assert "[launch] memory_node exited with code -9" in text(), text()
+        new_pid = int(re.search(r"restarted memory_node \(pid (\d+), restart 1 of 2\)",
+                                text()).group(1))
+        assert new_pid != pid and not _alive(pid)
+        found = graph.call(lookup, LookupMaterial.Request(material="suede"), 30.0)
+        assert found.found and found.record.lift_count == 1, found   # the restarted node serves
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(40)
+        reader.join(5)
+    out = text()
+    assert proc.returncode == 0, out
+    pids = [int(p) for p in re.findall(r"\[launch\] (?:re)?started \w+ \(pid (\d+)", out)]
+    assert len(pids) == len(GRAPH) + 1, out
+    assert not any(_alive(p) for p in pids), out
+    stopped = re.findall(r"\[launch\] stopped (\w+) \(exit code (-?\d+)\)", out)
+    assert stopped == [("sim_node", "0"), ("afferent_node", "0"), ("memory_node", "0")], out
+    assert "Traceback" not in out, out
