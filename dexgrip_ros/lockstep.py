@@ -231,6 +231,8 @@ class LockstepClient(Spinner):
         for s in self.streams:
             if len(self.received[s.name]) <= k:
                 late.setdefault(s.source, []).append(s.name)
+        if not late:     # the last one came in as the wait ended
+            return f"lockstep: tick {k} complete only after {timeout:g} s"
         return (f"lockstep: tick {k} not complete after {timeout:g} s: no message of tick {k} "
                 "from " + "; ".join(f"{node} ({', '.join(names)})"
                                     for node, names in late.items()))

@@ -94,7 +94,6 @@ def relay_lift(graph, streams=None, **relay) -> tuple[Lift, TaxelRelay]:
     return lift, node
 
 
-@pytest.mark.slow
 def test_a_dropped_taxel_message_times_out_naming_the_afferent_spikes(graph, short_lease):
     lift, relay = relay_lift(graph, drop_every=DROP_EVERY)
     lift.run(DROP_EVERY - 1)

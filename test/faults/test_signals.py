@@ -9,6 +9,9 @@ Specified outcomes:
 - after SIGCONT (within the DDS lease, 20 s) the same tick is stepped again
   and the lift completes: every stream delivered every tick exactly once, in
   order (none lost, none doubled), and afferent_node counted no lost taxel message;
+- stopped for longer than its DDS lease, a node is dropped by its peers and the
+  tick's messages to it are gone: the tick times out again, the resumed node is
+  not matched again (the readiness check names the hops), a restart recovers;
 - a SIGKILLed afferent_node, started again, serves the lift from the next scene
   reset on (every tick of every stream, spikes of every class);
 - a SIGKILLed or stopped recorder_node never stalls the lift (it is not a
@@ -32,7 +35,7 @@ from dexgrip_ros import topics
 from dexgrip_ros.afferents.params import CLASS_NAMES
 from dexgrip_ros.lockstep import LockstepTimeout, lift_outcome, scene_request
 
-from .conftest import send, start_lift
+from .conftest import AFFERENT_ARGS, SEED, send, start_lift
 
 TICKS = 60            # 0.6 s of the script: preload and load, the pads in contact
 FAULT_TIMEOUT_S = 2.0
@@ -75,12 +78,43 @@ def test_sigstop_times_out_naming_the_node_and_sigcont_resumes_without_lost_or_d
         text = _timeout_line(lift, k)
     finally:
         send(proc, signal.SIGCONT)
+    lift.graph.spin_until(lambda: False, 1.0)         # tick k comes in late, before the retry
     assert named in text, text
     assert not_named is None or not_named not in text, text
     lift.run(TICKS)                                   # step k again, then on to the end
     assert lift.ticks() == {name: list(range(TICKS)) for name in lift.client.received}
     out = lift.afferent.output()
     assert "lost" not in out and "dropped" not in out, out
+
+
+@pytest.mark.slow
+def test_a_stop_longer_than_the_dds_lease_needs_a_restart_of_the_node(lift):
+    # The nodes announce a 1 s lease: stopped for 3 s, afferent_node is dropped by
+    # its peers and the volatile taxel messages of the tick are gone for it. What
+    # was found: once resumed it is not matched again by its peers (FastDDS; not within
+    # 30 s in a first try), so the readiness check names the hops, and only a restart of
+    # the node (then a scene reset) brings the lift back.
+    k = _fault_tick()
+    lift.run(k)
+    send(lift.afferent, signal.SIGSTOP)
+    try:
+        lift.graph.spin_until(lambda: False, 3.0)
+    finally:
+        send(lift.afferent, signal.SIGCONT)
+    assert "from afferent_node (spikes/thumb, spikes/finger)" in _timeout_line(lift, k)
+    request, lift.spec = scene_request("plastic", seed=SEED)
+    assert lift.client.reset_scene(request).success
+    with pytest.raises(LockstepTimeout) as err:
+        lift.client.wait_ready(timeout=10)
+    assert "/sim_node's publisher on /tactile/thumb/taxels does not see /afferent_node" in \
+        str(err.value), err.value
+    send(lift.afferent, signal.SIGKILL)
+    assert lift.wait_gone("afferent_node")
+    lift.afferent = lift.graph.start("dexgrip_ros.afferent_node", *AFFERENT_ARGS)
+    assert lift.client.reset_scene(request).success
+    lift.client.ready = False
+    lift.run(TICKS)
+    assert lift.ticks() == {name: list(range(TICKS)) for name in lift.client.received}
 
 
 @pytest.mark.slow
@@ -102,8 +136,8 @@ def test_a_restarted_afferent_node_serves_from_the_next_scene_reset(lift):
     send(lift.afferent, signal.SIGKILL)
     assert "afferent_node (spikes" in _timeout_line(lift, k)
     assert lift.wait_gone("afferent_node")
-    lift.afferent = lift.graph.start("dexgrip_ros.afferent_node", "--ros-args", "-p", "seed:=3")
-    request, lift.spec = scene_request("plastic", seed=3)
+    lift.afferent = lift.graph.start("dexgrip_ros.afferent_node", *AFFERENT_ARGS)
+    request, lift.spec = scene_request("plastic", seed=SEED)
     assert lift.client.reset_scene(request).success
     lift.client.ready = False                       # the next step waits for the new peer
     lift.run(TICKS)

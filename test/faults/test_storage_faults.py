@@ -151,7 +151,6 @@ def test_memory_on_a_read_only_filesystem_refuses_to_serve_in_one_line(graph, ti
     again.check_acked()
 
 
-@pytest.mark.slow
 def test_recorder_on_a_full_disk_stops_in_one_line_and_its_bag_repairs(graph, short_lease,
                                                                        tiny_fs, tmp_path,
                                                                        capsys):
