@@ -5,6 +5,9 @@ A 19 x 19 digit's population is fed the stimulus of the afferent benchmark
 spike blocks are made first, then :meth:`SlipEstimator.update` is timed on each
 (median over the blocks, ``repeats`` passes). :meth:`FrictionEstimator.estimate`
 is timed on a 100-increment press window of the same spikes.
+:meth:`LoopSlipEstimator.update` (the in-loop protocol) is timed per 10 ms control
+tick: the tick's spike block (10 bins) and its taxel block, the unit table as
+``msgconv.spikes_from_msg`` decodes it (:class:`~dexgrip_ros.core.sensing.UnitTable`).
 """
 
 from __future__ import annotations
@@ -43,9 +46,37 @@ def bench_estimators(ticks: int = 2000, repeats: int = 3, protocol: str = "thesi
         fric.estimate(dense)
         ft.append(time.perf_counter() - t0)
     slip_us = float(np.median(times) * 1e6)
+    loop_us = _bench_loop(pop, z, x, y, ticks, repeats)
     return {"bench": "estimators", "grid": f"{rows}x{cols}", "units": int(pop.n_units),
             "ticks": ticks, "repeats": repeats,
             "slip_update_us": {"median": slip_us, "p90": float(np.percentile(times, 90) * 1e6),
                                "max": float(np.max(times) * 1e6)},
             "friction_estimate_us": {"median": float(np.median(ft) * 1e6)},
-            "target_us": TARGET_US, "meets_target": slip_us <= TARGET_US}
+            "loop_update_us": loop_us,
+            "target_us": TARGET_US,
+            "meets_target": slip_us <= TARGET_US and loop_us["median"] <= TARGET_US}
+
+
+def _bench_loop(pop, z, x, y, ticks: int, repeats: int) -> dict[str, float]:
+    """Microseconds of :meth:`LoopSlipEstimator.update` per 10 ms tick (spikes + taxels)."""
+    from dexgrip_ros.core.sensing import TaxelBlock, UnitTable
+    from dexgrip_ros.estimation.loop import LoopSlipEstimator
+
+    per = 10
+    pop.reset()
+    n = ticks // per
+    blocks, taxels = [], []
+    for i in range(n):
+        sl = slice(i * per, (i + 1) * per)
+        blocks.append(pop.process(z[sl], x[sl], y[sl]))
+        taxels.append(TaxelBlock("thumb", i, i * per * 1e-3, 1e-3, 1e-3, z[sl], x[sl], y[sl]))
+    est = LoopSlipEstimator.from_file(None, UnitTable.from_units(pop.units), dt=1e-3)
+    times = []
+    for _ in range(repeats):
+        est.reset()
+        for b, tx in zip(blocks, taxels, strict=True):
+            t0 = time.perf_counter()
+            est.update(b, tx)
+            times.append(time.perf_counter() - t0)
+    return {"median": float(np.median(times) * 1e6),
+            "p90": float(np.percentile(times, 90) * 1e6), "ticks": n}

@@ -25,10 +25,11 @@ def _jobs(text: str) -> int:
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("task", choices=_TASKS, help="friction (§5.2) or slip (§5.3)")
     p.add_argument("--protocol", default="thesis",
-                   choices=("thesis", "thesis-rings", "thesis-forces"),
+                   choices=("thesis", "thesis-rings", "thesis-forces", "loop"),
                    help="dataset protocol (default thesis; thesis-rings: friction, every "
                         "FA-I of the pad in radius rings; thesis-forces: slip, the central "
-                        "line's taxel forces)")
+                        "line's taxel forces; loop: slip every 10 ms control tick from the "
+                        "digit's spikes of the last 20 ms and its taxel forces)")
     p.add_argument("--models-dir", type=Path, default=None,
                    help="where the models are (default: the package's models/)")
     p.add_argument("--cache-dir", type=Path, default=None,
@@ -58,8 +59,26 @@ def _os_errors(func):
 
 
 def _fmt(m: dict) -> str:
-    return (f"MAE {m['mae']:.4f}  MSE {m['mse']:.5f}  R {m['r']:.4f}  "
+    text = (f"MAE {m['mae']:.4f}  MSE {m['mse']:.5f}  R {m['r']:.4f}  "
             f"slope {m['slope']:.3f}  intercept {m['intercept']:+.4f}  n {m['n']}")
+    if "onsets" in m:
+        def num(v, f):
+            return "n/a" if v is None else format(v, f)
+
+        text += (f"\n          onset latency median {num(m['onset_latency_ms_median'], '.0f')} ms "
+                 f"({m['onsets_detected']}/{m['onsets']} onsets detected, threshold "
+                 f"{m['threshold']:g}), false alarms {num(m['false_alarms_per_10s'], '.2f')} "
+                 f"per 10 s of hold ({m['false_alarms']} in {m['steady_hold_s']:.1f} s)")
+    return text
+
+
+def _loop_task(args: argparse.Namespace) -> bool:
+    """Whether ``args`` asks for the in-loop slip protocol (only slip has one)."""
+    if args.protocol != "loop":
+        return False
+    if args.task != "slip":
+        raise UserError(f"{args.task}: unknown protocol 'loop' (the in-loop protocol is slip's)")
+    return True
 
 
 @_os_errors
@@ -71,10 +90,16 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     if args.seed < 0:
         raise UserError(f"--seed must be >= 0, got {args.seed}")
-    datasets.default_params(args.task, args.protocol)   # a one-line error if unknown
-    cfg = dataclasses.replace(TRAIN[(args.task, args.protocol)], seed=args.seed)
-    doc = train_task(args.task, args.protocol, args.models_dir, cfg, jobs=args.jobs,
-                     cache=args.cache_dir)
+    if _loop_task(args):
+        from dexgrip_ros.estimation import loop
+
+        doc = loop.train_loop(args.models_dir, dataclasses.replace(loop.TRAIN, seed=args.seed),
+                              jobs=args.jobs, cache=args.cache_dir)
+    else:
+        datasets.default_params(args.task, args.protocol)   # a one-line error if unknown
+        cfg = dataclasses.replace(TRAIN[(args.task, args.protocol)], seed=args.seed)
+        doc = train_task(args.task, args.protocol, args.models_dir, cfg, jobs=args.jobs,
+                         cache=args.cache_dir)
     paths = model_paths(args.task, args.protocol, args.models_dir)
     lines = [f"train {args.task} ({args.protocol}): {doc['dataset']['n_patterns']} patterns "
              f"from {doc['dataset']['n_trials']} trials"]
@@ -101,16 +126,26 @@ def cmd_eval(args: argparse.Namespace) -> int:
         raise UserError("--seed goes with --mu-values (fresh trials)")
     if args.seed is not None and args.seed < 0:
         raise UserError(f"--seed must be >= 0, got {args.seed}")
-    doc, panels = evaluate_task(args.task, args.protocol, args.models_dir, jobs=args.jobs,
-                                mu_values=mus, seed=args.seed, cache=args.cache_dir,
-                                cached_only=args.cached_only)
+    if _loop_task(args):
+        from dexgrip_ros.estimation import loop
+
+        if mus is not None:
+            raise UserError("--mu-values: the loop protocol's lifts draw their own mu; its "
+                            "held-out lifts are the trial split")
+        doc, panels = loop.evaluate_loop(args.models_dir, jobs=args.jobs, cache=args.cache_dir,
+                                         cached_only=args.cached_only)
+    else:
+        doc, panels = evaluate_task(args.task, args.protocol, args.models_dir, jobs=args.jobs,
+                                    mu_values=mus, seed=args.seed, cache=args.cache_dir,
+                                    cached_only=args.cached_only)
     if mus is not None:
         summary = (f"eval {args.task} ({args.protocol}) on fresh trials mu={doc['mu_values']} "
                    f"seed={doc['seed']}: {_fmt(doc)}")
     else:
         summary = "\n".join([f"eval {args.task} ({args.protocol}), test sets:"]
                             + [f"  {s:7s} {_fmt(doc['splits'][s])}" for s in ("trial", "pattern")]
-                            + [f"  thesis  {_fmt(doc['thesis_pattern_split'])} (pattern split)"])
+                            + ([f"  thesis  {_fmt(doc['thesis_pattern_split'])} (pattern split)"]
+                               if "thesis_pattern_split" in doc else []))
     if path:
         plot_regression(panels, path, f"{args.task} estimator ({args.protocol} protocol)",
                         _TARGET[args.task])
@@ -181,6 +216,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     summary = (f"bench estimators ({res['grid']} digit, {res['units']} units, 1 ms blocks): "
                f"SlipEstimator.update median {s['median']:.1f} us (p90 {s['p90']:.1f}), "
                f"FrictionEstimator.estimate {res['friction_estimate_us']['median']:.1f} us; "
+               f"LoopSlipEstimator.update {res['loop_update_us']['median']:.1f} us per 10 ms tick; "
                f"target <= {res['target_us']:g} us per digit and tick -> "
                f"{'met' if res['meets_target'] else 'NOT met'}")
     emit(args, res, summary)

@@ -1,0 +1,328 @@
+"""Slip, in-loop protocol: splits, onset and false-alarm scoring, training, run time.
+
+The data (features, trials, cache) are :mod:`dexgrip_ros.estimation.loopdata`.
+Models are the package's MLP (logistic output) trained with the seeded L-BFGS of
+:mod:`~dexgrip_ros.estimation.training`; :class:`LoopSlipEstimator` is the numpy
+run-time core the estimator node calls every control tick per digit.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dexgrip_ros.errors import UserError
+from dexgrip_ros.estimation import datasets, evaluation, loopdata
+from dexgrip_ros.estimation.loopdata import (
+    PROTOCOL,
+    default_params,
+    force_features,
+    get,
+    n_channels,
+    n_features,
+    unit_channels,
+    window_bins,
+    window_features,
+)
+from dexgrip_ros.estimation.models import ModelFileError, load_model, save_model
+from dexgrip_ros.estimation.training import TrainConfig, train
+
+TRAIN = TrainConfig(hidden=6, l2=1e-5, restarts=2, max_iter=2000)
+THRESHOLD = 0.1          # slip onset: ground truth and estimate crossing this share
+ONSET_EARLY_TICKS = 3    # an estimate crossing up to 30 ms before the truth counts
+ONSET_MAX_TICKS = 10     # ... and up to 100 ms after; later is a miss
+QUIET_TICKS = 10         # an onset follows >= 100 ms below the threshold
+#: candidate thresholds of the estimate (chosen on the training lifts)
+THRESHOLDS = (0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.5)
+TEST_SHARE = 0.2
+SPLIT_SEED = 0
+
+
+# ------------------------------------------------------------------ splits, metrics
+def split_masks(ds: datasets.Dataset, split: str, seed: int = SPLIT_SEED
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(train, test) masks: ``trial`` holds out whole lifts, ``pattern`` random ticks."""
+    rng = np.random.default_rng(seed)
+    if split == "pattern":
+        return evaluation.split_masks(ds, "pattern", seed)
+    if split != "trial":
+        raise ValueError(f"unknown split {split!r}")
+    n = ds.n_trials
+    test_trials = rng.permutation(n)[:max(1, int(round(TEST_SHARE * n)))]
+    test = np.isin(ds.trial, test_trials)
+    return ~test, test
+
+
+def _sequences(trial, digit, tick):
+    order = np.lexsort((tick, digit, trial))
+    key = trial[order].astype(np.int64) * 2 + digit[order]
+    cuts = np.flatnonzero(np.diff(key)) + 1
+    return np.split(order, cuts)
+
+
+def loop_metrics(est: np.ndarray, y: np.ndarray, trial: np.ndarray, digit: np.ndarray,
+                 tick: np.ndarray, hold: np.ndarray, tick_s: float = 0.010,
+                 threshold: float = THRESHOLD) -> dict[str, Any]:
+    """Onset latency and false alarms per (lift, digit) time series.
+
+    An *onset* is a tick where the true share reaches ``THRESHOLD`` after at least
+    ``QUIET_TICKS`` consecutive ticks below it; its latency is the first tick from
+    ``ONSET_EARLY_TICKS`` before it where the estimate reaches ``threshold`` (a miss if
+    none within ``ONSET_MAX_TICKS`` after). A *false alarm* is a rising crossing of
+    ``threshold`` by the estimate at a steady-hold tick whose true share is below
+    ``THRESHOLD``; rate per 10 s of such hold.
+    """
+    lat, missed, fa, hold_ticks = [], 0, 0, 0
+    for idx in _sequences(trial, digit, tick):
+        e, t, tk, h = est[idx], y[idx], tick[idx], hold[idx]
+        above = t >= THRESHOLD
+        for i in range(QUIET_TICKS, len(t)):
+            if above[i] and not above[i - QUIET_TICKS:i].any() and \
+                    tk[i] - tk[i - QUIET_TICKS] == QUIET_TICKS:
+                lo = max(0, i - ONSET_EARLY_TICKS)
+                hit = np.flatnonzero(e[lo:i + ONSET_MAX_TICKS + 1] >= threshold)
+                if hit.size:
+                    lat.append((lo + hit[0] - i) * tick_s * 1e3)
+                else:
+                    missed += 1
+        quiet = h & (t < THRESHOLD)
+        hold_ticks += int(quiet.sum())
+        rise = np.zeros(len(e), bool)
+        rise[1:] = (e[1:] >= threshold) & (e[:-1] < threshold)
+        fa += int((rise & quiet).sum())
+    n_on = len(lat) + missed
+    hold_s = hold_ticks * tick_s
+    return {"threshold": threshold, "onsets": n_on, "onsets_detected": len(lat),
+            # None where there is nothing to measure (the pattern split's scattered ticks)
+            "onset_latency_ms_median": float(np.median(lat)) if lat else None,
+            "onset_latency_ms_p90": float(np.percentile(lat, 90)) if lat else None,
+            "false_alarms": fa, "steady_hold_s": hold_s,
+            "false_alarms_per_10s": float(fa / hold_s * 10.0) if hold_s else None}
+
+
+# ------------------------------------------------------------------ train / evaluate
+def model_paths(directory: Path | None = None) -> dict[str, Path]:
+    from dexgrip_ros.estimation.pipeline import model_paths as paths
+
+    return paths("slip", PROTOCOL, directory)
+
+
+def feature_params(params: dict[str, Any]) -> dict[str, Any]:
+    """The parameters that define the inputs (not the trial grid)."""
+    keys = ("task", "protocol", "tick_s", "window_s", "halves", "regions_mm", "afferents",
+            "taxel_forces", "sensor_noise_n", "contact_n", "ratio_levels")
+    return {k: params[k] for k in keys if k in params}
+
+
+def _side(ds: datasets.Dataset, mask: np.ndarray) -> dict[str, np.ndarray]:
+    return {"trial": ds.trial[mask], "digit": ds.extra["digit"][mask],
+            "tick": ds.extra["tick"][mask], "hold": ds.extra["hold"][mask]}
+
+
+def score(model, X, y, side, tick_s, threshold: float = THRESHOLD,
+          out: np.ndarray | None = None) -> dict[str, Any]:
+    """Regression metrics and :func:`loop_metrics` of ``model`` on (X, y)."""
+    out = model.predict(X) if out is None else out
+    m = evaluation.metrics(out, y)
+    m.update(loop_metrics(out, y, side["trial"], side["digit"], side["tick"], side["hold"],
+                          tick_s, threshold))
+    return m
+
+
+def choose_threshold(out: np.ndarray, y: np.ndarray, side: dict[str, np.ndarray],
+                     tick_s: float) -> tuple[float, list[dict[str, Any]]]:
+    """The estimate's onset threshold, chosen on *training* lifts.
+
+    Of :data:`THRESHOLDS`, those whose median onset latency is <= 20 ms with >= 75 %
+    of the onsets detected; of these the lowest with <= 1 false alarm per 10 s of
+    hold, else the one with the fewest false alarms (else the lowest threshold).
+    """
+    rows = []
+    for th in THRESHOLDS:
+        m = loop_metrics(out, y, side["trial"], side["digit"], side["tick"], side["hold"],
+                         tick_s, th)
+        rows.append(m)
+    ok = [m for m in rows if m["onsets_detected"] and m["onset_latency_ms_median"] <= 20.0
+          and m["onsets_detected"] >= 0.75 * m["onsets"]]
+    if not ok:
+        return THRESHOLD, rows
+    ok = [m for m in ok if m["false_alarms_per_10s"] is not None] or ok
+    quiet = [m for m in ok if (m["false_alarms_per_10s"] or 0.0) <= 1.0]
+    best = quiet[0] if quiet else min(ok, key=lambda m: m["false_alarms_per_10s"] or 0.0)
+    return float(best["threshold"]), rows
+
+
+def train_loop(directory: Path | None = None, cfg: TrainConfig | None = None,
+               jobs: int | None = None, params: dict[str, Any] | None = None,
+               cache: Path | None = None) -> dict[str, Any]:
+    """Fit the trial- and pattern-split models; write models, metrics JSON, test set."""
+    import time
+
+    params = params or default_params()
+    cfg = cfg or TRAIN
+    ds = get(params, cache, jobs)
+    paths = model_paths(directory)
+    meta = {"task": "slip", "protocol": PROTOCOL, "features": feature_params(params),
+            "dataset_code_version": loopdata.code_version(), "train_config": cfg.to_dict()}
+    doc: dict[str, Any] = {"task": "slip", "protocol": PROTOCOL,
+                           "dataset": {"params": params, "code_version": loopdata.code_version(),
+                                       "n_patterns": int(ds.y.size), "n_trials": ds.n_trials},
+                           "split_seed": SPLIT_SEED, "splits": {}, "training": {},
+                           "targets": {"mae": 0.03, "onset_latency_ms_median": 20.0,
+                                       "false_alarms_per_10s": 1.0}}
+    arrays: dict[str, np.ndarray] = {}
+    for split in ("trial", "pattern"):
+        tr, te = split_masks(ds, split)
+        t0 = time.perf_counter()
+        model, report = train(ds.X[tr], ds.y[tr], "logistic", cfg)
+        report["train_time_s"] = time.perf_counter() - t0
+        out_tr = model.predict(ds.X[tr])
+        th, rows = choose_threshold(out_tr, ds.y[tr], _side(ds, tr), params["tick_s"])
+        report["threshold_search_train"] = rows
+        save_model(model, paths[split], {**meta, "split": split, "onset_threshold": th})
+        doc["splits"][split] = {
+            "onset_threshold": th,
+            "train": score(model, ds.X[tr], ds.y[tr], _side(ds, tr), params["tick_s"], th,
+                           out_tr),
+            "test": score(model, ds.X[te], ds.y[te], _side(ds, te), params["tick_s"], th),
+            "test_trials": int(np.unique(ds.trial[te]).size)}
+        doc["training"][split] = report
+        arrays[f"X_{split}"] = ds.X[te]
+        arrays[f"y_{split}"] = ds.y[te]
+        for k, v in _side(ds, te).items():
+            arrays[f"{k}_{split}"] = v
+    np.savez_compressed(paths["testset"], **arrays)
+    paths["metrics"].write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n")
+    return doc
+
+
+def _load_checked(path: Path, params: dict[str, Any], n_features: int):
+    from dexgrip_ros.estimation.models import check_inputs
+
+    model, meta = load_model(path)
+    check_inputs(meta, path, "slip", feature_params(params), n_features)
+    return model, float(meta.get("onset_threshold", THRESHOLD))
+
+
+def evaluate_loop(directory: Path | None = None, jobs: int | None = None,
+                  cache: Path | None = None, cached_only: bool = False,
+                  params: dict[str, Any] | None = None) -> tuple[dict[str, Any], dict]:
+    """Metrics of the saved loop models on their splits' test lifts (dataset from cache)."""
+    params = params or default_params()
+    ds = get(params, cache, jobs, regenerate=not cached_only)
+    paths = model_paths(directory)
+    doc: dict[str, Any] = {"task": "slip", "protocol": PROTOCOL, "split": "trial", "splits": {}}
+    panels = {}
+    for split in ("pattern", "trial"):
+        model, th = _load_checked(paths[split], params, ds.X.shape[1])
+        _, te = split_masks(ds, split)
+        out = model.predict(ds.X[te])
+        m = score(model, ds.X[te], ds.y[te], _side(ds, te), params["tick_s"], th, out)
+        doc["splits"][split] = m
+        panels[f"{split} split (test)"] = (out, ds.y[te], m)
+    doc.update(doc["splits"]["trial"])
+    return doc, panels
+
+
+def check_committed(directory: Path | None = None) -> dict[str, dict[str, Any]]:
+    """Recompute the committed test metrics from the committed models and test sets."""
+    paths = model_paths(directory)
+    if not paths["metrics"].is_file():
+        raise UserError(f"{paths['metrics']}: not found (run dexgrip train slip --protocol loop)")
+    doc = json.loads(paths["metrics"].read_text())
+    tick_s = doc["dataset"]["params"]["tick_s"]
+    with np.load(paths["testset"], allow_pickle=False) as z:
+        a = {k: z[k] for k in z.files}
+    out = {}
+    for split in ("trial", "pattern"):
+        model, meta = load_model(paths[split])
+        side = {k: a[f"{k}_{split}"] for k in ("trial", "digit", "tick", "hold")}
+        out[split] = score(model, a[f"X_{split}"], a[f"y_{split}"], side, tick_s,
+                           float(meta["onset_threshold"]))
+        out[split]["committed"] = doc["splits"][split]["test"]
+    return out
+
+
+# ------------------------------------------------------------------ run time
+class LoopSlipEstimator:
+    """One digit's slipping share every tick, from its spike blocks (numpy only).
+
+    Built from the digit's unit table (:class:`dexgrip_ros.core.sensing.UnitTable`, as
+    ``msgconv.spikes_from_msg`` decodes it, or the population's structured ``units``);
+    :meth:`update` takes each :class:`SpikeBlock` in order and returns the share at its
+    end from the last ``window_s`` of spikes (the dataset's :func:`window_features`).
+    :meth:`reset` on a scene reset or a new grasp.
+    """
+
+    def __init__(self, model, meta: dict[str, Any], units, dt: float = 1e-3) -> None:
+        from dexgrip_ros.estimation.inference import _NumpyMLP
+
+        feats = meta.get("features")
+        if meta.get("task") != "slip" or not isinstance(feats, dict) or \
+                feats.get("protocol") != PROTOCOL:
+            raise ModelFileError(f"loop slip model: a {meta.get('task')}/"
+                                 f"{(feats or {}).get('protocol')} model, not slip/{PROTOCOL}")
+        self.params = feats
+        if int(meta["n_inputs"]) != n_features(feats):
+            raise ModelFileError(f"loop slip model: expects {meta['n_inputs']} inputs, its "
+                                 f"features give {n_features(feats)}")
+        self.uses_forces = bool(feats.get("taxel_forces"))
+        #: share above which the digit is taken to slip (chosen on the training lifts)
+        self.threshold = float(meta.get("onset_threshold", THRESHOLD))
+        if hasattr(units, "unit_class"):
+            cls, x, y = units.unit_class, units.x_m, units.y_m
+        else:
+            cls, x, y = units["cls"], units["x_m"], units["y_m"]
+        self.channels = unit_channels(cls, x, y, feats)
+        self.n_units = int(self.channels.size)
+        self.n_channels = n_channels(feats)
+        self.dt = float(dt)
+        self.window = window_bins(feats, self.dt)
+        self._net = _NumpyMLP(model)
+        self.reset()
+
+    @classmethod
+    def from_file(cls, path: str | Path | None, units, dt: float = 1e-3) -> LoopSlipEstimator:
+        """Load ``path`` (default: the committed ``models/slip-loop.pt``)."""
+        model, meta = load_model(path or model_paths()["trial"])
+        return cls(model, meta, units, dt)
+
+    def reset(self) -> None:
+        """Forget the window (scene reset, new grasp)."""
+        self._ring = np.zeros((self.window, self.n_channels))
+        self._pos = 0
+        self.share: float | None = None
+
+    def update(self, block, taxels=None) -> float:
+        """Add a spike block's bins to the window; the share at the block's end.
+
+        ``taxels``: the digit's latest :class:`~dexgrip_ros.core.sensing.TaxelBlock`
+        (its last sample is read), needed when the model reads taxel forces.
+        """
+        if block.n_units != self.n_units:
+            raise UserError(f"spike block: {block.n_units} units, the estimator was built "
+                            f"for {self.n_units}")
+        if abs(block.dt - self.dt) > 1e-9 * max(1.0, self.dt):
+            raise UserError(f"spike block: dt {block.dt:g} s, expected {self.dt:g} s")
+        W, nb = self.window, int(block.n_bins)
+        m = min(nb, W)                          # the block's last m bins stay in the window
+        counts = np.zeros((m, self.n_channels))
+        keep = block.bin_index >= nb - m
+        np.add.at(counts, (block.bin_index[keep].astype(np.int64) - (nb - m),
+                           self.channels[block.unit_index[keep]]), 1.0)
+        self._ring[(self._pos + nb - m + np.arange(m)) % W] = counts
+        self._pos = (self._pos + nb) % W
+        ordered = np.roll(self._ring, -self._pos, axis=0)   # oldest bin first
+        x = window_features(ordered, np.array([W - 1]), W, self.params["halves"])[0]
+        if self.uses_forces:
+            if taxels is None:
+                raise UserError("loop slip model reads taxel forces: update(block, taxels) "
+                                "needs the digit's latest taxel block")
+            f = force_features(taxels.normal_n[-1:], taxels.shear_x_n[-1:],
+                               taxels.shear_y_n[-1:], self.params)[0]
+            x = np.concatenate([x, f])
+        self.share = float(self._net(x))
+        return self.share

@@ -1,0 +1,377 @@
+"""Slip, in-loop protocol, the data: features and trials (cached by parameters and code).
+
+What the controller needs every tick, per digit, from what a real hand has: the
+spikes of that digit's afferents in a short recent window. Not the thesis's
+central line (whose spikes hold almost nothing at a slow load, docs/ESTIMATION.md):
+every unit of the digit, counted per class (FA-I, SA-I, FA-II, SA-II) and per
+radius region from the pad's apex (centre < 3 mm, 3-6 mm, periphery >= 6 mm), in
+the two 10 ms halves of a 20 ms window: 4 x 3 x 2 = 24 counts, log1p-compressed
+(a slip's FA-I burst is hundreds of spikes, the hold's background 0-3). Taxel
+forces are not used: the spikes alone meet the targets measured here, and the
+node then needs one subscription per digit.
+
+Trials (:func:`loop_trial`) are scripted lifts of the simulator world driven by
+the profile of :mod:`dexgrip_ros.control.scripted` (``lift_command``) with, per
+trial, a random mu (0.3-1.2, mu_d <= mu_s), mass, load rate (the script's clock
+runs 0.6-1.6 x during the load ramp) and a grip drop in the hold (none, a partial
+drop to 40-95 % of the slip limit, or a gross slip to 10-40 %; 20-80 ms, at a
+random time); the spikes come from :class:`AfferentPopulation`. Target = the
+ground-truth slipping share (slipping / contact taxels of the digit) at the
+tick's last step; the simulator's flags are read only there.
+
+The same :func:`unit_channels`, :func:`window_features` and :func:`force_features`
+make the network's input in the dataset and in
+:class:`dexgrip_ros.estimation.loop.LoopSlipEstimator`, the run-time core of the
+estimator node. The cache's code version is the datasets' plus this module's
+source (the model, metrics and estimator live in ``loop.py``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dexgrip_ros.cliutil import progress
+from dexgrip_ros.errors import UserError
+from dexgrip_ros.estimation import datasets
+
+PROTOCOL = "loop"
+#: Default generating parameters of the loop dataset.
+LOOP: dict[str, Any] = {
+    "task": "slip", "protocol": PROTOCOL,
+    "n_trials": 300, "seed": 0,
+    "mu": [0.3, 1.2], "mu_dynamic_share": [0.8, 1.0], "mass_kg": [0.1, 0.5],
+    "load_rate_scale": [0.6, 1.6],
+    # grip drop in the hold: kind probabilities (none, partial, gross), share of the
+    # slip limit (hold load / mu_d) the grip drops to, duration, start (script clock)
+    "drop_p": [0.25, 0.55, 0.20], "partial_share": [0.4, 0.95], "gross_share": [0.1, 0.4],
+    "drop_s": [0.02, 0.08], "drop_start_s": [1.0, 1.4], "drop_fall_s": [0.0, 0.02],
+    "duration_s": 2.5,
+    "tick_s": 0.010, "window_s": 0.020, "halves": 2,
+    "regions_mm": [3.0, 6.0],
+    "afferents": "digit-regions",
+    # the digit's taxel forces at the tick's last sample, read by a 0.2 mN sensor
+    "taxel_forces": True, "sensor_noise_n": 2e-4, "contact_n": 5e-3,
+    "ratio_levels": [0.98, 0.95, 0.9, 0.8, 0.6],
+}
+N_CLASSES = 4
+
+
+# ------------------------------------------------------------------ features
+def unit_channels(unit_class: np.ndarray, x_m: np.ndarray, y_m: np.ndarray,
+                  params: dict[str, Any]) -> np.ndarray:
+    """Channel of every unit: class x radius region (``regions_mm`` edges)."""
+    r_mm = np.hypot(np.asarray(x_m, float), np.asarray(y_m, float)) * 1e3
+    region = np.searchsorted(np.asarray(params["regions_mm"], float), r_mm, side="right")
+    n_reg = len(params["regions_mm"]) + 1
+    cls = np.asarray(unit_class).astype(np.int64)
+    if cls.size and (cls.min() < 0 or cls.max() >= N_CLASSES):
+        raise UserError(f"unexpected unit table: class codes must be 0..{N_CLASSES - 1}")
+    return cls * n_reg + region
+
+
+def n_channels(params: dict[str, Any]) -> int:
+    return N_CLASSES * (len(params["regions_mm"]) + 1)
+
+
+def window_bins(params: dict[str, Any], dt: float) -> int:
+    w = int(round(params["window_s"] / dt))
+    if w < params["halves"] or w % params["halves"]:
+        raise UserError(f"loop window: {params['window_s']:g} s at dt {dt:g} s is not "
+                        f"{params['halves']} whole halves")
+    return w
+
+
+def window_features(bins: np.ndarray, ends: np.ndarray, W: int, halves: int) -> np.ndarray:
+    """Features at bins ``ends`` from per-bin channel counts ``bins`` [T, C].
+
+    The ``W`` bins up to and including each end, in ``halves`` equal parts (oldest
+    first), summed per channel and log1p-compressed: [len(ends), halves * C].
+    Bins before the start count as empty.
+    """
+    cs = np.concatenate([np.zeros((1, bins.shape[1])), np.cumsum(bins, 0, dtype=np.float64)])
+    h = W // halves
+    parts = []
+    for j in range(halves):
+        hi = ends + 1 - (halves - 1 - j) * h
+        lo = hi - h
+        parts.append(cs[np.clip(hi, 0, None)] - cs[np.clip(lo, 0, None)])
+    return np.log1p(np.concatenate(parts, axis=1))
+
+
+def force_features(normal: np.ndarray, shear_x: np.ndarray, shear_y: np.ndarray,
+                   params: dict[str, Any]) -> np.ndarray:
+    """Features of taxel frames [K, rows, cols] (one frame per tick): [K, 5 + levels].
+
+    Slipping taxels carry |q| = mu_d p, sticking ones less, so the share of contact
+    taxels whose |q|/p is within a fraction of the digit's largest ratio reads the
+    slip annulus without knowing mu; with it the digit's total P, |Q|, |Q|/P, the
+    largest ratio and log1p of the contact taxels (p > ``contact_n``).
+    """
+    K = normal.shape[0]
+    p = np.clip(normal.reshape(K, -1).astype(np.float64), 0.0, None)
+    qx = shear_x.reshape(K, -1).astype(np.float64)
+    qy = shear_y.reshape(K, -1).astype(np.float64)
+    con = p > params["contact_n"]
+    P = p.sum(axis=1)
+    Q = np.hypot(qx.sum(axis=1), qy.sum(axis=1))
+    ratio = np.where(con, np.hypot(qx, qy) / np.where(con, p, 1.0), 0.0)
+    rmax = ratio.max(axis=1, initial=0.0)
+    nc = con.sum(axis=1)
+    cols = [P, Q, Q / np.maximum(P, params["contact_n"]), rmax, np.log1p(nc)]
+    for f in params["ratio_levels"]:
+        near = con & (ratio >= f * rmax[:, None]) & (rmax[:, None] > 0)
+        cols.append(near.sum(axis=1) / np.maximum(nc, 1))
+    return np.stack(cols, axis=1)
+
+
+def feature_names(params: dict[str, Any]) -> list[str]:
+    from dexgrip_ros.afferents.model import CLASS_NAMES
+
+    edges = [0.0, *params["regions_mm"], math.inf]
+    regs = [f"r{a:g}-{b:g}mm" for a, b in zip(edges[:-1], edges[1:], strict=True)]
+    names = [f"log1p {CLASS_NAMES[c]}[{r}]@half{j}" for j in range(params["halves"])
+             for c in range(N_CLASSES) for r in regs]
+    if params.get("taxel_forces"):
+        names += ["P", "|Q|", "|Q|/P", "max |q|/p", "log1p contact taxels"]
+        names += [f"share |q|/p >= {f:g} max" for f in params["ratio_levels"]]
+    return names
+
+
+def n_features(params: dict[str, Any]) -> int:
+    n = params["halves"] * n_channels(params)
+    return n + (5 + len(params["ratio_levels"]) if params.get("taxel_forces") else 0)
+
+
+# ------------------------------------------------------------------ trials
+def trial_conditions(params: dict[str, Any], k: int) -> dict[str, Any]:
+    """The random conditions of trial ``k`` (seeded by the set's seed and ``k``)."""
+    from dexgrip_ros.control.scripted import check_grip_feasible
+    from dexgrip_ros.core.materials import Material
+    from dexgrip_ros.core.objects import ObjectSpec
+
+    rng = np.random.default_rng(np.random.SeedSequence([int(params["seed"]), int(k), 7]))
+    u = lambda lohi: float(rng.uniform(*lohi))  # noqa: E731
+    while True:
+        mu = round(u(params["mu"]), 4)
+        mu_d = round(mu * u(params["mu_dynamic_share"]), 4)
+        mass = round(u(params["mass_kg"]), 4)
+        spec = ObjectSpec(material=Material.uniform(mu, f"mu={mu:g}", 1000.0, mu_d),
+                          mass_kg=mass, name=f"loop-{k}")
+        try:
+            check_grip_feasible(spec)
+            break
+        except UserError:
+            continue
+    kind = int(rng.choice(3, p=params["drop_p"]))
+    share = u(params["partial_share"] if kind == 1 else params["gross_share"])
+    return {"k": int(k), "mu": mu, "mu_dynamic": mu_d, "mass_kg": mass,
+            "load_rate_scale": u(params["load_rate_scale"]),
+            "drop": ("none", "partial", "gross")[kind], "drop_share": share,
+            "drop_start_s": u(params["drop_start_s"]), "drop_s": u(params["drop_s"]),
+            "drop_fall_s": u(params["drop_fall_s"]),
+            "afferent_seed": datasets.trial_seed(mu, int(params["seed"]) * 100000 + k, 1),
+            "sim_seed": datasets.trial_seed(mu, int(params["seed"]) * 100000 + k, 0),
+            "spec": spec}
+
+
+def script_clock(t: float, rate: float) -> float:
+    """The scripted profile's time at world time ``t``: ``rate`` x during the load ramp."""
+    from dexgrip_ros.control.scripted import T_LOAD, T_LOAD_END
+
+    if t <= T_LOAD:
+        return t
+    ramp = (T_LOAD_END - T_LOAD) / rate     # world time the load ramp takes
+    if t <= T_LOAD + ramp:
+        return T_LOAD + (t - T_LOAD) * rate
+    return T_LOAD_END + (t - T_LOAD - ramp)
+
+
+def trial_command(t: float, cond: dict[str, Any], profile) -> tuple[Any, float]:
+    """The command at world time ``t`` and its script time: the profile, then the drop."""
+    import dataclasses
+
+    from dexgrip_ros.control.scripted import lift_command
+
+    ts = script_clock(t, cond["load_rate_scale"])
+    cmd = lift_command(ts, cond["spec"], False, profile)
+    if cond["drop"] != "none":
+        t0, t1 = cond["drop_start_s"], cond["drop_start_s"] + cond["drop_s"]
+        if t0 <= ts < t1:
+            W, _mu, mu_d = profile
+            low = cond["drop_share"] * 0.5 * W / mu_d   # share of the hold's slip limit
+            fall = cond["drop_fall_s"]
+            a = 1.0 if fall <= 0 else min(1.0, (ts - t0) / fall)
+            g = cmd.grip_force_n + a * (low - cmd.grip_force_n)
+            cmd = dataclasses.replace(cmd, grip_force_n=min(cmd.grip_force_n, g))
+    return cmd, ts
+
+
+def simulate(cond: dict[str, Any], duration_s: float, noise_n: float | None = None):
+    """Run the trial's lift in the world: per-step taxel forces, flags, script times."""
+    from dexgrip_ros.control.scripted import profile_params
+    from dexgrip_ros.sim.skin import SkinConfig
+    from dexgrip_ros.sim.world import GripperWorld
+
+    skin = SkinConfig(noise_n=noise_n) if noise_n is not None else None
+    world = GripperWorld(skin=skin, seed=cond["sim_seed"])
+    try:
+        world.reset(cond["spec"])
+        n = int(round(duration_s / world.dt))
+        cfg = world.skin_cfg
+        ntax = cfg.rows * cfg.cols
+        forces = np.zeros((n, 3, 2, ntax), np.float32)
+        flags = np.zeros((n, 2, 2, ntax), bool)
+        ts = np.zeros(n)
+        profile = profile_params(cond["spec"])
+        for i in range(n):
+            cmd, ts[i] = trial_command(i * world.dt, cond, profile)
+            r = world.step(cmd)
+            forces[i] = r.taxel_forces
+            flags[i] = r.taxel_flags
+        return forces, flags, ts, world.dt, cfg
+    finally:
+        world.close()
+
+
+def features_from_forces(normal: np.ndarray, shear_x: np.ndarray, shear_y: np.ndarray,
+                         dt: float, pitch_m: float, seed: int, ends: np.ndarray,
+                         params: dict[str, Any]) -> np.ndarray:
+    """One digit's taxel forces [T, rows, cols] -> afferent spikes -> features at ``ends``."""
+    from dexgrip_ros.afferents.model import AfferentPopulation
+
+    pop = AfferentPopulation(normal.shape[1], normal.shape[2], pitch_m=pitch_m, dt=dt,
+                             seed=seed)
+    block = pop.process(normal, shear_x, shear_y, t0=0.0)
+    ch = unit_channels(pop.units["cls"], pop.units["x_m"], pop.units["y_m"], params)
+    bins = np.zeros((block.n_bins, n_channels(params)))
+    np.add.at(bins, (block.bin_index, ch[block.unit_index]), 1.0)
+    return window_features(bins, ends, window_bins(params, dt), params["halves"])
+
+
+def loop_trial(params: dict[str, Any], k: int) -> dict[str, Any]:
+    """Trial ``k``: a pattern per digit and tick in contact (features, share, side data)."""
+    from dexgrip_ros.control.scripted import T_HOLD, T_REPLACE
+    from dexgrip_ros.core.constants import DIGITS
+
+    cond = trial_conditions(params, k)
+    forces, flags, ts, dt, cfg = simulate(cond, params["duration_s"],
+                                          params.get("sensor_noise_n"))
+    T = forces.shape[0]
+    per_tick = int(round(params["tick_s"] / dt))
+    ends = np.arange(per_tick - 1, T, per_tick)
+    shape = (T, cfg.rows, cfg.cols)
+    # steady hold (for false alarms): the script's hold, clear of the arm's stop and of
+    # the drop and its aftermath (150 ms)
+    hold = (ts[ends] >= T_HOLD + 0.05) & (ts[ends] < T_REPLACE)
+    if cond["drop"] != "none":
+        t0 = cond["drop_start_s"]
+        hold &= ~((ts[ends] >= t0) & (ts[ends] < t0 + cond["drop_s"] + 0.15))
+    out: dict[str, list] = {k_: [] for k_ in ("X", "y", "digit", "tick", "contact", "hold")}
+    for j, _d in enumerate(DIGITS):
+        fz, fx, fy = (forces[:, c, j].reshape(shape) for c in range(3))
+        X = features_from_forces(fz, fx, fy, dt, cfg.pitch_m, cond["afferent_seed"] + j,
+                                 ends, params)
+        if params.get("taxel_forces"):
+            X = np.concatenate([X, force_features(fz[ends], fx[ends], fy[ends], params)], 1)
+        con = flags[ends, 0, j]
+        c = con.sum(axis=1)
+        s = (con & flags[ends, 1, j]).sum(axis=1)
+        keep = c > 0
+        out["X"].append(X[keep])
+        out["y"].append(s[keep] / c[keep])
+        out["digit"].append(np.full(int(keep.sum()), j, np.int8))
+        out["tick"].append(np.flatnonzero(keep).astype(np.int32))
+        out["contact"].append(c[keep].astype(np.int16))
+        out["hold"].append(hold[keep])
+    res = {k_: np.concatenate(v) for k_, v in out.items()}
+    res["cond"] = {k_: v for k_, v in cond.items() if k_ != "spec"}
+    return res
+
+
+def _run(job: tuple[dict[str, Any], int]):
+    params, k = job
+    return k, loop_trial(params, k)
+
+
+def code_version() -> str:
+    """The datasets' code version and this module's source together."""
+    h = hashlib.sha256(datasets.code_version().encode())
+    h.update(Path(__file__).read_bytes())
+    return h.hexdigest()[:16]
+
+
+def generate(params: dict[str, Any], jobs: int | None = None) -> datasets.Dataset:
+    """Simulate every trial of ``params`` in ``jobs`` processes (progress bar)."""
+    n = int(params["n_trials"])
+    work = [(params, k) for k in range(n)]
+    jobs = max(1, min(jobs or os.cpu_count() or 1, n))
+    out: list[dict[str, Any] | None] = [None] * n
+    if jobs == 1:
+        it = map(_run, work)
+        for k, res in progress(it, total=n, desc="slip loop dataset"):
+            out[k] = res
+    else:
+        import multiprocessing as mp
+
+        with mp.get_context("spawn").Pool(jobs) as pool:
+            for k, res in progress(pool.imap_unordered(_run, work, chunksize=1), total=n,
+                                   desc="slip loop dataset"):
+                out[k] = res
+    parts = [o for o in out if o is not None]
+    trial = np.concatenate([np.full(o["y"].size, k, np.int32) for k, o in enumerate(parts)])
+    conds = [o["cond"] for o in parts]
+    trials = {"mu": np.array([c["mu"] for c in conds]),
+              "seed": np.array([c["k"] for c in conds], np.int64),
+              "object": np.array([f"box {c['mass_kg']:g} kg mu_d {c['mu_dynamic']:g}"
+                                  for c in conds]),
+              "protocol": np.array([PROTOCOL] * len(conds)),
+              "drop": np.array([c["drop"] for c in conds]),
+              "mass_kg": np.array([c["mass_kg"] for c in conds]),
+              "load_rate_scale": np.array([c["load_rate_scale"] for c in conds])}
+    extra = {k_: np.concatenate([o[k_] for o in parts]) for k_ in
+             ("digit", "tick", "contact", "hold")}
+    return datasets.Dataset(np.concatenate([o["X"] for o in parts]).astype(np.float32),
+                            np.concatenate([o["y"] for o in parts]).astype(np.float32),
+                            trial, trials, params, extra, feature_names(params))
+
+
+def default_params() -> dict[str, Any]:
+    return json.loads(json.dumps(LOOP))
+
+
+def get(params: dict[str, Any] | None = None, directory: Path | None = None,
+        jobs: int | None = None, regenerate: bool = True,
+        log: Callable[[str], None] | None = None) -> datasets.Dataset:
+    """The loop dataset from the cache, (re)generated when missing or made otherwise."""
+    params = params or default_params()
+    log = log or (lambda msg: print(f"dexgrip: {msg}", file=sys.stderr))
+    path = Path(directory or datasets.cache_dir()) / f"{datasets.cache_name(params)}.npz"
+    version = code_version()
+    if path.is_file():
+        try:
+            ds = datasets.load(path, params, check_version=False)
+            got = json.loads(path.with_suffix(".json").read_text()).get("code_version")
+            if got != version:
+                raise UserError(f"dataset {path} was generated by other code (version "
+                                f"{got}, now {version})")
+            return ds
+        except UserError as exc:
+            if not regenerate:
+                raise
+            log(f"{exc}; regenerating")
+    elif not regenerate:
+        raise UserError(f"dataset {path}: not found (run without --cached-only to generate it)")
+    ds = generate(params, jobs)
+    datasets.save(ds, path, version)
+    return ds
+
+

@@ -1,0 +1,170 @@
+"""Slip, in-loop protocol: committed model, features blind to the truth, streaming, scoring."""
+
+import argparse
+
+import numpy as np
+import pytest
+
+from dexgrip_ros.afferents.model import AfferentPopulation
+from dexgrip_ros.core.sensing import TaxelBlock, UnitTable
+from dexgrip_ros.errors import UserError
+from dexgrip_ros.estimation import loop
+from dexgrip_ros.estimation import loopdata as LD
+from dexgrip_ros.estimation.cli import register_commands
+from dexgrip_ros.estimation.models import ModelFileError
+from dexgrip_ros.estimation.pipeline import model_paths
+
+#: a short lift with a partial grip drop at 1.05 s (script clock), simulated once
+K_TRIAL = 3
+
+
+@pytest.fixture(scope="module")
+def short():
+    params = LD.default_params()
+    params.update(duration_s=1.3, drop_start_s=[1.0, 1.05], drop_p=[0.0, 1.0, 0.0])
+    cond = LD.trial_conditions(params, K_TRIAL)
+    sim = LD.simulate(cond, params["duration_s"], params["sensor_noise_n"])
+    return params, cond, sim
+
+
+def _trial(monkeypatch, params, sim, flags=None):
+    forces, fl, ts, dt, cfg = sim
+    monkeypatch.setattr(LD, "simulate", lambda *a, **k: (forces, fl if flags is None else flags,
+                                                         ts, dt, cfg))
+    return LD.loop_trial(params, K_TRIAL)
+
+
+def test_committed_loop_model_reproduces_its_committed_metrics():
+    res = loop.check_committed()
+    for split in ("trial", "pattern"):
+        got, want = res[split], res[split]["committed"]
+        for k in ("mae", "mse", "r", "slope", "intercept", "n", "onsets", "onsets_detected",
+                  "onset_latency_ms_median", "false_alarms", "false_alarms_per_10s"):
+            if want[k] is None:          # nothing to measure (pattern split: onsets)
+                assert got[k] is None, (split, k)
+            else:
+                assert got[k] == pytest.approx(want[k], rel=1e-9, abs=1e-12), (split, k)
+
+
+def test_features_do_not_see_the_slip_flags(monkeypatch, short):
+    params, _cond, sim = short
+    a = _trial(monkeypatch, params, sim)
+    flags = sim[1].copy()
+    flags[:, 1] = False                       # no taxel ever slips
+    b = _trial(monkeypatch, params, sim, flags)
+    assert a["y"].max() > 0.3                 # the drop makes the digit slip ...
+    assert np.array_equal(a["X"], b["X"])     # ... and the inputs do not know it
+    assert b["y"].max() == 0.0
+    assert np.array_equal(a["tick"], b["tick"])
+
+
+def test_the_drop_shows_in_the_fa_i_counts(monkeypatch, short):
+    params, _cond, sim = short
+    a = _trial(monkeypatch, params, sim)
+    fa_i = np.expm1(a["X"][:, 12:15]).sum(axis=1)     # newest 10 ms, FA-I, every region
+    slipping = a["y"] >= 0.3
+    assert fa_i[slipping].mean() > 20 * max(fa_i[a["hold"]].mean(), 0.5)
+
+
+@pytest.mark.parametrize("block_bins", [1, 5, 10, 30])
+def test_estimator_streams_the_dataset_inputs(monkeypatch, short, block_bins):
+    params, cond, sim = short
+    a = _trial(monkeypatch, params, sim)
+    forces, _fl, _ts, dt, cfg = sim
+    model, meta = loop.load_model(model_paths("slip", "loop")["trial"])
+    expect = model.predict(a["X"])
+    j = 1                                              # the finger
+    shape = (forces.shape[0], cfg.rows, cfg.cols)
+    fz, fx, fy = (forces[:, c, j].reshape(shape) for c in range(3))
+    pop = AfferentPopulation(cfg.rows, cfg.cols, pitch_m=cfg.pitch_m, dt=dt,
+                             seed=cond["afferent_seed"] + j)
+    est = loop.LoopSlipEstimator(model, meta, UnitTable.from_units(pop.units), dt)
+    got = {}
+    for s in range(0, shape[0] - block_bins + 1, block_bins):
+        sl = slice(s, s + block_bins)
+        block = pop.process(fz[sl], fx[sl], fy[sl], t0=s * dt)
+        taxels = TaxelBlock("finger", s, s * dt, cfg.pitch_m, dt, fz[sl], fx[sl], fy[sl])
+        share = est.update(block, taxels)
+        end = s + block_bins - 1
+        if (end + 1) % 10 == 0:
+            got[(end + 1) // 10 - 1] = share
+    mine = a["digit"] == j
+    ticks = [t for t in a["tick"][mine] if t in got]
+    assert len(ticks) > 30
+    want = dict(zip(a["tick"][mine], expect[mine], strict=True))
+    np.testing.assert_allclose([got[t] for t in ticks], [want[t] for t in ticks], atol=1e-9)
+    est.reset()
+    assert est.share is None
+
+
+def test_estimator_refuses_bad_input(short):
+    _params, _cond, (_f, _fl, _ts, dt, cfg) = short
+    pop = AfferentPopulation(cfg.rows, cfg.cols, dt=dt, seed=0)
+    units = UnitTable.from_units(pop.units)
+    with pytest.raises(ModelFileError, match="not slip/loop"):
+        loop.LoopSlipEstimator.from_file(model_paths("slip", "thesis")["trial"], units, dt)
+    est = loop.LoopSlipEstimator.from_file(None, units, dt)
+    z = np.zeros((1, cfg.rows, cfg.cols), np.float32)
+    block = pop.process(z, z, z)
+    with pytest.raises(UserError, match="needs the digit's latest taxel block"):
+        est.update(block)
+    small = AfferentPopulation(5, 5, dt=dt, seed=0)
+    with pytest.raises(UserError, match="units, the estimator was built"):
+        est.update(small.process(z[:, :5, :5], z[:, :5, :5], z[:, :5, :5]))
+
+
+def test_loop_metrics_onset_latency_and_false_alarms():
+    n = 60
+    y = np.zeros(n)
+    y[30:40] = 0.5                                     # one onset at tick 30
+    est = np.zeros(n)
+    est[32:40] = 0.6                                   # detected 20 ms late
+    est[10] = 0.3                                      # one false alarm in the hold
+    hold = np.zeros(n, bool)
+    hold[:25] = True
+    z = np.zeros(n, int)
+    m = loop.loop_metrics(est, y, z, z, np.arange(n), hold, 0.01, 0.2)
+    assert m["onsets"] == 1 and m["onsets_detected"] == 1
+    assert m["onset_latency_ms_median"] == pytest.approx(20.0)
+    assert m["false_alarms"] == 1 and m["steady_hold_s"] == pytest.approx(0.25)
+    assert m["false_alarms_per_10s"] == pytest.approx(40.0)
+    est[32:] = 0.0                                     # never detected
+    assert loop.loop_metrics(est, y, z, z, np.arange(n), hold, 0.01, 0.2)["onsets_detected"] == 0
+
+
+def test_cli_refuses_loop_for_friction(capsys):
+    parser = argparse.ArgumentParser(prog="dexgrip")
+    register_commands(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["eval", "friction", "--protocol", "loop"])
+    with pytest.raises(UserError, match="the in-loop protocol is slip's"):
+        args.func(args)
+
+
+def test_estimator_window_at_any_block_end(short):
+    """Between ticks too (7-bin blocks): the window is the last 20 bins, oldest half first."""
+    params, cond, (forces, _fl, _ts, dt, cfg) = short
+    model, meta = loop.load_model(model_paths("slip", "loop")["trial"])
+    shape = (forces.shape[0], cfg.rows, cfg.cols)
+    fz, fx, fy = (forces[:, c, 0].reshape(shape) for c in range(3))
+    seed = cond["afferent_seed"]
+    full = AfferentPopulation(cfg.rows, cfg.cols, pitch_m=cfg.pitch_m, dt=dt, seed=seed)
+    whole = full.process(fz, fx, fy, t0=0.0)
+    ch = LD.unit_channels(full.units["cls"], full.units["x_m"], full.units["y_m"], params)
+    bins = np.zeros((shape[0], LD.n_channels(params)))
+    np.add.at(bins, (whole.bin_index, ch[whole.unit_index]), 1.0)
+    pop = AfferentPopulation(cfg.rows, cfg.cols, pitch_m=cfg.pitch_m, dt=dt, seed=seed)
+    est = loop.LoopSlipEstimator(model, meta, UnitTable.from_units(pop.units), dt)
+    got, want = [], []
+    for s in range(0, shape[0] - 7 + 1, 7):
+        sl = slice(s, s + 7)
+        share = est.update(pop.process(fz[sl], fx[sl], fy[sl], t0=s * dt),
+                           TaxelBlock("thumb", s, s * dt, cfg.pitch_m, dt, fz[sl], fx[sl],
+                                      fy[sl]))
+        end = s + 6
+        x = np.concatenate([LD.window_features(bins, np.array([end]), 20, 2)[0],
+                            LD.force_features(fz[end:end + 1], fx[end:end + 1],
+                                              fy[end:end + 1], params)[0]])
+        got.append(share)
+        want.append(float(model.predict(x[None])[0]))
+    assert np.ptp(want) > 0.3                  # the drop is in it
+    np.testing.assert_allclose(got, want, atol=1e-9)
