@@ -281,6 +281,10 @@ class LoopSlipEstimator:
         self.n_channels = n_channels(feats)
         self.dt = float(dt)
         self.window = window_bins(feats, self.dt)
+        #: ring rows oldest first, for every write position
+        self._order = (np.arange(self.window)[None, :] + np.arange(self.window)[:, None]) \
+            % self.window
+        self._end = np.array([self.window - 1])
         self._net = _NumpyMLP(model)
         self.reset()
 
@@ -315,8 +319,8 @@ class LoopSlipEstimator:
                            self.channels[block.unit_index[keep]]), 1.0)
         self._ring[(self._pos + nb - m + np.arange(m)) % W] = counts
         self._pos = (self._pos + nb) % W
-        ordered = np.roll(self._ring, -self._pos, axis=0)   # oldest bin first
-        x = window_features(ordered, np.array([W - 1]), W, self.params["halves"])[0]
+        ordered = self._ring[self._order[self._pos]]        # oldest bin first
+        x = window_features(ordered, self._end, W, self.params["halves"])[0]
         if self.uses_forces:
             if taxels is None:
                 raise UserError("loop slip model reads taxel forces: update(block, taxels) "

@@ -97,14 +97,12 @@ def window_features(bins: np.ndarray, ends: np.ndarray, W: int, halves: int) -> 
     first), summed per channel and log1p-compressed: [len(ends), halves * C].
     Bins before the start count as empty.
     """
-    cs = np.concatenate([np.zeros((1, bins.shape[1])), np.cumsum(bins, 0, dtype=np.float64)])
+    cs = np.zeros((bins.shape[0] + 1, bins.shape[1]))
+    np.cumsum(bins, axis=0, dtype=np.float64, out=cs[1:])
     h = W // halves
-    parts = []
-    for j in range(halves):
-        hi = ends + 1 - (halves - 1 - j) * h
-        lo = hi - h
-        parts.append(cs[np.clip(hi, 0, None)] - cs[np.clip(lo, 0, None)])
-    return np.log1p(np.concatenate(parts, axis=1))
+    hi = ends[:, None] + 1 - (halves - 1 - np.arange(halves))[None, :] * h   # [E, halves]
+    parts = cs[np.maximum(hi, 0)] - cs[np.maximum(hi - h, 0)]                # [E, halves, C]
+    return np.log1p(parts.reshape(ends.size, -1))
 
 
 def force_features(normal: np.ndarray, shear_x: np.ndarray, shear_y: np.ndarray,
@@ -117,20 +115,20 @@ def force_features(normal: np.ndarray, shear_x: np.ndarray, shear_y: np.ndarray,
     largest ratio and log1p of the contact taxels (p > ``contact_n``).
     """
     K = normal.shape[0]
-    p = np.clip(normal.reshape(K, -1).astype(np.float64), 0.0, None)
+    p = normal.reshape(K, -1).astype(np.float64)
     qx = shear_x.reshape(K, -1).astype(np.float64)
     qy = shear_y.reshape(K, -1).astype(np.float64)
     con = p > params["contact_n"]
-    P = p.sum(axis=1)
+    P = np.maximum(p, 0.0).sum(axis=1)
     Q = np.hypot(qx.sum(axis=1), qy.sum(axis=1))
-    ratio = np.where(con, np.hypot(qx, qy) / np.where(con, p, 1.0), 0.0)
+    ratio = np.divide(np.sqrt(qx * qx + qy * qy), p, out=np.zeros_like(p), where=con)
     rmax = ratio.max(axis=1, initial=0.0)
     nc = con.sum(axis=1)
-    cols = [P, Q, Q / np.maximum(P, params["contact_n"]), rmax, np.log1p(nc)]
-    for f in params["ratio_levels"]:
-        near = con & (ratio >= f * rmax[:, None]) & (rmax[:, None] > 0)
-        cols.append(near.sum(axis=1) / np.maximum(nc, 1))
-    return np.stack(cols, axis=1)
+    # ratio is 0 off contact, so with rmax > 0 "ratio >= level x rmax" counts contact taxels
+    thr = np.asarray(params["ratio_levels"], np.float64)[None, :] * rmax[:, None]
+    near = (ratio[:, :, None] >= thr[:, None, :]).sum(axis=1) * (rmax[:, None] > 0)
+    head = np.stack([P, Q, Q / np.maximum(P, params["contact_n"]), rmax, np.log1p(nc)], axis=1)
+    return np.concatenate([head, near / np.maximum(nc, 1)[:, None]], axis=1)
 
 
 def feature_names(params: dict[str, Any]) -> list[str]:
