@@ -29,6 +29,7 @@ FIGURES: dict[str, list[str]] = {
     "estimation_slip_thesis.png": ["eval", "slip", "--protocol", "thesis", "--plot"],
     "estimation_slip_thesis-forces.png": ["eval", "slip", "--protocol", "thesis-forces",
                                           "--plot"],
+    "estimation_slip_loop.png": ["eval", "slip", "--protocol", "loop", "--plot"],
     "estimation_slip_histogram.png": ["experiment", "slip-histogram", "--plot"],
     "bag_scripted_lift.png": ["plot", "bags/scripted_lift", "--at", "0.3,1.0", "-o"],
     "graph_ticks.png": ["bench", "graph", "--rounds", "2", "--plot"],
