@@ -68,6 +68,11 @@ SOLVER_RESIDUAL = 1e-12  # Bullet solver residual at which it may stop iterating
 #: any length gives the same torque; 1 cm keeps the couple's forces of the order of
 #: the contact forces (a lever much shorter than the object would make them large).
 COUPLE_HALF_ARM_M = 0.01
+#: Distinct object shapes a world keeps before it rebuilds its PyBullet client. Bullet
+#: frees no collision shape while the client lives (removeCollisionShape refuses one
+#: that a removed body used), about 3.5 kB each: a stream of resets with ever new
+#: sizes would grow without bound. A rebuild costs one reset's time, once per 256.
+MAX_CACHED_SHAPES = 256
 
 # Indices into StepResult.values (kernels.R_* then the skin's sums, per digit).
 V_CENTRE, V_ORN, V_PADS, V_HAND, V_WRENCH = (kernels.R_CENTRE, kernels.R_ORN, kernels.R_PADS,
@@ -274,13 +279,25 @@ class GripperWorld:
         pb.setJointMotorControlArray(self.hand, self.digit_joints, pb.VELOCITY_CONTROL,
                                      forces=[0.0] * 4, physicsClientId=cid)
 
+    def _reconnect(self) -> None:
+        """A fresh PyBullet client with the static scene (frees every cached shape)."""
+        self._pb.disconnect(physicsClientId=self.cid)
+        self.cid = self._pb.connect(self._pb.GUI if self.gui else self._pb.DIRECT)
+        if self.cid < 0:
+            raise UserError("GripperWorld: could not reconnect to PyBullet")
+        self._shapes.clear()
+        self.obj = -1
+        self._build_static()
+
     def _build_object(self, spec: ObjectSpec) -> None:
+        key = (tuple(spec.size_m), spec.surface_angle_deg, tuple(spec.com_offset_m))
+        if key not in self._shapes and len(self._shapes) >= MAX_CACHED_SHAPES:
+            self._reconnect()
         pb, cid = self._pb, self.cid
         if self.obj >= 0:
             pb.removeBody(self.obj, physicsClientId=cid)
         sx, sy, sz = spec.size_m
         com = np.asarray(spec.com_offset_m, float)
-        key = (tuple(spec.size_m), spec.surface_angle_deg, tuple(spec.com_offset_m))
         cached = self._shapes.get(key)   # Bullet never frees shapes: reuse them
         if cached is not None:
             col, vis = cached

@@ -27,6 +27,8 @@ import re
 from typing import Any
 
 F32_MAX = 3.4028234663852886e38
+#: Longest hostile string (characters).
+MAX_STRING = 1_000_000
 _INT_RANGES = {
     "int8": (-2**7, 2**7 - 1), "uint8": (0, 2**8 - 1), "byte": (0, 255), "char": (0, 255),
     "int16": (-2**15, 2**15 - 1), "uint16": (0, 2**16 - 1),
@@ -101,7 +103,7 @@ class Fuzzer:
             chr(r.randint(1, 0x10FFFF)) for _ in range(r.randint(1, 50)))
         s = "".join(c for c in s if not 0xD800 <= ord(c) <= 0xDFFF)   # no lone surrogates
         if r.random() < 0.02:
-            s = "w" * r.randint(10_000, 1_000_000)
+            s = "w" * r.randint(10_000, MAX_STRING)
         return s[:bound] if bound is not None else s
 
     def length(self, bound: int | None) -> int:
@@ -193,17 +195,22 @@ class Fuzzer:
         return msg
 
     def largest(self, template: Any) -> Any:
-        """``template`` with every sequence at ``max_len`` hostile elements.
+        """``template`` with every sequence at ``max_len`` elements, every string longest.
 
         A stream of these first fills every DDS history slot's payload buffer to
         its high-water mark (buffers grow to the largest sample they held), so
         memory measured afterwards shows what the node keeps, not the pools.
+        Nested messages (a service request's spec) are filled too.
         """
         msg = copy.deepcopy(template)
         for name, type_name in type(msg).get_fields_and_field_types().items():
             m = _SEQ.match(type_name)
             if m and m.group(2) is None and "/" not in m.group(1):
                 self._set(msg, name, lambda e=m.group(1): self.sequence(e, self.max_len))
+            elif type_name in ("string", "wstring"):
+                self._set(msg, name, lambda: "w" * MAX_STRING)
+            elif "/" in type_name and not m:
+                setattr(msg, name, self.largest(getattr(msg, name)))
         return msg
 
     def stream(self, template: Any, n: int, random_share: float = 0.3):

@@ -178,3 +178,22 @@ def test_contact_stable_over_the_command_range(world, mass, grip):
     assert np.std(n[-100:]) < 0.01 * grip
     assert n[-1] == pytest.approx(grip, rel=0.01)
     assert np.all(np.abs(r.object_position[:2]) < 0.005)
+
+
+def test_the_world_rebuilds_its_client_instead_of_hoarding_shapes(monkeypatch):
+    """Bullet frees no shape while its client lives: the cache is bounded by a rebuild."""
+    import dexgrip_ros.sim.world as world_mod
+
+    monkeypatch.setattr(world_mod, "MAX_CACHED_SHAPES", 3)
+    rebuilds = []
+    real = GripperWorld._reconnect
+    monkeypatch.setattr(GripperWorld, "_reconnect", lambda self: (rebuilds.append(1), real(self)))
+    with GripperWorld() as w:
+        for k in range(5):
+            w.reset(ObjectSpec(size_m=(0.05 + 0.002 * k, 0.04, 0.08)))
+            assert len(w._shapes) <= 3
+        w.reset(ObjectSpec(size_m=(0.05 + 0.008, 0.04, 0.08)))   # cached: no rebuild
+        assert len(rebuilds) == 1                       # rebuilt once, when the bound was hit
+        for _ in range(300):
+            r = w.step(GripCommand(grip_force_n=2.0))
+        assert r.contact_normal_n["thumb"] == pytest.approx(2.0, rel=0.02)   # physics intact
