@@ -228,11 +228,13 @@ def test_replayed_taxels_reproduce_the_recorded_spikes(lift):
     aff = g.start("dexgrip_ros.afferent_node", "--ros-args", "-p", f"seed:={SEED}",
                   "-r", "__ns:=/replayed")
     got = {d: [] for d in topics.DIGITS}
-    for d in topics.DIGITS:
-        g.node.create_subscription(AfferentSpikes, f"/replayed/tactile/{d}/spikes",
-                                   got[d].append, topics.STREAM_QOS)
-    assert g.spin_until(lambda: all(g.node.count_publishers(f"/replayed/tactile/{d}/spikes")
-                                    for d in topics.DIGITS), timeout=60), aff.output()
+    subs = [g.node.create_subscription(AfferentSpikes, f"/replayed/tactile/{d}/spikes",
+                                       got[d].append, topics.STREAM_QOS) for d in topics.DIGITS]
+    # our readers matched to the afferent node's writers (a volatile sample published
+    # before the match is lost to us), then a moment for the other direction to settle
+    assert g.spin_until(lambda: all(sub.get_publisher_count() > 0 for sub in subs),
+                        timeout=60), aff.output()
+    g.spin_until(lambda: False, timeout=1.0)
     with open_bag(lift["dir"]) as bag:  # skip the recorder's idle start (--start, in ms)
         first = next(bag.messages(["/tactile/thumb/taxels"]))[1]
         skip_s = (first - bag.start_ns) // 1_000_000 / 1000

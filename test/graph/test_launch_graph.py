@@ -98,11 +98,14 @@ def test_a_lift_through_the_launcher_is_recorded_and_the_bag_is_complete(graph, 
         req, spec = scene_request("wood")
         assert client.reset_scene(req).success
         client.wait_ready(timeout=60)
-        # the recorder subscribes to what it discovers: wait until it has the taxels
+        # the recorder subscribes to what it discovers: wait until it has every stream
+        # the test counts (the spikes appear later than the taxels)
+        counted = [f"/tactile/{d}/{k}" for d in ("thumb", "finger")
+                   for k in ("taxels", "spikes")] + ["/grip/command"]
         assert graph.spin_until(lambda: all(
             any(ep.node_name == "recorder_node"
-                for ep in graph.node.get_subscriptions_info_by_topic(f"/tactile/{d}/taxels"))
-            for d in ("thumb", "finger")), 30.0)
+                for ep in graph.node.get_subscriptions_info_by_topic(t)) for t in counted),
+            30.0)
         graph.spin_until(lambda: False, 1.0)      # and its matching settles
         for k in range(ticks):
             client.step(lift_command(k * 0.01, spec))
