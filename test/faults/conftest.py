@@ -28,16 +28,7 @@ SEED = 3
 #: A killed participant stays in every peer's graph until its DDS lease runs out
 #: (20 s by default), where "is my reader matched" checks would count it: the
 #: node processes of this tier announce a 1 s lease.
-SHORT_LEASE_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
-<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <participant profile_name="short_lease" is_default_profile="true">
-    <rtps><builtin><discovery_config>
-      <leaseDuration><sec>1</sec></leaseDuration>
-      <leaseAnnouncement><nanosec>250000000</nanosec></leaseAnnouncement>
-    </discovery_config></builtin></rtps>
-  </participant>
-</profiles>
-"""
+SHORT_LEASE_PROFILE = _graph.SHORT_LEASE_PROFILE
 SIM_ARGS = ("--ros-args", "-p", "lockstep:=true", "-p", "rows:=3", "-p", "cols:=19",
             "-p", "object.material:=plastic", "-p", f"seed:={SEED}")
 AFFERENT_ARGS = ("--ros-args", "-p", f"seed:={SEED}")

@@ -17,6 +17,19 @@ from rclpy.node import Node
 
 from dexgrip_ros.nodeutil import Spinner
 
+#: A FastDDS profile announcing a 1 s lease: a SIGKILLed participant then leaves every
+#: peer's graph in about a second instead of 20 s (tests that kill nodes use it).
+SHORT_LEASE_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <participant profile_name="short_lease" is_default_profile="true">
+    <rtps><builtin><discovery_config>
+      <leaseDuration><sec>1</sec></leaseDuration>
+      <leaseAnnouncement><nanosec>250000000</nanosec></leaseAnnouncement>
+    </discovery_config></builtin></rtps>
+  </participant>
+</profiles>
+"""
+
 
 class NodeProcess:
     """One node in its own process; stderr/stdout go to a log file."""

@@ -29,22 +29,12 @@ from dexgrip_ros.core.objects import ObjectSpec
 from dexgrip_ros.lockstep import LockstepClient, spike_stream, taxel_stream
 from dexgrip_ros.msgconv import from_field, seconds
 
-from .conftest import Graph
+from .conftest import SHORT_LEASE_PROFILE, Graph
 
 TICKS = 130           # 1.3 s of the script: preload, load, lift-off, the object in the air
 KILL_AT = 70          # tick at which the second recorder gets SIGKILL
 SEED = 3
 DEXGRIP = [sys.executable, "-m", "dexgrip_ros.cli"]
-SHORT_LEASE_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
-<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
-  <participant profile_name="short_lease" is_default_profile="true">
-    <rtps><builtin><discovery_config>
-      <leaseDuration><sec>1</sec></leaseDuration>
-      <leaseAnnouncement><nanosec>250000000</nanosec></leaseAnnouncement>
-    </discovery_config></builtin></rtps>
-  </participant>
-</profiles>
-"""
 
 
 def _recorder_ready(node, name: str, wanted: list[str]) -> bool:
