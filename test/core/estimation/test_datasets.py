@@ -119,3 +119,21 @@ def test_slip_trial_targets_follow_the_mechanics():
     forces = D.slip_trial(D.default_params("slip", "thesis-forces"), 0.9, 0)
     np.testing.assert_array_equal(forces["y"], hi["y"])      # the same lift, other inputs
     assert forces["X"].shape[1] == 38 and forces["X"][:, 19:].max() > 0.01
+
+
+def test_a_protocol_with_its_own_generator_and_version_shares_the_cache_logic(tmp_path):
+    """The in-loop protocol caches through D.get with its own code version (loopdata)."""
+    p = small_friction()
+    made = []
+
+    def generator(params, jobs=None):
+        made.append(params)
+        return D.generate(params, jobs=1)
+
+    D.get(p, tmp_path, generator=generator, version="a" * 16)
+    D.get(p, tmp_path, generator=generator, version="a" * 16)      # reused
+    assert len(made) == 1
+    with pytest.raises(UserError, match="other code .*now bbbb"):  # made by other code
+        D.get(p, tmp_path, regenerate=False, generator=generator, version="b" * 16)
+    with pytest.raises(UserError, match="other code"):   # nor is it this module's version
+        D.get(p, tmp_path, regenerate=False)
