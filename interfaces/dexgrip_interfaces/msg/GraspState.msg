@@ -10,7 +10,8 @@ string PHASE_UNLOADING = "unloading"
 string PHASE_DONE = "done"
 string PHASE_FAILED = "failed"
 
-std_msgs/Header header
+std_msgs/Header header        # stamp: sim time of the tick
+uint64 tick                   # control tick this state answers
 string phase                  # one of the PHASE_* values
 float64 grip_force_n          # commanded grip (normal) force [N]
 float64 load_force_thumb_n    # commanded vertical load force, thumb [N]
