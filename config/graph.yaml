@@ -20,6 +20,12 @@ afferent_node:
   ros__parameters:
     seed: 0                      # afferent noise
 
+estimator_node:
+  ros__parameters:
+    slip_model: ""               # '' = the committed models/slip-loop.pt
+    friction_model: ""           # '' = models/friction-grasp.pt, "none" = no friction
+    onset_threshold: 0.0         # slip onset share, 0 = the model's own
+
 memory_node:
   ros__parameters:
     memory_weight: 0.95          # k of new = k*old + (1-k)*last

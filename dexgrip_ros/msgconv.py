@@ -20,6 +20,8 @@ ObjectSpec             :class:`core.objects.ObjectSpec` (needs the material cata
 ObjectPercept          :class:`core.sensing.ObjectPercept`
 MaterialRecord         :class:`memory.MaterialRecord`
 LastObject             :class:`memory.LastObject`
+SlipEstimate           :class:`core.estimates.SlipEstimate`
+FrictionEstimate       :class:`core.estimates.FrictionEstimate`
 =====================  =========================================================
 
 Numeric arrays: rosidl's Python messages store sequences as ``array.array``;
@@ -37,16 +39,19 @@ from collections.abc import Mapping
 import numpy as np
 from builtin_interfaces.msg import Time
 from dexgrip_interfaces.msg import AfferentSpikes, ObjectGroundTruth, TaxelArray, TaxelGroundTruth
+from dexgrip_interfaces.msg import FrictionEstimate as FrictionEstimateMsg
 from dexgrip_interfaces.msg import GripCommand as GripCommandMsg
 from dexgrip_interfaces.msg import LastObject as LastObjectMsg
 from dexgrip_interfaces.msg import MaterialRecord as MaterialRecordMsg
 from dexgrip_interfaces.msg import ObjectPercept as ObjectPerceptMsg
 from dexgrip_interfaces.msg import ObjectSpec as ObjectSpecMsg
+from dexgrip_interfaces.msg import SlipEstimate as SlipEstimateMsg
 from geometry_msgs.msg import Pose as PoseMsg
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 
 from dexgrip_ros.core.command import GripCommand
 from dexgrip_ros.core.constants import DIGITS
+from dexgrip_ros.core.estimates import FrictionEstimate, SlipEstimate
 from dexgrip_ros.core.materials import MU_MAX as MAX_MU_OVERRIDE
 from dexgrip_ros.core.materials import Material
 from dexgrip_ros.core.objects import ObjectSpec
@@ -431,3 +436,40 @@ def last_object_from_msg(msg: LastObjectMsg) -> LastObject:
                       force_ratio_thumb=msg.force_ratio_thumb,
                       force_ratio_finger=msg.force_ratio_finger, weight_n=msg.weight_n,
                       stamp=seconds(msg.stamp))
+
+
+# -- estimates -------------------------------------------------------------------------
+def slip_to_msg(est: SlipEstimate) -> SlipEstimateMsg:
+    """A digit's slip estimate of one tick → SlipEstimate."""
+    msg = SlipEstimateMsg(tick=int(est.tick), digit=est.digit, slip_share=float(est.share),
+                          contact_taxels=int(est.contact_taxels), onset=bool(est.onset))
+    msg.header.stamp, msg.header.frame_id = to_time(est.stamp), f"{est.digit}_pad"
+    return msg
+
+
+def slip_from_msg(msg: SlipEstimateMsg) -> SlipEstimate:
+    """SlipEstimate → core value (UserError if out of range)."""
+    return SlipEstimate(digit=msg.digit, tick=int(msg.tick), stamp=seconds(msg.header.stamp),
+                        share=float(msg.slip_share), contact_taxels=int(msg.contact_taxels),
+                        onset=bool(msg.onset))
+
+
+def friction_to_msg(est: FrictionEstimate, mu_memory: float = math.nan,
+                    mu_fused: float | None = None) -> FrictionEstimateMsg:
+    """A digit's friction estimate → FrictionEstimate.
+
+    ``force_ratio`` is the slip ratio 1/mu; the estimator knows no memory, so
+    ``mu_memory`` defaults to NaN and ``mu_fused`` to the estimate itself (the
+    controller fuses, thesis Alg. 2, and reports the result in GraspState).
+    """
+    msg = FrictionEstimateMsg(tick=int(est.tick), digit=est.digit, mu=float(est.mu),
+                              force_ratio=1.0 / float(est.mu), mu_memory=float(mu_memory),
+                              mu_fused=float(est.mu if mu_fused is None else mu_fused))
+    msg.header.stamp, msg.header.frame_id = to_time(est.stamp), f"{est.digit}_pad"
+    return msg
+
+
+def friction_from_msg(msg: FrictionEstimateMsg) -> FrictionEstimate:
+    """FrictionEstimate → core value (the network's mu; UserError if out of range)."""
+    return FrictionEstimate(digit=msg.digit, tick=int(msg.tick), stamp=seconds(msg.header.stamp),
+                            mu=float(msg.mu))

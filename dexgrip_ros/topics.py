@@ -41,6 +41,16 @@ def wrench(digit: str) -> str:
     return f"fingertip/{digit}/wrench"
 
 
+def slip_estimate(digit: str) -> str:
+    """SlipEstimate stream of one digit (estimator_node, every tick)."""
+    return f"estimation/{digit}/slip"
+
+
+def friction_estimate(digit: str) -> str:
+    """FrictionEstimate of one digit (estimator_node, once per grasp)."""
+    return f"estimation/{digit}/friction"
+
+
 GROUND_TRUTH_PREFIX = "sim/ground_truth"
 
 

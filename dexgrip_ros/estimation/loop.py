@@ -247,6 +247,16 @@ def check_committed(directory: Path | None = None) -> dict[str, dict[str, Any]]:
 
 
 # ------------------------------------------------------------------ run time
+def check_meta(meta: dict[str, Any]) -> dict[str, Any]:
+    """The feature parameters of a loop slip model's metadata; ModelFileError if not one."""
+    feats = meta.get("features")
+    if meta.get("task") != "slip" or not isinstance(feats, dict) or \
+            feats.get("protocol") != PROTOCOL:
+        raise ModelFileError(f"loop slip model: a {meta.get('task')}/"
+                             f"{(feats or {}).get('protocol')} model, not slip/{PROTOCOL}")
+    return feats
+
+
 class LoopSlipEstimator:
     """One digit's slipping share every tick, from its spike blocks (numpy only).
 
@@ -260,12 +270,7 @@ class LoopSlipEstimator:
     def __init__(self, model, meta: dict[str, Any], units, dt: float = 1e-3) -> None:
         from dexgrip_ros.estimation.inference import _NumpyMLP
 
-        feats = meta.get("features")
-        if meta.get("task") != "slip" or not isinstance(feats, dict) or \
-                feats.get("protocol") != PROTOCOL:
-            raise ModelFileError(f"loop slip model: a {meta.get('task')}/"
-                                 f"{(feats or {}).get('protocol')} model, not slip/{PROTOCOL}")
-        self.params = feats
+        self.params = feats = check_meta(meta)
         if int(meta["n_inputs"]) != n_features(feats):
             raise ModelFileError(f"loop slip model: expects {meta['n_inputs']} inputs, its "
                                  f"features give {n_features(feats)}")

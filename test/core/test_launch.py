@@ -81,7 +81,8 @@ def wait_for(cond, timeout=10.0):
 
 def test_streams_every_line_with_the_node_name_and_stops_in_order(stand_ins, tmp_path):
     lines: list[str] = []
-    names = ["recorder_node", "memory_node", "sim_node", "afferent_node"]
+    names = ["recorder_node", "memory_node", "sim_node", "estimator_node", "afferent_node"]
+    assert sorted(names) == sorted(STOP_ORDER)
     la = make(entries(*names), lines, log_dir=tmp_path / "logs")
     la.start()
     assert wait_for(lambda: all(f"[{n}] hello from {n}" in lines for n in names))

@@ -349,3 +349,36 @@ def test_memory_records_roundtrip_every_field():
     assert msg.stamp == Time(sec=1700000001, nanosec=250_000_000)
     assert mc.last_object_from_msg(msg) == obj
 
+
+
+def test_slip_estimate_roundtrip_every_field():
+    from dexgrip_ros.core.estimates import SlipEstimate
+
+    est = SlipEstimate("finger", 41, 0.5, 0.375, 88, True)
+    msg = mc.slip_to_msg(est)
+    assert (msg.tick, msg.digit, msg.slip_share, msg.contact_taxels, msg.onset) == \
+        (41, "finger", 0.375, 88, True)
+    assert msg.header.frame_id == "finger_pad" and mc.seconds(msg.header.stamp) == 0.5
+    assert mc.slip_from_msg(msg) == est
+    msg.slip_share = 1.5
+    with pytest.raises(UserError, match="share"):
+        mc.slip_from_msg(msg)
+    msg.slip_share, msg.digit = 0.2, "toe"
+    with pytest.raises(UserError, match="digit"):
+        mc.slip_from_msg(msg)
+
+
+def test_friction_estimate_roundtrip_every_field():
+    from dexgrip_ros.core.estimates import FrictionEstimate
+
+    est = FrictionEstimate("thumb", 23, 0.25, 0.8)
+    msg = mc.friction_to_msg(est)
+    assert (msg.tick, msg.digit, msg.mu, msg.force_ratio, msg.mu_fused) == \
+        (23, "thumb", 0.8, 1.25, 0.8)
+    assert math.isnan(msg.mu_memory) and mc.seconds(msg.header.stamp) == 0.25
+    assert mc.friction_from_msg(msg) == est
+    fused = mc.friction_to_msg(est, mu_memory=0.6, mu_fused=0.7)
+    assert (fused.mu_memory, fused.mu_fused) == (0.6, 0.7)
+    msg.mu = float("inf")
+    with pytest.raises(UserError, match="mu"):
+        mc.friction_from_msg(msg)

@@ -70,5 +70,6 @@ def test_a_sigkilled_node_is_reported_restarted_and_serves_again(graph, short_le
     assert len(pids) == len(GRAPH) + 1, out
     assert not any(_alive(p) for p in pids), out
     stopped = re.findall(r"\[launch\] stopped (\w+) \(exit code (-?\d+)\)", out)
-    assert stopped == [("sim_node", "0"), ("afferent_node", "0"), ("memory_node", "0")], out
+    assert stopped == [("sim_node", "0"), ("afferent_node", "0"), ("estimator_node", "0"),
+                       ("memory_node", "0")], out
     assert "Traceback" not in out, out
