@@ -264,6 +264,57 @@ def test_replayed_taxels_reproduce_the_recorded_spikes(lift):
         assert total > 100, f"{d}: a lift makes spikes ({total})"
 
 
+def test_a_recorded_lift_replayed_into_a_fresh_estimator_node_gives_the_same_estimates(lift):
+    """Issue 11: rerun the estimators on a recording; the core on the live streams agrees."""
+    from dexgrip_interfaces.msg import SlipEstimate
+
+    from dexgrip_ros.bags.reader import open_bag
+    from dexgrip_ros.estimation.online import OnlineEstimators
+    from dexgrip_ros.msgconv import slip_from_msg, slip_to_msg, spikes_from_msg, taxels_from_msg
+
+    g = lift["graph"]
+    ns = "/replayed_est"
+    est = g.start("dexgrip_ros.estimator_node", "--ros-args", "-r", f"__ns:={ns}")
+    got = {d: [] for d in topics.DIGITS}
+    subs = [g.node.create_subscription(SlipEstimate, f"{ns}/{topics.slip_estimate(d)}",
+                                       got[d].append, topics.STREAM_QOS) for d in topics.DIGITS]
+    assert g.spin_until(lambda: all(sub.get_publisher_count() > 0 for sub in subs),
+                        timeout=60), est.output()
+    g.spin_until(lambda: False, timeout=1.0)
+    streams = [f"/tactile/{d}/{kind}" for d in topics.DIGITS for kind in ("taxels", "spikes")]
+    with open_bag(lift["dir"]) as bag:
+        first = next(bag.messages(["/tactile/thumb/taxels"]))[1]
+        skip_s = (first - bag.start_ns) // 1_000_000 / 1000
+    player = subprocess.Popen([*DEXGRIP, "replay", str(lift["dir"]), "--start", f"{skip_s}",
+                               "--rate", "0.5", "--delay", "0.5", "--topics", *streams,
+                               "--remap", *(f"{t}:={ns}{t}" for t in streams),
+                               "--wait-for-subscribers", "30"],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                              env=os.environ)
+    try:
+        g.spin_until(lambda: all(len(got[d]) >= TICKS for d in topics.DIGITS)
+                     or player.poll() is not None, timeout=90)
+        g.spin_until(lambda: all(len(got[d]) >= TICKS for d in topics.DIGITS), timeout=5)
+        _out, err = player.communicate(timeout=30)
+    finally:
+        if player.poll() is None:
+            player.kill()
+            player.wait()
+    assert player.returncode == 0, err
+    est.stop()
+    core = OnlineEstimators()
+    want = []
+    for k in range(TICKS):
+        for d in topics.DIGITS:
+            want += core.add_taxels(taxels_from_msg(lift["taxels"][d][k]))
+            want += core.add_spikes(*spikes_from_msg(lift["spikes"][d][k]))
+    for d in topics.DIGITS:
+        mine = [slip_from_msg(slip_to_msg(e)) for e in want
+                if e.digit == d and not hasattr(e, "mu")]
+        assert [slip_from_msg(m) for m in got[d]] == mine, (d, est.output())
+        assert len(mine) == TICKS and max(e.share for e in mine) > 0.0
+
+
 def test_grip_lift_figure_from_the_bag(lift, tmp_path, capsys):
     png = tmp_path / "lift.png"
     assert dexgrip(["plot", str(lift["dir"]), "-o", str(png), "--json"]) == 0
