@@ -100,6 +100,7 @@ class EstimatorNode(Node):
             why = "disabled" if fric == NO_MODEL else "no in-grasp model installed"
             self.get_logger().warning(f"friction estimates off ({why})")
         self.rejected = 0
+        self._lost_reported = 0
         self._slip_pub = {d: self.create_publisher(SlipEstimate, topics.slip_estimate(d),
                                                    topics.STREAM_QOS) for d in topics.DIGITS}
         self._friction_pub = {d: self.create_publisher(FrictionEstimate,
@@ -149,6 +150,11 @@ class EstimatorNode(Node):
         self._publish(out)
 
     def _publish(self, out: list) -> None:
+        if self.core.lost != self._lost_reported:
+            self._lost_reported = self.core.lost
+            self.get_logger().warning(
+                f"{self.core.lost} tick(s) of a digit never completed since the scene reset "
+                "(a stream's message lost?): no estimate for them", throttle_duration_sec=1.0)
         for est in out:
             if isinstance(est, estimates.FrictionEstimate):
                 self._friction_pub[est.digit].publish(friction_to_msg(est))
@@ -158,6 +164,7 @@ class EstimatorNode(Node):
 
     def _on_reset(self, msg: Header) -> None:
         self.core.reset()
+        self.core.lost = self._lost_reported = 0
         self.get_logger().info(f"scene reset at t = {seconds(msg.stamp):.3f} s")
 
 
