@@ -47,14 +47,17 @@ def bench_estimators(ticks: int = 2000, repeats: int = 3, protocol: str = "thesi
         ft.append(time.perf_counter() - t0)
     slip_us = float(np.median(times) * 1e6)
     loop_us = _bench_loop(pop, z, x, y, ticks, repeats)
+    online_us = _bench_online(pop, z, x, y, ticks, repeats)
     return {"bench": "estimators", "grid": f"{rows}x{cols}", "units": int(pop.n_units),
             "ticks": ticks, "repeats": repeats,
             "slip_update_us": {"median": slip_us, "p90": float(np.percentile(times, 90) * 1e6),
                                "max": float(np.max(times) * 1e6)},
             "friction_estimate_us": {"median": float(np.median(ft) * 1e6)},
             "loop_update_us": loop_us,
+            "online_tick_us": online_us,
             "target_us": TARGET_US,
-            "meets_target": slip_us <= TARGET_US and loop_us["median"] <= TARGET_US}
+            "meets_target": slip_us <= TARGET_US and loop_us["median"] <= TARGET_US
+            and online_us["median"] <= TARGET_US}
 
 
 def _bench_loop(pop, z, x, y, ticks: int, repeats: int) -> dict[str, float]:
@@ -78,5 +81,42 @@ def _bench_loop(pop, z, x, y, ticks: int, repeats: int) -> dict[str, float]:
             t0 = time.perf_counter()
             est.update(b, tx)
             times.append(time.perf_counter() - t0)
+    return {"median": float(np.median(times) * 1e6),
+            "p90": float(np.percentile(times, 90) * 1e6), "ticks": n}
+
+
+def _bench_online(pop, z, x, y, ticks: int, repeats: int) -> dict[str, float]:
+    """Microseconds per digit and tick in estimator_node's code path (its core).
+
+    :class:`~dexgrip_ros.estimation.online.OnlineEstimators` fed both digits' taxel and
+    spike blocks of each 10 ms tick (pairing, slip, onset; the friction window's bookkeeping
+    with friction off): the time of a tick's four calls, halved. Message decoding is
+    the afferent benchmark's and msgconv's, not counted here.
+    """
+    from dexgrip_ros.core.constants import DIGITS
+    from dexgrip_ros.core.sensing import TaxelBlock, UnitTable
+    from dexgrip_ros.estimation.online import OnlineEstimators
+
+    per = 10
+    pop.reset()
+    units = UnitTable.from_units(pop.units)
+    n = ticks // per
+    items = []
+    for i in range(n):
+        sl = slice(i * per, (i + 1) * per)
+        spikes = pop.process(z[sl], x[sl], y[sl], t0=i * per * 1e-3)
+        items.append([(TaxelBlock(d, i, i * per * 1e-3, 1e-3, 1e-3, z[sl], x[sl], y[sl]), spikes)
+                      for d in DIGITS])
+    core = OnlineEstimators(friction_model=False)
+    times = []
+    for _ in range(repeats):
+        core.reset()
+        for tick in items:
+            t0 = time.perf_counter()
+            for taxels, _spikes in tick:
+                core.add_taxels(taxels)
+            for taxels, spikes in tick:
+                core.add_spikes(taxels.digit, units, spikes)
+            times.append((time.perf_counter() - t0) / len(DIGITS))
     return {"median": float(np.median(times) * 1e6),
             "p90": float(np.percentile(times, 90) * 1e6), "ticks": n}
