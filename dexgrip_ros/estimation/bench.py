@@ -47,14 +47,37 @@ def bench_estimators(ticks: int = 2000, repeats: int = 3, protocol: str = "thesi
         ft.append(time.perf_counter() - t0)
     slip_us = float(np.median(times) * 1e6)
     loop_us = _bench_loop(pop, z, x, y, ticks, repeats)
+    grasp_us = _bench_grasp(pop, z, x, y, ticks)
     return {"bench": "estimators", "grid": f"{rows}x{cols}", "units": int(pop.n_units),
             "ticks": ticks, "repeats": repeats,
             "slip_update_us": {"median": slip_us, "p90": float(np.percentile(times, 90) * 1e6),
                                "max": float(np.max(times) * 1e6)},
             "friction_estimate_us": {"median": float(np.median(ft) * 1e6)},
             "loop_update_us": loop_us,
+            "grasp_estimate_us": grasp_us,
             "target_us": TARGET_US,
-            "meets_target": slip_us <= TARGET_US and loop_us["median"] <= TARGET_US}
+            "meets_target": slip_us <= TARGET_US and loop_us["median"] <= TARGET_US
+            and grasp_us["median"] <= TARGET_US}
+
+
+def _bench_grasp(pop, z, x, y, ticks: int) -> dict[str, float]:
+    """Microseconds of :meth:`GraspFrictionEstimator.estimate` per digit (one window)."""
+    from dexgrip_ros.core.sensing import UnitTable
+    from dexgrip_ros.estimation.grasp import GraspFrictionEstimator
+
+    est = GraspFrictionEstimator.from_file(None, UnitTable.from_units(pop.units), dt=1e-3)
+    W = est.window_ticks
+    per = max(1, min(10, ticks // W))     # 10 ms ticks (shorter if --ticks is small)
+    pop.reset()
+    blocks = [pop.process(z[i * per:(i + 1) * per], x[i * per:(i + 1) * per],
+                          y[i * per:(i + 1) * per]) for i in range(W)]
+    times = []
+    for _ in range(200):
+        t0 = time.perf_counter()
+        est.estimate(blocks)
+        times.append(time.perf_counter() - t0)
+    return {"median": float(np.median(times) * 1e6),
+            "p90": float(np.percentile(times, 90) * 1e6), "window_ticks": W}
 
 
 def _bench_loop(pop, z, x, y, ticks: int, repeats: int) -> dict[str, float]:

@@ -25,11 +25,12 @@ def _jobs(text: str) -> int:
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("task", choices=_TASKS, help="friction (§5.2) or slip (§5.3)")
     p.add_argument("--protocol", default="thesis",
-                   choices=("thesis", "thesis-rings", "thesis-forces", "loop"),
+                   choices=("thesis", "thesis-rings", "thesis-forces", "loop", "grasp"),
                    help="dataset protocol (default thesis; thesis-rings: friction, every "
                         "FA-I of the pad in radius rings; thesis-forces: slip, the central "
                         "line's taxel forces; loop: slip every 10 ms control tick from the "
-                        "digit's spikes of the last 20 ms and its taxel forces)")
+                        "digit's spikes of the last 20 ms and its taxel forces; grasp: "
+                        "friction per digit from its spikes over the preload's window)")
     p.add_argument("--models-dir", type=Path, default=None,
                    help="where the models are (default: the package's models/)")
     p.add_argument("--cache-dir", type=Path, default=None,
@@ -72,6 +73,16 @@ def _fmt(m: dict) -> str:
     return text
 
 
+def _grasp_task(args: argparse.Namespace) -> bool:
+    """Whether ``args`` asks for the in-grasp friction protocol (only friction has one)."""
+    if args.protocol != "grasp":
+        return False
+    if args.task != "friction":
+        raise UserError(f"{args.task}: unknown protocol 'grasp' (the in-grasp protocol is "
+                        "friction's)")
+    return True
+
+
 def _loop_task(args: argparse.Namespace) -> bool:
     """Whether ``args`` asks for the in-loop slip protocol (only slip has one)."""
     if args.protocol != "loop":
@@ -95,6 +106,12 @@ def cmd_train(args: argparse.Namespace) -> int:
 
         doc = loop.train_loop(args.models_dir, dataclasses.replace(loop.TRAIN, seed=args.seed),
                               jobs=args.jobs, cache=args.cache_dir)
+    elif _grasp_task(args):
+        from dexgrip_ros.estimation import grasp
+
+        doc = grasp.train_grasp(args.models_dir,
+                                dataclasses.replace(grasp.TRAIN, seed=args.seed),
+                                jobs=args.jobs, cache=args.cache_dir)
     else:
         datasets.default_params(args.task, args.protocol)   # a one-line error if unknown
         cfg = dataclasses.replace(TRAIN[(args.task, args.protocol)], seed=args.seed)
@@ -134,6 +151,14 @@ def cmd_eval(args: argparse.Namespace) -> int:
                             "held-out lifts are the trial split")
         doc, panels = loop.evaluate_loop(args.models_dir, jobs=args.jobs, cache=args.cache_dir,
                                          cached_only=args.cached_only)
+    elif _grasp_task(args):
+        from dexgrip_ros.estimation import grasp
+
+        if mus is not None:
+            raise UserError("--mu-values: the grasp protocol's trials are drawn per mu, "
+                            "mass, size and angle; its held-out trials are the trial split")
+        doc, panels = grasp.evaluate_grasp(args.models_dir, jobs=args.jobs,
+                                           cache=args.cache_dir, cached_only=args.cached_only)
     else:
         doc, panels = evaluate_task(args.task, args.protocol, args.models_dir, jobs=args.jobs,
                                     mu_values=mus, seed=args.seed, cache=args.cache_dir,
@@ -217,6 +242,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
                f"SlipEstimator.update median {s['median']:.1f} us (p90 {s['p90']:.1f}), "
                f"FrictionEstimator.estimate {res['friction_estimate_us']['median']:.1f} us; "
                f"LoopSlipEstimator.update {res['loop_update_us']['median']:.1f} us per 10 ms tick; "
+               f"GraspFrictionEstimator.estimate {res['grasp_estimate_us']['median']:.1f} us "
+               "per digit and grasp; "
                f"target <= {res['target_us']:g} us per digit and tick -> "
                f"{'met' if res['meets_target'] else 'NOT met'}")
     emit(args, res, summary)

@@ -1,0 +1,171 @@
+"""Friction, in-grasp protocol: trials through the preload, the estimator, the committed model."""
+
+import argparse
+import dataclasses
+
+import numpy as np
+import pytest
+
+from dexgrip_ros.control.preload import PreloadParams
+from dexgrip_ros.core.sensing import UnitTable
+from dexgrip_ros.errors import UserError
+from dexgrip_ros.estimation import grasp
+from dexgrip_ros.estimation import graspdata as GD
+from dexgrip_ros.estimation.cli import register_commands
+from dexgrip_ros.estimation.inference import _NumpyMLP
+from dexgrip_ros.estimation.models import MLP, ModelFileError, load_model, save_model
+from dexgrip_ros.estimation.pipeline import model_paths
+
+
+def _small_params():
+    p = GD.default_params()
+    p.update(mu=[0.2, 1.2, 0.25], trials_per_mu=1, different_share=1.0)
+    return p
+
+
+@pytest.fixture(scope="module")
+def small():
+    """Five grasps (the odd digit's mu drawn from the grid), and one re-run's blocks."""
+    params = _small_params()
+    conds = GD.trial_conditions(params)
+    trials = [GD.grasp_trial(params, c) for c in conds]
+    return params, conds, trials, GD.run_preload(conds[1], params)
+
+
+def _model(tmp_path, params, inputs=None, name="g.pt", **meta):
+    feats = grasp.feature_params(params, inputs)
+    n = grasp.n_features(feats)
+    rng = np.random.default_rng(0)
+    m = MLP(n, 3, "linear", rng.uniform(0, 2, n), rng.uniform(0.5, 2, n))
+    with __import__("torch").no_grad():
+        for prm in m.parameters():
+            prm.copy_(__import__("torch").as_tensor(rng.normal(0, 0.3, tuple(prm.shape))))
+    path = save_model(m, tmp_path / name, {"task": "friction", "protocol": "grasp",
+                                           "features": feats, **meta})
+    return path, m
+
+
+def test_trials_run_the_preload_and_keep_both_faces(small):
+    params, conds, trials, (taxels, spikes, pops, info) = small
+    W = PreloadParams().window_ticks
+    assert [c["k"] for c in conds] == [0, 1, 2, 3, 4]
+    assert any(c["mu_thumb"] != c["mu_finger"] for c in conds)   # different_share = 1
+    for c, t in zip(conds, trials, strict=True):
+        np.testing.assert_array_equal(t["y"], np.float32([c["mu_thumb"], c["mu_finger"]]))
+        assert t["X"].shape == (2, GD.n_raw(params, W))
+        a, b = t["info"]["window"]
+        assert b - a + 1 == W and a == t["info"]["contact_tick"] + 1
+    for d in ("thumb", "finger"):
+        assert len(spikes[d]) == W and len(taxels[d]) == W
+        # the window is the press: the digit's force rises to the preload's peak
+        f = [float(tb.normal_n[-1].sum()) for tb in taxels[d]]
+        assert f[-1] > 4.0 and f[0] < f[-1]
+        assert sum(int(s.unit_index.size) for s in spikes[d]) > 0
+    # a re-run gives the same pattern (seeded per trial)
+    again = np.stack([GD.digit_raw(taxels[d], spikes[d], pops[d].units, pops[d].pitch_m, params)
+                      for d in ("thumb", "finger")]).astype(np.float32)
+    np.testing.assert_array_equal(again, trials[1]["X"])
+
+
+def test_estimator_reproduces_the_dataset_and_the_model(tmp_path, small):
+    params, _conds, trials, (_tx, spikes, pops, _info) = small
+    path, m = _model(tmp_path, params)
+    inputs = grasp.INPUTS
+    W = PreloadParams().window_ticks
+    X = GD.select(trials[1]["X"], inputs, params["rings"], W)
+    model, _ = load_model(path)
+    for j, d in enumerate(("thumb", "finger")):
+        for units in (UnitTable.from_units(pops[d].units), pops[d].units):
+            est = grasp.GraspFrictionEstimator.from_file(path, units, dt=1e-3)
+            assert est.window_ticks == W
+            x = est.features(spikes[d])
+            np.testing.assert_array_equal(x, X[j])              # the dataset's pattern
+            mu = est.estimate(spikes[d])
+            assert mu == _NumpyMLP(model)(X[j])                  # bit for bit
+            assert mu == pytest.approx(float(model.predict(X[j:j + 1])[0]), rel=1e-12)
+
+
+def test_estimator_refuses_bad_models_and_blocks(tmp_path, small):
+    params, _conds, _trials, (_tx, spikes, pops, _info) = small
+    units = UnitTable.from_units(pops["thumb"].units)
+    path, _ = _model(tmp_path, params)
+    with pytest.raises(ModelFileError, match=r"another preload \(peak_n 6 != 5\)"):
+        grasp.GraspFrictionEstimator.from_file(path, units,
+                                               preload=PreloadParams(peak_n=5.0))
+    other = dict(params, preload=dataclasses.asdict(PreloadParams(settle_s=0.05)))
+    p2, _ = _model(tmp_path, other, name="other.pt")
+    with pytest.raises(ModelFileError, match="another preload"):
+        grasp.GraspFrictionEstimator.from_file(p2, units)
+    with pytest.raises(ModelFileError, match="not friction/grasp"):
+        grasp.GraspFrictionEstimator.from_file(model_paths("friction", "thesis-rings")["trial"],
+                                               units)
+    with pytest.raises(ModelFileError, match="not friction/grasp"):
+        grasp.GraspFrictionEstimator.from_file(model_paths("slip", "loop")["trial"], units)
+    p3, _ = _model(tmp_path, params, {"sources": ["FA_I", "Q"], "ticks": [1, 12],
+                                      "compress": 1, "log": True}, name="forces.pt")
+    with pytest.raises(ModelFileError, match="reads taxel forces"):
+        grasp.GraspFrictionEstimator.from_file(p3, units)
+    # a model whose stored input count does not match its features
+    feats = grasp.feature_params(params)
+    bad = save_model(MLP(7, 3, "linear"), tmp_path / "bad.pt",
+                     {"task": "friction", "protocol": "grasp", "features": feats})
+    with pytest.raises(ModelFileError, match="expects 7 inputs"):
+        grasp.GraspFrictionEstimator.from_file(bad, units)
+    with pytest.raises(ModelFileError, match="not found"):
+        grasp.GraspFrictionEstimator.from_file(tmp_path / "missing.pt", units)
+    est = grasp.GraspFrictionEstimator.from_file(path, units)
+    with pytest.raises(UserError, match="expected 12"):
+        est.estimate(spikes["thumb"][:-1])
+    from dexgrip_ros.afferents.model import SpikeBlock
+
+    odd = SpikeBlock(np.zeros(0, np.int32), np.zeros(0, np.int32), 10, 5, 0.0, 1e-3)
+    with pytest.raises(UserError, match="units, the estimator was built"):
+        est.estimate([odd] * 12)
+    slow = dataclasses.replace(spikes["thumb"][0], dt=2e-3)
+    with pytest.raises(UserError, match="dt"):
+        est.estimate([slow] * 12)
+
+
+def test_trial_split_holds_out_mu_and_objects():
+    ds = GD.get(None, regenerate=False) if _cached() else None
+    if ds is None:
+        pytest.skip("the default grasp dataset is not cached here")
+    tr, te = grasp.split_masks(ds, "trial")
+    keys = grasp.object_key(ds)
+    test_mu = set(np.round(ds.y[te].astype(float), 6))
+    assert not test_mu & set(np.round(ds.y[tr].astype(float), 6))
+    assert not set(keys[ds.trial[te]]) & set(keys[ds.trial[tr]])
+    assert not (tr & te).any()
+
+
+def _cached() -> bool:
+    from dexgrip_ros.estimation import datasets
+
+    return (datasets.cache_dir() / f"{datasets.cache_name(GD.default_params())}.npz").is_file()
+
+
+def test_committed_grasp_model_reproduces_its_committed_metrics():
+    res = grasp.check_committed()
+    for split in ("trial", "pattern"):
+        got, want = res[split], res[split]["committed"]
+        for k in ("mae", "mse", "r", "slope", "intercept", "n"):
+            assert got[k] == pytest.approx(want[k], rel=1e-9, abs=1e-12), (split, k)
+
+
+def test_committed_grasp_model_loads_with_the_default_preload(small):
+    _params, _conds, _trials, (_tx, spikes, pops, _info) = small
+    est = grasp.GraspFrictionEstimator.from_file(None, UnitTable.from_units(pops["thumb"].units))
+    assert est.window_ticks == PreloadParams().window_ticks
+    assert 0.0 < est.estimate(spikes["thumb"]) < 2.0
+
+
+@pytest.mark.parametrize("argv,msg", [
+    (["eval", "slip", "--protocol", "grasp"], "the in-grasp protocol is friction's"),
+    (["eval", "friction", "--protocol", "grasp", "--mu-values", "0.5"], "--mu-values"),
+])
+def test_cli_refusals(argv, msg):
+    parser = argparse.ArgumentParser(prog="dexgrip")
+    register_commands(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    with pytest.raises(UserError, match=msg):
+        args.func(args)
