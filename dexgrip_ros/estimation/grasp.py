@@ -26,7 +26,6 @@ from dexgrip_ros.estimation.graspdata import (
     PROTOCOL,
     SOURCES,
     select,
-    spike_counts,
     unit_channels,
 )
 from dexgrip_ros.estimation.models import ModelFileError, check_inputs, load_model, save_model
@@ -312,7 +311,22 @@ class GraspFrictionEstimator:
         self.dt = float(dt)
         self.samples = int(feats["samples_per_tick"])
         self._net = _NumpyMLP(model)
-        self._raw = np.zeros((self.window_ticks, len(SOURCES), self.rings), np.float32)
+        # graspdata.select is linear in the spike counts before its log1p: its matrix on the
+        # window's count bins [tick, channel (+ 1 outside)] (integer sums: the same values);
+        # a plain gather when every input is one bin
+        W, R, nch = self.window_ticks, self.rings, N_CLASSES * self.rings
+        nraw = len(SOURCES) * R
+        self._lut = np.where(self.channels >= 0, self.channels, nch).astype(np.int64)
+        self._offsets = np.arange(W, dtype=np.int64) * (nch + 1)
+        self._nbins = W * (nch + 1)
+        basis = np.zeros((self._nbins, W, nraw))
+        for t in range(W):
+            basis[t * (nch + 1) + np.arange(nch), t, np.arange(nch)] = 1.0
+        M = select(basis.reshape(self._nbins, -1), {**self.inputs, "log": False}, R, W).T
+        one = (M.sum(axis=1) == 1.0) & ((M == 0.0) | (M == 1.0)).all(axis=1)
+        self._take = M.argmax(axis=1) if one.all() else None
+        self._gather = None if one.all() else M.copy()
+        self._log = bool(self.inputs.get("log"))
 
     @classmethod
     def from_file(cls, path: str | Path | None, units, dt: float = 1e-3, preload=None
@@ -333,9 +347,13 @@ class GraspFrictionEstimator:
                                 f"for {self.n_units}")
             if abs(b.dt - self.dt) > 1e-9 * max(1.0, self.dt):
                 raise UserError(f"spike block: dt {b.dt:g} s, expected {self.dt:g} s")
-        counts = spike_counts(blocks, self.channels, N_CLASSES * self.rings)
-        self._raw[:, :len(CLASS_KEYS)] = counts.reshape(len(blocks), N_CLASSES, self.rings)
-        return select(self._raw.reshape(1, -1), self.inputs, self.rings, self.window_ticks)[0]
+        # one bincount over the window (graspdata.spike_counts per tick): bin tick * (nch + 1)
+        # + channel, units outside the rings in each tick's last bin
+        key = self._lut[np.concatenate([b.unit_index for b in blocks])]
+        key += np.repeat(self._offsets, [b.unit_index.size for b in blocks])
+        counts = np.bincount(key, minlength=self._nbins).astype(np.float64)
+        x = counts[self._take] if self._gather is None else self._gather @ counts
+        return np.log1p(x) if self._log else x
 
     def estimate(self, blocks) -> float:
         """The estimated mu of the digit's face from the window's spike blocks."""

@@ -67,10 +67,12 @@ def test_trials_run_the_preload_and_keep_both_faces(small):
     np.testing.assert_array_equal(again, trials[1]["X"])
 
 
-def test_estimator_reproduces_the_dataset_and_the_model(tmp_path, small):
+@pytest.mark.parametrize("inputs", [grasp.INPUTS,
+                                    {"sources": ["SA_I", "FA_I"], "ticks": [3, 12],
+                                     "compress": 2, "log": True}])
+def test_estimator_reproduces_the_dataset_and_the_model(tmp_path, small, inputs):
     params, _conds, trials, (_tx, spikes, pops, _info) = small
-    path, m = _model(tmp_path, params)
-    inputs = grasp.INPUTS
+    path, m = _model(tmp_path, params, inputs)
     W = PreloadParams().window_ticks
     X = GD.select(trials[1]["X"], inputs, params["rings"], W)
     model, _ = load_model(path)
