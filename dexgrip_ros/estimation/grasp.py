@@ -20,7 +20,6 @@ import numpy as np
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.estimation import datasets, evaluation, graspdata
 from dexgrip_ros.estimation.graspdata import (
-    CLASS_KEYS,
     FORCE_KEYS,
     N_CLASSES,
     PROTOCOL,
