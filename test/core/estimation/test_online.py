@@ -135,3 +135,50 @@ def test_estimates_validate_their_values():
         FrictionEstimate("finger", 3, 0.1, -0.2)
     with pytest.raises(UserError, match="digit"):
         FrictionEstimate("toe", 3, 0.1, 0.5)
+
+
+def test_friction_once_per_grasp_at_the_windows_end_as_the_grasp_estimator_reads_it():
+    """A preload in the world (control/preload.py) through the core: one mu per digit."""
+    from dexgrip_ros.control.preload import Preload
+    from dexgrip_ros.core.command import GripCommand
+    from dexgrip_ros.estimation import graspdata as GD
+    from dexgrip_ros.estimation.grasp import GraspFrictionEstimator
+    from dexgrip_ros.sim.world import GripperWorld
+
+    params = GD.default_params()
+    cond = {"k": 0, "mu_thumb": 0.35, "mu_finger": 0.95, "mass_kg": 0.3, "size": 0,
+            "angle_deg": 0.0, "seed": 123457}
+    core = OnlineEstimators()
+    assert core.friction_enabled
+    pre = Preload()
+    pops, got, window = {}, [], {d: [] for d in DIGITS}
+    with GripperWorld(seed=1) as world:
+        world.reset(GD.spec_of(cond, params))
+        cfg = world.skin_cfg
+        pops = {d: AfferentPopulation(cfg.rows, cfg.cols, pitch_m=cfg.pitch_m, dt=world.dt,
+                                      seed=7 + j) for j, d in enumerate(DIGITS)}
+        units = {d: UnitTable.from_units(p.units) for d, p in pops.items()}
+        grip = pre.first_command()
+        for k in range(60):
+            first = world.t + world.dt
+            steps = [world.step(GripCommand(grip_force_n=grip)).taxel_forces for _ in range(N)]
+            f = np.stack(steps)
+            blocks = {d: TaxelBlock(d, k, first, cfg.pitch_m, world.dt,
+                                    *(f[:, c, j].reshape(N, cfg.rows, cfg.cols)
+                                      for c in range(3))) for j, d in enumerate(DIGITS)}
+            for d in DIGITS:
+                spikes = pops[d].process(blocks[d].normal_n, blocks[d].shear_x_n,
+                                         blocks[d].shear_y_n, t0=first)
+                if pre.window and pre.window[0] <= k <= pre.window[1]:
+                    window[d].append(spikes)
+                got += core.add_taxels(blocks[d]) + core.add_spikes(d, units[d], spikes)
+            if not pre.finished:
+                grip = pre.update(k, blocks)
+    fric = [e for e in got if isinstance(e, FrictionEstimate)]
+    assert [(e.digit, e.tick) for e in fric] == [(d, pre.window[1]) for d in DIGITS]
+    for e in fric:
+        est = GraspFrictionEstimator.from_file(None, units[e.digit])
+        assert e.mu == pytest.approx(est.estimate(window[e.digit]), abs=1e-12)
+        assert e.mu == pytest.approx(cond[f"mu_{e.digit}"], abs=0.15)
+    slips = [e for e in got if isinstance(e, SlipEstimate)]
+    assert len(slips) == 2 * 60
