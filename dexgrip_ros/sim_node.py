@@ -57,8 +57,8 @@ from dexgrip_ros.core.constants import DIGITS
 from dexgrip_ros.core.materials import load_materials
 from dexgrip_ros.core.objects import DEFAULT_MASS_KG, DEFAULT_SIZE_M, ObjectSpec
 from dexgrip_ros.core.sensing import ObjectPercept as Percept
-from dexgrip_ros.core.sensing import Pose, TaxelBlock
-from dexgrip_ros.core.truth import ObjectTruth, TaxelTruth
+from dexgrip_ros.core.sensing import Pose
+from dexgrip_ros.core.truth import ObjectTruth
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.msgconv import (
     command_from_msg,
@@ -77,9 +77,9 @@ from dexgrip_ros.nodeutil import (
     plain_param,
     run_node,
 )
-from dexgrip_ros.sim.kernels import S_FN, S_FTX, S_FTY, S_SLIP
 from dexgrip_ros.sim.skin import SkinConfig
-from dexgrip_ros.sim.world import N_SKIN_SUMS, V_SKIN, GripperWorld, StepResult, warm_up
+from dexgrip_ros.sim.ticks import TickSamples
+from dexgrip_ros.sim.world import GripperWorld, StepResult, warm_up
 
 AT_START = "applies at start only; change the scene with sim/reset_scene"
 
@@ -149,15 +149,9 @@ class SimNode(Node):
         self.world = GripperWorld(skin=skin, dt=self.dt, gui=bool(gp("gui").value),
                                   seed=int(gp("seed").value))
         self.rng = np.random.default_rng(int(gp("seed").value))
-        # One tick's samples, filled step by step with three copies of the world's
-        # packed arrays and cut per digit when the tick is published: forces
-        # (sample, normal/shear x/shear y, digit, taxel), flags (sample, contact/
-        # slipping, digit, taxel), the skin's totals (sample, digit, V_SKIN columns).
-        ntax = skin.rows * skin.cols
-        self._grid = (skin.rows, skin.cols)
-        self._forces = np.zeros((self.n, 3, len(DIGITS), ntax), np.float32)
-        self._flags = np.zeros((self.n, 2, len(DIGITS), ntax), bool)
-        self._sums = np.zeros((self.n, len(DIGITS), N_SKIN_SUMS))
+        # One tick's samples, filled step by step and cut per digit when the tick is
+        # published (sim/ticks.py: the one StepResult -> TaxelBlock conversion).
+        self.samples = TickSamples(self.world, self.n)
         self.command = GripCommand()
         self.tick = 0
         self.rejected_commands = 0
@@ -293,40 +287,23 @@ class SimNode(Node):
 
     def run_tick(self) -> None:
         """Run ``samples_per_tick`` physics steps with the current command and publish."""
-        t0 = self.world.t + self.dt
-        state = None
-        skin = slice(V_SKIN, V_SKIN + len(DIGITS) * N_SKIN_SUMS)
-        sums = self._sums.reshape(self.n, -1)
-        for i in range(self.n):
-            state = self.world.step(self.command)
-            self._forces[i] = state.taxel_forces
-            self._flags[i] = state.taxel_flags
-            sums[i] = state.values[skin]
-        self._publish(state, t0)
+        state = self.samples.run(self.command)
+        self._publish(state)
         self.tick += 1
 
-    def _publish(self, state: StepResult, first: float) -> None:
+    def _publish(self, state: StepResult) -> None:
         """The tick's sensing, then its ground truth, then the clock."""
-        cfg, last = self.world.skin_cfg, state.t
-        shape = (self.n, *self._grid)
-        for j, d in enumerate(DIGITS):
-            f = self._forces[:, :, j]
-            self.pub_taxels[d].publish(taxels_to_msg(TaxelBlock(
-                digit=d, tick=self.tick, stamp=first, pitch_m=cfg.pitch_m,
-                sample_period_s=self.dt, normal_n=f[:, 0].reshape(shape),
-                shear_x_n=f[:, 1].reshape(shape), shear_y_n=f[:, 2].reshape(shape))))
+        last = state.t
+        for d, block in self.samples.taxel_blocks(self.tick).items():
+            self.pub_taxels[d].publish(taxels_to_msg(block))
             self.pub_wrench[d].publish(wrench_to_msg(state.wrench[d], last))
         # Ground truth costs about 0.1 ms a tick to build; the streams are volatile, so
         # with no reader matched nothing is lost by not building it.
-        for j, d in enumerate(DIGITS):
+        for d in DIGITS:
             if self.pub_taxel_truth[d].get_subscription_count() == 0:
                 continue
-            g, sums = self._flags[:, :, j], self._sums[:, j]
-            self.pub_taxel_truth[d].publish(taxel_truth_to_msg(TaxelTruth(
-                digit=d, tick=self.tick, stamp=first, sample_period_s=self.dt,
-                contact=g[:, 0].reshape(shape), slipping=g[:, 1].reshape(shape),
-                slip_share=sums[:, S_SLIP], normal_n=sums[:, S_FN],
-                tangential_n=sums[:, S_FTX:S_FTY + 1])))
+            self.pub_taxel_truth[d].publish(taxel_truth_to_msg(
+                self.samples.taxel_truth(self.tick, d)))
         if self.pub_object_truth.get_subscription_count() > 0:
             spec = self.world.spec
             faces = spec.face_materials
