@@ -68,6 +68,11 @@ class LoopConfig:
     slip_model: str | None = None
     #: vision names the material (sim_node ``percept.recognize_material``)
     recognize_material: bool = True
+    #: taxel sensor noise (N) when no skin is given: the 0.2 mN tactile sensor the
+    #: loop slip model was trained with (estimation/loopdata.py ``sensor_noise_n``).
+    #: sim_node's SkinConfig default is a 10 nN numerical floor, on which the model
+    #: reads a share of 0.13-0.2 in a quiet hold (above its 0.10 threshold).
+    sensor_noise_n: float = 2e-4
 
     @property
     def tick_s(self) -> float:
@@ -129,7 +134,8 @@ def run_lift(controller: Controller, spec: ObjectSpec, goal: LiftGoal | None = N
     spec = spec.validate()
     own = world is None
     if own:
-        world = GripperWorld(skin=skin, dt=cfg.dt, seed=seed)
+        world = GripperWorld(skin=skin or SkinConfig(noise_n=cfg.sensor_noise_n), dt=cfg.dt,
+                             seed=seed)
     else:
         world.reseed(seed)
     try:
@@ -218,6 +224,20 @@ def run_lift(controller: Controller, spec: ObjectSpec, goal: LiftGoal | None = N
     finally:
         if own:
             world.close()
+
+
+def stand_in_friction(spec: ObjectSpec, rel_error: float = 0.0) -> FrictionHook:
+    """A stand-in friction estimator for tuning until the in-grasp one lands: TRUTH.
+
+    Returns the face's true mu times (1 + ``rel_error``): it reads the object spec, so
+    it is a test double of the estimator (a known-error oracle), never a sensing path.
+    """
+    mus = {d: m.mu_static for d, m in spec.face_materials.items()}
+
+    def hook(digit: str, window: Sequence[DigitSense]) -> float:
+        return mus[digit] * (1.0 + rel_error)
+
+    return hook
 
 
 def trace_commands(trace: LiftTrace) -> np.ndarray:

@@ -1,0 +1,815 @@
+"""The phase controller: the thesis's force control module (ch. 4, Algorithms 1-8).
+
+A state machine over the phases of a human lift (thesis §2.4, §4.10), driven only by
+what a real hand senses (taxel forces, afferent spikes, fingertip wrenches, the slip
+and friction estimates, the percept and memory). Phases (``TickOutput.phase``):
+
+``approach`` / ``preload``
+    Algorithm 3 through :class:`~dexgrip_ros.control.preload.Preload` (close at 0.5 N
+    until both digits touch, ramp to 6 N, settle). At the window's end the friction
+    estimate (``Observation.friction``, per digit) is fused with memory:
+    rho_d = k * (1/mu_ANN) + (1 - k) * rho_memory (slip ratios GF/LF_d at slip). No
+    estimate: memory alone; neither: ``1 / prior_mu`` (a conservative mu, corrected
+    by the slip loop). Shape adaptation (§4.4) turns the flat-face slip ratio into
+    the ratio for the percept's surface angle; the safety margin multiplies it.
+``loading``
+    Algorithm 4: the load rises on both digits (equal shares) and the grip follows
+    it at the ratio (GF = max_d rho_d LF_d, never below ``grip_floor_n``; the 6 N of
+    the preload relaxes onto this law); the load's rate is bell-shaped, peaking at
+    half of ``k_mec`` x the expected weight (minimum-jerk ease); past it, bursts of
+    ``burst_gain`` probe for the lift-off (Algorithm 1's heavier-than-expected mode).
+    Test Lift-off combines cues: the measured load (the vertical force of the
+    fingertip wrenches) no longer follows the commanded load (the object moves with
+    the digits: the excess goes into the actuators' damping), confirmed over
+    ``liftoff_ticks``; an FA-II burst on both digits shortens the confirmation. A
+    slip at the same time vetoes it (a digit sliding on the object also loses load).
+``transitional``
+    Algorithm 6: the arm rises at ``lift_speed_mps`` (raised-cosine start and stop)
+    to the goal's height; the grip is raised by ``k_stop`` while the arm decelerates,
+    then restored.
+``hold``
+    Algorithm 7: the goal's horizontal translation (arm x/y velocity, raised cosine),
+    then the rest of the hold static; the load servos onto the measured load; the
+    weight is measured from the load in the static part.
+``replace``
+    Algorithm 8: the arm goes down at ``replace_speed_mps`` until the table is
+    sensed: the measured load drops by ``table_drop`` of the held weight (or by half
+    that with an FA-II burst on both digits); then the load falls to ``k_table`` of
+    itself, the arm stops, ``settle_s`` passes.
+``unloading`` / ``release``
+    The load to 0, then the grip to 0; done when neither digit touches.
+
+Test Slip / Slip Correction (per digit, every grasping phase): a digit slips when its
+SlipEstimate share stays at or above the estimator's threshold for
+``slip_confirm_ticks`` ticks (the onset flag alone is too eager: the loop estimator
+raises 11 false alarms per 10 s of hold, docs/ESTIMATION.md), or reaches
+``slip_strong_share`` at once. The correction raises that digit's ratio by
+(1 + max(share, slip_step_min)) and bursts the grip by ``slip_burst_gain`` for
+``slip_burst_s`` (Fagergren et al. 2003, thesis Slip Correction); the digit is then
+refractory for ``slip_refractory_s``. In loading the load also pauses for that time
+(thesis §4.9: grip rate up, load rate down).
+
+Torque loads (§4.3): not modelled apart from the slip loop (a rotational slip slides
+the taxels and is corrected like a linear one). Fail-safe: :meth:`abort` keeps the
+grip (never opens). Outcomes in :mod:`dexgrip_ros.control.api`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from dexgrip_ros.afferents.params import FA_II
+from dexgrip_ros.control.api import (
+    ABORTED,
+    DROPPED,
+    NOT_LIFTED,
+    REJECTED,
+    RELEASED,
+    LiftGoal,
+    LiftReport,
+    MemoryPrior,
+    Observation,
+    TickOutput,
+)
+from dexgrip_ros.control.preload import FAILED, Preload, PreloadParams, contact_force
+from dexgrip_ros.core.command import MAX_FORCE_N, GripCommand
+from dexgrip_ros.core.constants import DIGITS, GRAVITY_MPS2
+from dexgrip_ros.core.sensing import ObjectPercept
+from dexgrip_ros.errors import UserError
+
+INIT, APPROACH, PRELOAD, LOADING, TRANSITIONAL, HOLD, REPLACE, UNLOADING, RELEASE, DONE = (
+    "init", "approach", "preload", "loading", "transitional", "hold", "replace", "unloading",
+    "release", "done")
+PHASES = (INIT, APPROACH, PRELOAD, LOADING, TRANSITIONAL, HOLD, REPLACE, UNLOADING, RELEASE,
+          DONE)
+
+
+@dataclass(frozen=True)
+class PhaseParams:
+    """Every constant of the phase controller, with its source.
+
+    Forces N, times s, speeds m/s; "design" marks a value of this controller chosen
+    (and tuned, docs/CONTROL.md) here, not taken from the thesis or a measurement.
+    """
+
+    # -- initialization (Algorithm 2)
+    #: density assumed for an unknown material (kg/m^3): thesis Alg. 2 "LowDensityValue";
+    #: 300 is below every catalogue material (config/materials.yaml: 450-2700), so the
+    #: weight is underestimated and the lift-off found by probing, never overshot
+    low_density_kg_m3: float = 300.0
+    # -- preload / friction (Algorithm 3)
+    #: weight of the network's estimate against memory: thesis Alg. 3's 0 < k < 1
+    #: (no value given); design: equal trust
+    k_ann: float = 0.5
+    #: mu assumed with neither an estimate nor memory: design, a conservative value
+    #: (most catalogue materials are above it; slippery ones are caught by slip correction)
+    prior_mu: float = 0.4
+    #: safety margin on the slip ratio: thesis §4.10 (20 % "with a good sensor system";
+    #: humans 10-30 %, Johansson & Westling 1984)
+    safety_margin: float = 0.2
+    #: largest slip ratio the controller ever uses (GF/LF per digit): design; mu 0.05
+    max_ratio: float = 20.0
+    # -- loading (Algorithm 4)
+    #: share of the expected weight the smooth load ramp aims at: thesis k_mec < 1
+    #: ("to avoid a force overshoot"); design value
+    k_mec: float = 0.9
+    #: duration of the smooth load ramp (s): design, of the order of human load phases
+    #: (0.1-0.4 s, Johansson & Westling 1984) and the scripted lift's 0.4 s
+    load_time_s: float = 0.30
+    #: a probing burst raises the load target by this share of the current load:
+    #: design (Johansson 1996b: "slow, discontinuous increases")
+    burst_gain: float = 0.25
+    #: smallest burst (N, total load)
+    burst_min_n: float = 0.15
+    #: burst period and rise time (s): design
+    burst_period_s: float = 0.08
+    burst_rise_s: float = 0.03
+    #: grip never below this during a grasp (N): design, keeps the pads in contact
+    grip_floor_n: float = 0.3
+    #: fastest grip increase and decrease (N/s): a grip changing faster makes the
+    #: curved pad slip radially on its own (measured: grip ramps 1 -> 5 N at mu 0.3
+    #: slip 24 % of the contact at 10 N/s, none at 5 N/s; docs/CONTROL.md)
+    grip_rate_up_nps: float = 5.0
+    grip_rate_down_nps: float = 20.0
+    #: the slip test ignores both digits while the grip changed faster than this over
+    #: the last ``gate_ticks`` (an efference copy: a harder press makes the curved pad
+    #: slip radially, the flattening of docs/SIM.md, and the slip estimator reads it
+    #: as slip; measured docs/CONTROL.md): design, above the hold's servo changes
+    gate_rate_nps: float = 1.5
+    gate_ticks: int = 4
+    #: the slip test starts this long after the preload (s): the 6 N press's radial
+    #: slip fades from the estimator's 20 ms window (design)
+    preload_quiet_s: float = 0.05
+    #: time the preload's 6 N takes to relax onto the grip law (s): design
+    preload_relax_s: float = 0.10
+    #: largest total load before giving up (N): two actuators' MAX_FORCE_N
+    max_load_n: float = 2 * MAX_FORCE_N * 0.9
+    # -- Test Lift-off (Algorithm 5, combined cues)
+    #: load deficit (commanded minus measured vertical force, both digits) that says
+    #: the object moves with the digits: absolute part (N) and share of the load;
+    #: design, above the loading's lag (docs/CONTROL.md)
+    liftoff_deficit_n: float = 0.06
+    liftoff_deficit_share: float = 0.04
+    #: ticks the deficit must persist (without FA-II, with it)
+    liftoff_ticks: int = 3
+    liftoff_ticks_fa2: int = 1
+    #: FA-II spikes per digit in a tick that make a burst: docs/AFFERENTS.md (2-11 at
+    #: lift-off per digit within 20 ms)
+    fa2_burst_spikes: int = 3
+    #: an FA-II burst is a tick with at least fa2_burst_spikes above the digit's
+    #: running baseline plus fa2_burst_sd standard deviations of it (a 0.2 mN
+    #: sensor's noise alone makes FA-II fire ~5 spikes a tick, docs/AFFERENTS.md)
+    fa2_burst_sd: float = 3.0
+    #: time constant of the FA-II baseline (ticks)
+    fa2_baseline_ticks: int = 20
+    # -- transitional (Algorithm 6)
+    #: arm speed up and down (m/s): the scripted lift's 0.1 m/s
+    lift_speed_mps: float = 0.10
+    #: raised-cosine ramp of the arm's starts and stops (s): the scripted lift's 60 ms
+    arm_ramp_s: float = 0.06
+    #: grip factor while the arm stops: thesis Alg. 6's k > 1; design
+    k_stop: float = 1.15
+    # -- hold (Algorithm 7)
+    #: gain of the load servo onto the measured load, per tick: design
+    load_servo_gain: float = 0.3
+    #: horizontal translation speed (m/s): design
+    translate_speed_mps: float = 0.05
+    #: share of the hold (its end) in which the weight is measured
+    weigh_share: float = 0.5
+    # -- replacement and unloading (Algorithm 8)
+    replace_speed_mps: float = 0.05
+    #: table contact: measured load below (1 - table_drop) x held weight: design
+    table_drop: float = 0.25
+    #: load after table contact as a share of itself: thesis "about 80 %" reduction
+    k_table: float = 0.2
+    #: wait after table contact (s): thesis "a short delay"; design
+    settle_s: float = 0.05
+    #: extra travel below the lift height before the table is taken as reached (m)
+    replace_overtravel_m: float = 0.012
+    unload_s: float = 0.10
+    ungrip_s: float = 0.15
+    #: longest wait for the pads to leave after the grip reached 0 (s)
+    release_wait_s: float = 0.5
+    # -- Test Slip / Slip Correction
+    #: ticks the share must stay >= the phase's threshold: design, against the
+    #: loop estimator's false alarms (docs/ESTIMATION.md: 11 per 10 s at 0.10)
+    slip_confirm_ticks: int = 2
+    #: share that confirms a slip at once
+    slip_strong_share: float = 0.9
+    #: hold threshold: in a static hold nothing slides unless the grasp fails, so a
+    #: sustained share is a slip (the committed models/slip-loop.pt's onset threshold
+    #: is 0.10; design, twice that against its false alarms)
+    slip_threshold: float = 0.20
+    #: transitional threshold: the arm's accelerations change the load, and a changing
+    #: load at a 20 % margin slides a Cattaneo-Mindlin annulus of about 70 % of the
+    #: contact (1 - (m/(1+m))^(2/3)); design
+    slip_threshold_moving: float = 0.6
+    #: loading: a slip is a share above this with the measured load falling behind the
+    #: command (the digit slides along the object); incipient slip of the annulus
+    #: below it is the expected state of a grasp at a human margin; design
+    slip_threshold_loading: float = 0.5
+    #: ratio increase of a correction: x (1 + max(slip_gain x share, slip_step_min));
+    #: thesis GF x (1 + intensity + margin); design, halved (the estimate reads the
+    #: annulus too)
+    slip_gain: float = 0.5
+    slip_step_min: float = 0.10
+    #: grip burst of a correction, factor and duration: thesis 2 x k_SlipIntensity,
+    #: 0.75 <= k <= 1 applied to the increment here (design: a milder 1.3)
+    slip_burst_gain: float = 1.0
+    slip_burst_s: float = 0.05
+    #: a digit ignores new slips this long after a correction (s): design
+    slip_refractory_s: float = 0.12
+    #: correction latency (ticks): 0 (a robot need not wait; humans take ~70 ms,
+    #: Johansson & Westling 1984)
+    slip_delay_ticks: int = 0
+    # -- timing
+    tick_s: float = 0.010
+    #: a lift that has not lifted off this long after contact gives up (s)
+    loading_timeout_s: float = 6.0
+    #: contact lost on a digit this many ticks while lifted: dropped
+    drop_ticks: int = 2
+
+    def validate(self) -> PhaseParams:
+        for name, v in asdict(self).items():
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise UserError(f"phase controller: {name} must be a finite number >= 0, "
+                                f"got {v!r}")
+        if not 0.0 <= self.k_ann <= 1.0 or not 0.0 < self.k_mec <= 1.0:
+            raise UserError("phase controller: k_ann must be in [0, 1] and k_mec in (0, 1]")
+        if self.prior_mu <= 0 or self.tick_s <= 0 or self.lift_speed_mps <= 0 \
+                or self.replace_speed_mps <= 0:
+            raise UserError("phase controller: prior_mu, tick_s and speeds must be > 0")
+        return self
+
+
+def ease(x: float) -> float:
+    """Minimum-jerk ease 0 -> 1 on x in [0, 1] (bell-shaped rate, peak at x = 0.5)."""
+    x = min(max(x, 0.0), 1.0)
+    return x * x * x * (10.0 + x * (6.0 * x - 15.0))
+
+
+def shape_ratio(slip_ratio: float, alpha_rad: float, max_ratio: float) -> float:
+    """Thesis §4.4: HF/VF = (SR cos a + sin a) / (cos a - SR sin a) for surface angle a.
+
+    ``slip_ratio`` = SR = 1/mu of flat parallel faces; ``max_ratio`` when the face
+    cannot carry load (cos a <= SR sin a).
+    """
+    c, s = math.cos(alpha_rad), math.sin(alpha_rad)
+    den = c - slip_ratio * s
+    if den <= 0:
+        return max_ratio
+    return min(max_ratio, (slip_ratio * c + s) / den)
+
+
+class _ArmMove:
+    """A raised-cosine velocity profile covering ``distance`` at up to ``speed``."""
+
+    def __init__(self, distance: float, speed: float, ramp: float, tick: float) -> None:
+        self.sign = 1.0 if distance >= 0 else -1.0
+        d = abs(distance)
+        # cruise time so that the ramps (each covering speed*ramp/2) plus cruise = d
+        self.ramp = min(ramp, d / speed) if d > 0 else 0.0
+        self.speed = d / max(self.ramp, 1e-9) if d < speed * ramp else speed
+        cruise = (d - self.speed * self.ramp) / self.speed if self.speed > 0 else 0.0
+        self.total = 2 * self.ramp + max(cruise, 0.0)
+        self.t = 0.0
+        self.tick = tick
+
+    def velocity(self) -> float:
+        """Velocity of the next tick (advances the profile)."""
+        t = self.t + 0.5 * self.tick
+        self.t += self.tick
+        if self.total <= 0 or t >= self.total:
+            return 0.0
+        r = min(t, self.total - t) / self.ramp if self.ramp > 0 else 1.0
+        w = 1.0 if r >= 1.0 else 0.5 - 0.5 * math.cos(math.pi * r)
+        return self.sign * self.speed * w
+
+    @property
+    def stopping(self) -> bool:
+        """In the final deceleration ramp (and a tick before it)."""
+        return self.t >= self.total - self.ramp - self.tick
+
+    @property
+    def finished(self) -> bool:
+        return self.t >= self.total
+
+
+@dataclass
+class _Digit:
+    """Per-digit state: slip ratio in use (GF/LF_d at slip, before margin), slips."""
+
+    ratio_slip: float = 1.0 / 0.4
+    above: int = 0
+    refractory_until: float = -1.0
+    pending: list[tuple[int, float]] = field(default_factory=list)
+    slips: int = 0
+
+
+class PhaseController:
+    """The thesis's phase controller (see the module docstring)."""
+
+    name = "phase"
+
+    def __init__(self, params: PhaseParams | None = None,
+                 preload: PreloadParams | None = None) -> None:
+        self.params = (params or PhaseParams()).validate()
+        self.preload_params = (preload or PreloadParams()).validate()
+        self._done = True
+        self._outcome = REJECTED
+        self._reason = "not started"
+        self.phase = INIT
+
+    # ----------------------------------------------------------------- protocol
+    @property
+    def done(self) -> bool:
+        return self._done
+
+    def start(self, goal: LiftGoal, percept: ObjectPercept, prior: MemoryPrior) -> GripCommand:
+        p = self.params
+        self._reset_state()
+        try:
+            self.goal = goal.validate()
+        except UserError as exc:
+            self._finish(REJECTED, str(exc))
+            self.phase = DONE
+            return GripCommand()
+        self.percept = percept
+        self.prior = prior
+        # Algorithm 2: expected weight from size x density (low density when unknown)
+        vol = float(np.prod(percept.size_m))
+        same = prior.last_visual_id is not None and prior.last_visual_id == percept.visual_id
+        if same and prior.last_weight_n:
+            self.weight_est = float(prior.last_weight_n)
+            self.weight_source = "last object"
+        elif prior.density_kg_m3:
+            self.weight_est = vol * float(prior.density_kg_m3) * GRAVITY_MPS2
+            self.weight_source = "memory density"
+        else:
+            self.weight_est = vol * p.low_density_kg_m3 * GRAVITY_MPS2
+            self.weight_source = "low density"
+        if same and prior.last_force_ratio:
+            self.ratio_memory = tuple(float(r) for r in prior.last_force_ratio)
+            self.memory_source = "last object"
+        elif prior.force_ratio:
+            self.ratio_memory = (float(prior.force_ratio),) * 2
+            self.memory_source = "material"
+        else:
+            self.ratio_memory = None
+            self.memory_source = None
+        self.preload = Preload(self.preload_params)
+        self.phase = APPROACH
+        self._done = False
+        self.grip = self.preload.first_command()
+        self.loads = [0.0, 0.0]
+        self.vel = (0.0, 0.0, 0.0)
+        self.phases.append(APPROACH)
+        return self._command()
+
+    def step(self, obs: Observation) -> TickOutput:
+        if self._done:
+            return TickOutput(self._command(), self.phase)
+        p = self.params
+        self.tick, self.t = obs.tick, obs.t
+        self.events = []
+        sense = self._sense(obs)
+        self.last_sense = sense
+        handler = {APPROACH: self._preload_step, PRELOAD: self._preload_step,
+                   LOADING: self._loading_step, TRANSITIONAL: self._transitional_step,
+                   HOLD: self._hold_step, REPLACE: self._replace_step,
+                   UNLOADING: self._unloading_step, RELEASE: self._release_step}[self.phase]
+        if self.phase in (LOADING, TRANSITIONAL, HOLD, REPLACE):
+            self._test_slip(sense)
+        if self.phase in (TRANSITIONAL, HOLD) and self._lost_contact(sense):
+            self._drop()
+        else:
+            handler(obs, sense)
+        if not self._done and self.phase not in (APPROACH, PRELOAD, UNLOADING, RELEASE):
+            want = self._grip_law()
+            up, down = p.grip_rate_up_nps * p.tick_s, p.grip_rate_down_nps * p.tick_s
+            self.grip = min(max(want, self.grip - down), self.grip + up)
+        self.grip_hist.append(self.grip)
+        self.peak_grip = max(self.peak_grip, self.grip)
+        self.max_share = max(self.max_share, max(sense["share"]))
+        if not self.phases or self.phases[-1] != self.phase:
+            self.phases.append(self.phase)
+        cmd = self._command()
+        out = TickOutput(cmd, self.phase, list(self.events),
+                         tuple(self._ratio_used(j) for j in range(2)), self.weight_est)
+        return out
+
+    def abort(self, reason: str) -> GripCommand:
+        """Fail-safe: keep the current grip (at least the floor), stop the arm, end."""
+        if not self._done or self._outcome != REJECTED:
+            self.grip = max(self.grip, self.params.grip_floor_n) if self.contact_seen \
+                else self.grip
+            self.vel = (0.0, 0.0, 0.0)
+            self._finish(ABORTED, reason)
+        return self._command()
+
+    def report(self) -> LiftReport:
+        p = self.params
+        mu = tuple(1.0 / d.ratio_slip for d in self.dig) if self.dig else (math.nan,) * 2
+        memory = None
+        last = None
+        if self.lifted and self._outcome in (RELEASED,) and self.weight_meas:
+            material = getattr(self.percept, "material", "unknown")
+            vol = float(np.prod(self.percept.size_m))
+            ratio = float(np.mean([d.ratio_slip for d in self.dig]))
+            if material and material != "unknown":
+                memory = {"material": material,
+                          "density_kg_m3": self.weight_meas / GRAVITY_MPS2 / vol,
+                          "force_ratio": ratio, "friction": 1.0 / ratio}
+            last = {"visual_id": self.percept.visual_id, "material": material,
+                    "force_ratio_thumb": self.dig[0].ratio_slip,
+                    "force_ratio_finger": self.dig[1].ratio_slip,
+                    "weight_n": self.weight_meas}
+        metrics = {"weight_source": getattr(self, "weight_source", None),
+                   "memory_source": getattr(self, "memory_source", None),
+                   "friction_source": getattr(self, "friction_source", None),
+                   "liftoff_cue": getattr(self, "liftoff_cue", None),
+                   "bursts": getattr(self, "bursts", 0),
+                   "slip_corrections": [d.slips for d in self.dig] if self.dig else [0, 0],
+                   "slip_corrections_hold": getattr(self, "hold_slips", 0),
+                   "slip_gated_ticks": getattr(self, "gated_ticks", 0),
+                   "mu_estimate": list(getattr(self, "mu_ann", (math.nan, math.nan))),
+                   "safety_margin": p.safety_margin}
+        return LiftReport(
+            outcome=self._outcome, reason=self._reason, lifted=self.lifted,
+            released=self._outcome == RELEASED,
+            duration_s=(self.t + p.tick_s) if self.t is not None else 0.0,
+            time_to_liftoff_s=self.t_liftoff if self.t_liftoff is not None else math.nan,
+            peak_grip_force_n=self.peak_grip, max_slip_share=self.max_share,
+            slip_events=sum(d.slips for d in self.dig) if self.dig else 0,
+            estimated_weight_n=self.weight_meas or self.weight_est or math.nan,
+            friction=mu, phases=list(self.phases), memory=memory, last_object=last,
+            metrics=metrics)
+
+    # ----------------------------------------------------------------- internals
+    def _reset_state(self) -> None:
+        p = self.params
+        self._done = False
+        self._outcome = ""
+        self._reason = ""
+        self.phases: list[str] = []
+        self.events: list[str] = []
+        self.dig = [_Digit(1.0 / p.prior_mu), _Digit(1.0 / p.prior_mu)]
+        self.tick = -1
+        self.t: float | None = None
+        self.grip = 0.0
+        self.loads = [0.0, 0.0]
+        self.vel = (0.0, 0.0, 0.0)
+        self.peak_grip = 0.0
+        self.max_share = 0.0
+        self.lifted = False
+        self.t_liftoff: float | None = None
+        self.weight_est = math.nan
+        self.weight_meas: float | None = None
+        self.contact_seen = False
+        self.burst_until = -1.0
+        self.burst_factor = 1.0
+        self.load_pause_until = -1.0
+        self.hold_slips = 0
+        self.gated_ticks = 0
+        self.bursts = 0
+        self.lost_ticks = 0
+        self.grip_hist: list[float] = []
+        self.fa2_mean = [0.0, 0.0]
+        self.fa2_var = [1.0, 1.0]
+        self.fa2_n = 0
+        self.arm: _ArmMove | None = None
+        self.t_preload_end = 0.0
+
+    def _finish(self, outcome: str, reason: str = "") -> None:
+        self._outcome = outcome
+        self._reason = reason
+        self._done = True
+
+    def _command(self) -> GripCommand:
+        g = min(max(self.grip, 0.0), MAX_FORCE_N)
+        lt, lf = (min(max(x, -MAX_FORCE_N), MAX_FORCE_N) for x in self.loads)
+        return GripCommand(grip_force_n=g, load_force_thumb_n=lt, load_force_finger_n=lf,
+                           arm_velocity_mps=self.vel)
+
+    def _sense(self, obs: Observation) -> dict:
+        """The tick's cues: contact forces, measured load, FA-II counts, slip shares."""
+        fn, load, fa2, share, th = [], 0.0, [], [], []
+        for d in DIGITS:
+            s = obs.digits[d]
+            fn.append(contact_force(s.taxels))
+            if s.wrench is not None:
+                load -= float(s.wrench.force[2])
+            cls = s.units.unit_class
+            spikes = s.spikes
+            fa2.append(int(np.count_nonzero(cls[spikes.unit_index] == FA_II))
+                       if len(spikes) else 0)
+            share.append(float(s.slip_share))
+            th.append(self.params.slip_threshold)
+        p = self.params
+        burst = []
+        a = 1.0 / max(1, min(self.fa2_n + 1, p.fa2_baseline_ticks))
+        for j in range(2):
+            m, v = self.fa2_mean[j], self.fa2_var[j]
+            b = fa2[j] >= m + max(p.fa2_burst_spikes, p.fa2_burst_sd * math.sqrt(v))
+            burst.append(bool(b) and self.fa2_n >= 3)
+            if not b or self.fa2_n < 3:
+                self.fa2_mean[j] = m + a * (fa2[j] - m)
+                self.fa2_var[j] = max(1.0, v + a * ((fa2[j] - m) ** 2 - v))
+        self.fa2_n += 1
+        contact = [f > self.preload_params.contact_n for f in fn]
+        return {"fn": fn, "load": load, "fa2": fa2, "fa2_burst": burst, "share": share,
+                "th": th, "contact": contact,
+                "taxels": {d: obs.digits[d].taxels for d in DIGITS}}
+
+    def _ratio_used(self, j: int) -> float:
+        p = self.params
+        alpha = self.percept.surface_angle_rad if hasattr(self, "percept") else 0.0
+        return (1.0 + p.safety_margin) * shape_ratio(self.dig[j].ratio_slip, alpha, p.max_ratio)
+
+    def _grip_law(self) -> float:
+        p = self.params
+        g = max(p.grip_floor_n, max(self._ratio_used(j) * max(self.loads[j], 0.0)
+                                    for j in range(2)))
+        if self.phase == LOADING and self.t is not None:
+            # the preload's press relaxes onto the law
+            x = (self.t - self.t_preload_end) / p.preload_relax_s if p.preload_relax_s else 1.0
+            g = max(g, self.preload_params.peak_n * (1.0 - min(max(x, 0.0), 1.0)))
+        if self.t is not None and self.t < self.burst_until:
+            g *= self.burst_factor
+        if self.phase == TRANSITIONAL and self.arm is not None and self.arm.stopping:
+            g *= p.k_stop
+        return min(g, MAX_FORCE_N)
+
+    # -- Test Slip and Slip Correction
+    def _test_slip(self, sense: dict) -> None:
+        p = self.params
+        h = self.grip_hist[-(p.gate_ticks + 1):]
+        gated = len(h) > 1 and max(abs(b - a) for a, b in zip(h[:-1], h[1:], strict=True)) > \
+            p.gate_rate_nps * p.tick_s
+        gated = gated or self.t - self.t_preload_end < p.preload_quiet_s
+        if gated:
+            self.gated_ticks += 1
+        if self.phase == LOADING:
+            return       # loading's slip test is in _loading_step (with the load deficit)
+        th = p.slip_threshold if self.phase == HOLD else p.slip_threshold_moving
+        for j, dg in enumerate(self.dig):
+            s = sense["share"][j]
+            if gated or not sense["contact"][j]:
+                s = 0.0
+            dg.above = dg.above + 1 if s >= th else 0
+            if self.t < dg.refractory_until:
+                continue
+            if dg.above >= p.slip_confirm_ticks or s >= p.slip_strong_share:
+                dg.pending.append((self.tick + p.slip_delay_ticks, s))
+                dg.refractory_until = self.t + p.slip_refractory_s
+            due = [x for x in dg.pending if x[0] <= self.tick]
+            dg.pending = [x for x in dg.pending if x[0] > self.tick]
+            for _, share in due:
+                self._correct(j, share)
+
+    def _correct(self, j: int, share: float) -> None:
+        p = self.params
+        dg = self.dig[j]
+        dg.ratio_slip = min(p.max_ratio, dg.ratio_slip * (1.0 + max(p.slip_gain * share,
+                                                                    p.slip_step_min)))
+        dg.slips += 1
+        if self.phase == HOLD:
+            self.hold_slips += 1
+        self.burst_until = self.t + p.slip_burst_s
+        self.burst_factor = p.slip_burst_gain
+        if self.phase == LOADING:
+            self.load_pause_until = self.t + p.slip_refractory_s
+        self.events.append(f"slip_{DIGITS[j]}")
+
+    def _lost_contact(self, sense: dict) -> bool:
+        c = self.preload_params.contact_n
+        lost = min(sense["fn"]) < c
+        self.lost_ticks = self.lost_ticks + 1 if lost else 0
+        return self.lost_ticks >= self.params.drop_ticks
+
+    def _drop(self) -> None:
+        self.events.append("drop")
+        self.grip = 0.0
+        self.loads = [0.0, 0.0]
+        self.vel = (0.0, 0.0, 0.0)
+        self.phase = DONE
+        self._finish(DROPPED, "contact lost while lifted")
+
+    # -- phases
+    def _preload_step(self, obs: Observation, sense: dict) -> None:
+        p = self.params
+        grip = self.preload.update(obs.tick, sense["taxels"])
+        if self.preload.state == FAILED:
+            self.grip = 0.0
+            self.phase = DONE
+            self._finish(NOT_LIFTED, "no contact of both digits within the preload timeout")
+            return
+        if self.preload.contact_tick is not None:
+            if not self.contact_seen:
+                self.events.append("contact")
+                self.t_contact = obs.t
+            self.contact_seen = True
+            self.phase = PRELOAD
+        self.grip = grip
+        if obs.friction:
+            self.mu_ann = tuple(obs.friction.get(d, math.nan) for d in DIGITS)
+        if self.preload.finished:
+            self._fuse_ratio()
+            self.phase = LOADING
+            self.t_preload_end = obs.t
+            self.t_load0 = obs.t
+            self.load_start = 0.0
+            self.load_target = p.k_mec * self.weight_est
+            self.ramp_from, self.ramp_to, self.ramp_t0, self.ramp_len = \
+                0.0, self.load_target, obs.t, p.load_time_s
+            self.probing = False
+            self.deficit_ticks = 0
+            self.events.append("preload_done")
+
+    def _fuse_ratio(self) -> None:
+        p = self.params
+        mu = getattr(self, "mu_ann", None)
+        ann = None
+        if mu is not None and all(math.isfinite(m) and m > 0 for m in mu):
+            ann = tuple(1.0 / m for m in mu)
+        mem = self.ratio_memory
+        if ann is not None and mem is not None:
+            ratios = tuple(p.k_ann * a + (1 - p.k_ann) * m for a, m in zip(ann, mem,
+                                                                             strict=True))
+            self.friction_source = "fused"
+        elif ann is not None:
+            ratios, self.friction_source = ann, "estimate"
+        elif mem is not None:
+            ratios, self.friction_source = mem, "memory"
+        else:
+            ratios, self.friction_source = (1.0 / p.prior_mu,) * 2, "prior"
+        for dg, r in zip(self.dig, ratios, strict=True):
+            dg.ratio_slip = min(p.max_ratio, max(r, 1.0 / 3.0))
+
+    def _loading_step(self, obs: Observation, sense: dict) -> None:
+        p = self.params
+        total = self.loads[0] + self.loads[1]
+        # Test Lift-off: the measured load stops following the command
+        deficit = total - sense["load"]
+        need = max(p.liftoff_deficit_n, p.liftoff_deficit_share * total)
+        quiet = self.t - self.t_preload_end >= p.preload_quiet_s
+        slip = [quiet and sense["contact"][j] and sense["share"][j] >= p.slip_threshold_loading
+                for j in range(2)]
+        if deficit > need and any(slip):
+            # the digit slides along the object: Slip Correction, and the load waits
+            self.deficit_ticks = 0
+            for j, dg in enumerate(self.dig):
+                if slip[j] and self.t >= dg.refractory_until:
+                    dg.refractory_until = self.t + p.slip_refractory_s
+                    self._correct(j, sense["share"][j])
+            return
+        self.deficit_ticks = self.deficit_ticks + 1 if deficit > need else 0
+        fa2 = all(sense["fa2_burst"])
+        if self.deficit_ticks >= p.liftoff_ticks or (fa2 and self.deficit_ticks >=
+                                                     p.liftoff_ticks_fa2):
+            self.liftoff_cue = "load+fa2" if fa2 else "load"
+            self._liftoff(obs, sense)
+            return
+        if obs.t - self.t_preload_end > p.loading_timeout_s or total >= p.max_load_n or \
+                self.grip >= MAX_FORCE_N:
+            self._give_up("no lift-off within the loading bounds (too heavy or slippery)")
+            return
+        if obs.t < self.load_pause_until:
+            return
+        # the load's next value: smooth ramp to k_mec x weight, then bursts
+        x = (obs.t + p.tick_s - self.ramp_t0) / self.ramp_len
+        target = self.ramp_from + (self.ramp_to - self.ramp_from) * ease(x)
+        if x >= 1.0 and obs.t + p.tick_s - self.ramp_t0 >= self.ramp_len + \
+                (p.burst_period_s - p.burst_rise_s if self.probing else 0.0):
+            self.probing = True
+            self.bursts += 1
+            self.ramp_from = self.ramp_to
+            self.ramp_to = self.ramp_to + max(p.burst_gain * self.ramp_to, p.burst_min_n)
+            self.ramp_t0, self.ramp_len = obs.t, p.burst_rise_s
+            self.events.append("burst")
+        target = min(target, p.max_load_n)
+        # the load follows the grip: no digit's load beyond what next tick's grip holds
+        g_next = self.grip + p.grip_rate_up_nps * p.tick_s
+        cap = 2 * g_next / max(self._ratio_used(j) for j in range(2))
+        if target > cap:
+            target = cap
+            self.ramp_t0 += p.tick_s        # the profile waits for the grip
+        self.loads = [max(target, self.loads[0] + self.loads[1]) / 2] * 2
+
+    def _liftoff(self, obs: Observation, sense: dict) -> None:
+        p = self.params
+        self.lifted = True
+        self.t_liftoff = obs.t - (p.liftoff_ticks - 1) * p.tick_s
+        self.events.append("liftoff")
+        w = max(sense["load"], 0.0)
+        self.loads = [w / 2, w / 2]
+        self.weight_est = w
+        self.phase = TRANSITIONAL
+        self.arm = _ArmMove(self.goal.target_height_m, p.lift_speed_mps, p.arm_ramp_s, p.tick_s)
+        self.vel = (0.0, 0.0, self.arm.velocity())
+
+    def _servo_load(self, sense: dict) -> None:
+        p = self.params
+        total = self.loads[0] + self.loads[1]
+        total += p.load_servo_gain * (max(sense["load"], 0.0) - total)
+        self.loads = [total / 2, total / 2]
+
+    def _transitional_step(self, obs: Observation, sense: dict) -> None:
+        p = self.params
+        self._servo_load(sense)
+        if self.arm.finished:
+            self.phase = HOLD
+            self.t_hold0 = obs.t
+            dx, dy = self.goal.destination_m
+            dist = math.hypot(dx, dy)
+            self.translate = _ArmMove(dist, p.translate_speed_mps, p.arm_ramp_s * 2, p.tick_s)
+            self.dir = (dx / dist, dy / dist) if dist > 0 else (0.0, 0.0)
+            self.hold_end = obs.t + max(self.goal.hold_duration_s, self.translate.total + 0.2)
+            self.weigh = []
+            self.vel = (0.0, 0.0, 0.0)
+            self.events.append("hold")
+            self._hold_step(obs, sense)
+            return
+        self.vel = (0.0, 0.0, self.arm.velocity())
+
+    def _hold_step(self, obs: Observation, sense: dict) -> None:
+        p = self.params
+        self._servo_load(sense)
+        v = self.translate.velocity()
+        self.vel = (v * self.dir[0], v * self.dir[1], 0.0)
+        span = self.hold_end - self.t_hold0
+        if self.translate.finished and obs.t >= self.hold_end - p.weigh_share * span:
+            self.weigh.append(max(sense["load"], 0.0))
+        if obs.t + p.tick_s >= self.hold_end - 1e-9:
+            self.weight_meas = float(np.median(self.weigh)) if self.weigh else \
+                max(sense["load"], 0.0)
+            self.phase = REPLACE
+            self.lifted_height = self.goal.target_height_m
+            self.arm = _ArmMove(-(self.lifted_height + p.replace_overtravel_m),
+                                p.replace_speed_mps, p.arm_ramp_s, p.tick_s)
+            self.descent = 0.0
+            self.table_ticks = 0
+            self.vel = (0.0, 0.0, self.arm.velocity())
+            self.events.append("replace")
+
+    def _replace_step(self, obs: Observation, sense: dict) -> None:
+        p = self.params
+        self.descent += -self.vel[2] * p.tick_s
+        w = self.weight_meas
+        drop = w - sense["load"]
+        fa2 = all(sense["fa2_burst"])
+        near = self.descent >= 0.5 * self.lifted_height
+        hit = near and (drop > p.table_drop * w or (fa2 and drop > 0.5 * p.table_drop * w))
+        self.table_ticks = self.table_ticks + 1 if hit else 0
+        if self.table_ticks >= 1 or self.arm.finished:
+            self.events.append("table_contact" if not self.arm.finished else "table_assumed")
+            self.vel = (0.0, 0.0, 0.0)
+            total = (self.loads[0] + self.loads[1]) * p.k_table
+            self.loads = [total / 2, total / 2]
+            self.phase = UNLOADING
+            self.t_unload0 = obs.t
+            self.unload_from = total
+            self.ungrip_from = None
+            return
+        self.vel = (0.0, 0.0, self.arm.velocity())
+
+    def _unloading_step(self, obs: Observation, sense: dict) -> None:
+        p = self.params
+        t = obs.t - self.t_unload0
+        x = (t - p.settle_s) / p.unload_s if p.unload_s else 1.0
+        total = self.unload_from * (1.0 - ease(x))
+        self.loads = [total / 2, total / 2]
+        self.grip = max(p.grip_floor_n, max(self._ratio_used(j) * max(self.loads[j], 0.0)
+                                            for j in range(2)))
+        if x >= 1.0:
+            self.loads = [0.0, 0.0]
+            self.phase = RELEASE
+            self.t_release0 = obs.t
+            self.ungrip_from = self.grip
+
+    def _release_step(self, obs: Observation, sense: dict) -> None:
+        p = self.params
+        t = obs.t - self.t_release0
+        x = t / p.ungrip_s if p.ungrip_s else 1.0
+        self.grip = self.ungrip_from * (1.0 - ease(x))
+        if x >= 1.0:
+            self.grip = 0.0
+            c = self.preload_params.contact_n
+            if max(sense["fn"]) < c or t >= p.ungrip_s + p.release_wait_s:
+                self.phase = DONE
+                if self.lifted:
+                    self._finish(RELEASED, "")
+                else:
+                    self._finish(NOT_LIFTED, self._reason or "not lifted")
+                self.events.append("released")
+
+    def _give_up(self, reason: str) -> None:
+        self.events.append("give_up")
+        self._reason = reason
+        total = self.loads[0] + self.loads[1]
+        self.phase = UNLOADING
+        self.t_unload0 = self.t - self.params.settle_s
+        self.unload_from = total
