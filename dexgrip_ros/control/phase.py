@@ -153,9 +153,14 @@ class PhaseParams:
     #: design, above the loading's lag (docs/CONTROL.md)
     liftoff_deficit_n: float = 0.06
     liftoff_deficit_share: float = 0.04
-    #: ticks the deficit must persist (without FA-II, with it)
-    liftoff_ticks: int = 3
-    liftoff_ticks_fa2: int = 1
+    #: the grip probe of a deficit: grip raised by this share, for this many ticks;
+    #: lift-off when the measured load rose by less than probe_follow x the grip's
+    #: relative rise (a sliding digit's load follows its grip 1:1); design
+    probe_gain: float = 0.3
+    probe_ticks: int = 4
+    probe_follow: float = 0.3
+    #: ticks of deficit that start a probe
+    liftoff_ticks: int = 1
     #: FA-II spikes per digit in a tick that make a burst: docs/AFFERENTS.md (2-11 at
     #: lift-off per digit within 20 ms)
     fa2_burst_spikes: int = 3
@@ -207,14 +212,18 @@ class PhaseParams:
     #: load at a 20 % margin slides a Cattaneo-Mindlin annulus of about 70 % of the
     #: contact (1 - (m/(1+m))^(2/3)); design
     slip_threshold_moving: float = 0.6
-    #: loading: a slip is a share above this with the measured load falling behind the
-    #: command (the digit slides along the object); incipient slip of the annulus
-    #: below it is the expected state of a grasp at a human margin; design
-    slip_threshold_loading: float = 0.5
+    #: the hold counts as steady (slip_threshold) this long after the arm stopped and
+    #: while it does not translate; before, slip_threshold_moving (design)
+    hold_settle_s: float = 0.15
     #: ratio increase of a correction: x (1 + max(slip_gain x share, slip_step_min));
     #: thesis GF x (1 + intensity + margin); design, halved (the estimate reads the
     #: annulus too)
     slip_gain: float = 0.5
+    #: the slip estimate is trusted only at grips of at least this (N): the lowest grip
+    #: of its training lifts (the scripted lift's 0.8 N preload, estimation/loopdata.py);
+    #: below it the loop model reads 0.9-0.98 with no slip at all (measured,
+    #: docs/CONTROL.md)
+    slip_min_grip_n: float = 0.8
     slip_step_min: float = 0.10
     #: grip burst of a correction, factor and duration: thesis 2 x k_SlipIntensity,
     #: 0.75 <= k <= 1 applied to the increment here (design: a milder 1.3)
@@ -249,6 +258,13 @@ def ease(x: float) -> float:
     """Minimum-jerk ease 0 -> 1 on x in [0, 1] (bell-shaped rate, peak at x = 0.5)."""
     x = min(max(x, 0.0), 1.0)
     return x * x * x * (10.0 + x * (6.0 * x - 15.0))
+
+
+def _flat_ratio(shaped: float, alpha_rad: float) -> float:
+    """Inverse of :func:`shape_ratio`: the flat-face slip ratio behind a tapered one."""
+    c, s = math.cos(alpha_rad), math.sin(alpha_rad)
+    # shaped = (SR c + s) / (c - SR s)  =>  SR = (shaped c - s) / (c + shaped s)
+    return max((shaped * c - s) / (c + shaped * s), 1e-3)
 
 
 def shape_ratio(slip_ratio: float, alpha_rad: float, max_ratio: float) -> float:
@@ -435,6 +451,7 @@ class PhaseController:
                    "slip_corrections": [d.slips for d in self.dig] if self.dig else [0, 0],
                    "slip_corrections_hold": getattr(self, "hold_slips", 0),
                    "slip_gated_ticks": getattr(self, "gated_ticks", 0),
+                   "probe_slips": getattr(self, "probe_slips", 0),
                    "mu_estimate": list(getattr(self, "mu_ann", (math.nan, math.nan))),
                    "safety_margin": p.safety_margin}
         return LiftReport(
@@ -476,6 +493,9 @@ class PhaseController:
         self.gated_ticks = 0
         self.bursts = 0
         self.lost_ticks = 0
+        self.probe: dict | None = None
+        self.probe_target = 0.0
+        self.probe_slips = 0
         self.grip_hist: list[float] = []
         self.fa2_mean = [0.0, 0.0]
         self.fa2_var = [1.0, 1.0]
@@ -537,6 +557,8 @@ class PhaseController:
             # the preload's press relaxes onto the law
             x = (self.t - self.t_preload_end) / p.preload_relax_s if p.preload_relax_s else 1.0
             g = max(g, self.preload_params.peak_n * (1.0 - min(max(x, 0.0), 1.0)))
+        if self.phase == LOADING and self.probe is not None:
+            g = max(g, self.probe_target)
         if self.t is not None and self.t < self.burst_until:
             g *= self.burst_factor
         if self.phase == TRANSITIONAL and self.arm is not None and self.arm.stopping:
@@ -549,12 +571,15 @@ class PhaseController:
         h = self.grip_hist[-(p.gate_ticks + 1):]
         gated = len(h) > 1 and max(abs(b - a) for a, b in zip(h[:-1], h[1:], strict=True)) > \
             p.gate_rate_nps * p.tick_s
-        gated = gated or self.t - self.t_preload_end < p.preload_quiet_s
+        gated = gated or self.t - self.t_preload_end < p.preload_quiet_s or \
+            self.grip < p.slip_min_grip_n
         if gated:
             self.gated_ticks += 1
         if self.phase == LOADING:
             return       # loading's slip test is in _loading_step (with the load deficit)
-        th = p.slip_threshold if self.phase == HOLD else p.slip_threshold_moving
+        steady = self.phase == HOLD and self.t - self.t_hold0 >= p.hold_settle_s and \
+            (self.translate.finished or self.translate.total <= 0)
+        th = p.slip_threshold if steady else p.slip_threshold_moving
         for j, dg in enumerate(self.dig):
             s = sense["share"][j]
             if gated or not sense["contact"][j]:
@@ -652,26 +677,45 @@ class PhaseController:
     def _loading_step(self, obs: Observation, sense: dict) -> None:
         p = self.params
         total = self.loads[0] + self.loads[1]
-        # Test Lift-off: the measured load stops following the command
+        # Test Lift-off. The measured load (the wrenches' vertical force) stops following
+        # the command either because the object moves with the digits (lift-off) or
+        # because the digits slide along it (slip). A grip probe tells them apart: the
+        # load is held and the grip raised by probe_gain; a sliding digit's friction
+        # grows with the grip (the measured load follows it and the deficit closes), a
+        # lifted object's load stays at its weight (the deficit stays).
         deficit = total - sense["load"]
         need = max(p.liftoff_deficit_n, p.liftoff_deficit_share * total)
-        quiet = self.t - self.t_preload_end >= p.preload_quiet_s
-        slip = [quiet and sense["contact"][j] and sense["share"][j] >= p.slip_threshold_loading
-                for j in range(2)]
-        if deficit > need and any(slip):
-            # the digit slides along the object: Slip Correction, and the load waits
-            self.deficit_ticks = 0
-            for j, dg in enumerate(self.dig):
-                if slip[j] and self.t >= dg.refractory_until:
-                    dg.refractory_until = self.t + p.slip_refractory_s
-                    self._correct(j, sense["share"][j])
+        fa2 = all(sense["fa2_burst"])
+        if self.probe is not None:
+            self.probe["ticks"] += 1
+            self.probe["fa2"] = self.probe["fa2"] or fa2
+            if self.probe["ticks"] < p.probe_ticks:
+                return
+            pr, self.probe = self.probe, None
+            dl = (sense["load"] - pr["load"]) / max(pr["load"], 1e-3)
+            dg = (self.grip - pr["grip"]) / max(pr["grip"], 1e-3)
+            if deficit > need and dl < p.probe_follow * dg:
+                self.liftoff_cue = "load+probe+fa2" if pr["fa2"] else "load+probe"
+                self._liftoff(obs, sense)
+            else:
+                self.probe_slips += 1
+                # it slid: the ratio that holds is at least the probe's grip over the load
+                for j, dgt in enumerate(self.dig):
+                    held = self.grip / max(self.loads[j], 1e-6) / (1.0 + p.safety_margin)
+                    alpha = self.percept.surface_angle_rad
+                    dgt.ratio_slip = min(p.max_ratio, max(
+                        dgt.ratio_slip * (1.0 + p.slip_step_min),
+                        _flat_ratio(held, alpha)))
+                    dgt.slips += 1
+                self.events.append("slip_loading")
+                self.load_pause_until = obs.t + p.slip_refractory_s
             return
         self.deficit_ticks = self.deficit_ticks + 1 if deficit > need else 0
-        fa2 = all(sense["fa2_burst"])
-        if self.deficit_ticks >= p.liftoff_ticks or (fa2 and self.deficit_ticks >=
-                                                     p.liftoff_ticks_fa2):
-            self.liftoff_cue = "load+fa2" if fa2 else "load"
-            self._liftoff(obs, sense)
+        if self.deficit_ticks >= 1 and total > 0:
+            self.probe = {"ticks": 0, "load": max(sense["load"], 1e-3), "grip": self.grip,
+                          "fa2": fa2}
+            self.probe_target = self.grip * (1.0 + p.probe_gain)
+            self.events.append("probe")
             return
         if obs.t - self.t_preload_end > p.loading_timeout_s or total >= p.max_load_n or \
                 self.grip >= MAX_FORCE_N:
@@ -702,7 +746,7 @@ class PhaseController:
     def _liftoff(self, obs: Observation, sense: dict) -> None:
         p = self.params
         self.lifted = True
-        self.t_liftoff = obs.t - (p.liftoff_ticks - 1) * p.tick_s
+        self.t_liftoff = obs.t - p.probe_ticks * p.tick_s
         self.events.append("liftoff")
         w = max(sense["load"], 0.0)
         self.loads = [w / 2, w / 2]

@@ -1,0 +1,254 @@
+"""The phase controller's state machine on synthetic observations (no simulator).
+
+A toy plant stands in for the hand: the pads touch after a few ticks, the measured
+load follows the commanded load until it exceeds the weight (then the object rides
+with the digits and the measured load stays at the weight), and the table takes
+the load once the arm has come back down.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from dexgrip_ros.afferents.model import SpikeBlock
+from dexgrip_ros.control.api import (
+    ABORTED,
+    NOT_LIFTED,
+    REJECTED,
+    RELEASED,
+    DigitSense,
+    LiftGoal,
+    MemoryPrior,
+    Observation,
+)
+from dexgrip_ros.control.phase import (
+    HOLD,
+    LOADING,
+    PHASES,
+    PhaseController,
+    PhaseParams,
+    shape_ratio,
+)
+from dexgrip_ros.control.preload import PreloadParams
+from dexgrip_ros.core.constants import DIGITS, GRAVITY_MPS2
+from dexgrip_ros.core.sensing import ObjectPercept, TaxelBlock, UnitTable, Wrench
+
+UNITS = UnitTable(np.array([0, 1, 2, 3], np.uint8), np.zeros(4), np.zeros(4))
+NO_SPIKES = SpikeBlock(np.zeros(0, np.int64), np.zeros(0, np.int64), 10, 4, 0.0, 1e-3)
+PERCEPT = ObjectPercept("box", "plastic", (0.05, 0.04, 0.08), 0.0, (0.0, 0.0, 0.04))
+
+
+class ToyPlant:
+    """Contact after ``touch_tick``; the object rides with the digits above ``weight``."""
+
+    def __init__(self, weight_n: float = 2.0, touch_tick: int = 3, lifts: bool = True):
+        self.w = weight_n
+        self.touch = touch_tick
+        self.lifts = lifts
+        self.z_hand = 0.0
+        self.lifted = False
+        self.share = {d: 0.0 for d in DIGITS}
+
+    def observe(self, tick: int, cmd) -> Observation:
+        self.z_hand += cmd.arm_velocity_mps[2] * 0.01
+        total = cmd.load_force_thumb_n + cmd.load_force_finger_n
+        if self.lifts and total > self.w:
+            self.lifted = True
+        if self.lifted and self.z_hand <= 1e-4 and cmd.arm_velocity_mps[2] < 0:
+            self.lifted = False            # back on the table: it takes the weight
+            self.w = 0.3 * self.w
+        load = min(total, self.w) if self.lifts or total <= self.w else total
+        touching = tick >= self.touch and cmd.grip_force_n > 0.01
+        fn = cmd.grip_force_n if touching else 0.0
+        digits = {}
+        for d in DIGITS:
+            normal = np.zeros((10, 2, 2), np.float32)
+            normal[:, 0, 0] = fn
+            block = TaxelBlock(d, tick, tick * 0.01, 1e-3, 1e-3, normal, normal * 0, normal * 0)
+            wrench = Wrench(np.array([0.0, 0.0, -load / 2]), np.zeros(3))
+            digits[d] = DigitSense(block, UNITS, NO_SPIKES, wrench, self.share[d],
+                                   self.share[d] >= 0.1)
+        return Observation(tick, (tick + 1) * 0.01, digits)
+
+
+def run(ctl: PhaseController, plant: ToyPlant, goal: LiftGoal | None = None,
+        prior: MemoryPrior | None = None, friction: dict | None = None, hook=None,
+        max_ticks: int = 2000):
+    cmd = ctl.start(goal or LiftGoal(target_height_m=0.02, hold_duration_s=0.5), PERCEPT,
+                    prior or MemoryPrior())
+    outs = []
+    window_end = None
+    for k in range(max_ticks):
+        if ctl.done:
+            break
+        obs = plant.observe(k, cmd)
+        if friction and ctl.preload.window is not None and window_end is None:
+            window_end = ctl.preload.window[1]
+        if friction and k == window_end:
+            obs = Observation(obs.tick, obs.t, obs.digits, dict(friction))
+        if hook:
+            hook(k, ctl, plant)
+        out = ctl.step(obs)
+        outs.append(out)
+        cmd = out.command
+    return outs
+
+
+def test_every_phase_in_order_and_released():
+    ctl = PhaseController()
+    outs = run(ctl, ToyPlant(weight_n=2.0))
+    seen = []
+    for o in outs:
+        if not seen or seen[-1] != o.phase:
+            seen.append(o.phase)
+    assert seen == list(PHASES[1:])          # approach ... done, each once, in order
+    rep = ctl.report()
+    assert rep.outcome == RELEASED and rep.lifted and rep.released
+    # the weight is measured from the hold's load, the density from it
+    assert rep.estimated_weight_n == pytest.approx(2.0, rel=0.02)
+    vol = float(np.prod(PERCEPT.size_m))
+    assert rep.memory["density_kg_m3"] == pytest.approx(2.0 / GRAVITY_MPS2 / vol, rel=0.02)
+    assert rep.last_object["visual_id"] == "box"
+    # release: the last commands open the hand, the loads go to zero first
+    assert outs[-1].command.grip_force_n == 0.0
+    assert outs[-1].command.load_force_thumb_n == 0.0
+
+
+def test_heavier_than_expected_probes_with_bursts():
+    ctl = PhaseController()
+    run(ctl, ToyPlant(weight_n=6.0))          # the low density expects ~0.5 N
+    rep = ctl.report()
+    assert rep.outcome == RELEASED
+    assert rep.metrics["bursts"] >= 5
+    assert rep.metrics["weight_source"] == "low density"
+
+
+def test_unliftable_object_gives_up_and_releases():
+    p = PhaseParams(loading_timeout_s=1.0)
+    ctl = PhaseController(p)
+    run(ctl, ToyPlant(weight_n=500.0))
+    rep = ctl.report()
+    assert rep.outcome == NOT_LIFTED and not rep.lifted
+    assert "lift-off" in rep.reason
+
+
+def test_ratio_fuses_estimate_and_memory_and_adapts_to_shape():
+    p = PhaseParams()
+    ctl = PhaseController(p)
+    prior = MemoryPrior(force_ratio=2.0, density_kg_m3=1000.0)
+    outs = run(ctl, ToyPlant(), prior=prior, friction={"thumb": 0.5, "finger": 1.0})
+    rep = ctl.report()
+    assert rep.metrics["friction_source"] == "fused"
+    assert rep.metrics["weight_source"] == "memory density"
+    load = [o for o in outs if o.phase == LOADING][-1]
+    want = [(1 + p.safety_margin) * (p.k_ann * (1 / mu) + (1 - p.k_ann) * 2.0)
+            for mu in (0.5, 1.0)]
+    assert load.force_ratio == pytest.approx(tuple(want))
+    # shape adaptation (thesis §4.4): flat faces keep SR, a face narrowing upwards needs
+    # more grip, one that cannot carry load takes the cap
+    assert shape_ratio(2.0, 0.0, 20.0) == pytest.approx(2.0)
+    a = math.radians(10)
+    assert shape_ratio(2.0, a, 20.0) == pytest.approx(
+        (2 * math.cos(a) + math.sin(a)) / (math.cos(a) - 2 * math.sin(a)))
+    assert shape_ratio(2.0, -a, 20.0) < 2.0
+    assert shape_ratio(5.0, math.radians(20), 20.0) == 20.0
+
+
+def test_no_estimate_no_memory_uses_the_conservative_prior():
+    ctl = PhaseController()
+    run(ctl, ToyPlant())
+    rep = ctl.report()
+    assert rep.metrics["friction_source"] == "prior"
+    assert rep.friction[0] == pytest.approx(PhaseParams().prior_mu)
+
+
+def test_slip_in_hold_raises_only_the_slipping_digits_ratio():
+    state = {}
+
+    def hook(k, ctl, plant):
+        if ctl.phase == HOLD:
+            n = state.setdefault("hold", 0)
+            state["hold"] = n + 1
+            if n == 20:
+                state["before"] = [d.ratio_slip for d in ctl.dig]
+                state["grip"] = ctl.grip
+            plant.share["thumb"] = 0.6 if 25 <= n < 29 else 0.0
+            if n == 40:
+                state["after"] = [d.ratio_slip for d in ctl.dig]
+                state["grip_after"] = ctl.grip
+
+    ctl = PhaseController()
+    run(ctl, ToyPlant(weight_n=2.0), goal=LiftGoal(0.02, 1.0), hook=hook)
+    b, a = state["before"], state["after"]
+    assert a[0] > b[0] * 1.05 and a[1] == b[1]
+    assert state["grip_after"] > state["grip"]
+    rep = ctl.report()
+    assert rep.metrics["slip_corrections"] == [1, 0]
+    assert rep.outcome == RELEASED
+
+
+def test_one_tick_false_alarm_is_not_a_slip():
+    def hook(k, ctl, plant):
+        plant.share["finger"] = 0.5 if ctl.phase == HOLD and k % 15 == 0 else 0.0
+
+    ctl = PhaseController()
+    run(ctl, ToyPlant(), goal=LiftGoal(0.02, 1.0), hook=hook)
+    assert ctl.report().metrics["slip_corrections"] == [0, 0]
+
+
+def test_abort_keeps_the_grip_and_stops_the_arm():
+    ctl = PhaseController()
+    plant = ToyPlant()
+    cmd = ctl.start(LiftGoal(0.02, 1.0), PERCEPT, MemoryPrior())
+    for k in range(1000):
+        out = ctl.step(plant.observe(k, cmd))
+        cmd = out.command
+        if out.phase == HOLD:
+            break
+    held = cmd.grip_force_n
+    safe = ctl.abort("spike stream stalled for 0.2 s")
+    assert ctl.done and ctl.report().outcome == ABORTED
+    assert "stalled" in ctl.report().reason
+    assert safe.grip_force_n >= held > 0.0
+    assert safe.arm_velocity_mps == (0.0, 0.0, 0.0)
+    assert safe.load_force_thumb_n == cmd.load_force_thumb_n
+
+
+@pytest.mark.parametrize("goal", [LiftGoal(target_height_m=-0.01), LiftGoal(float("nan")),
+                                  LiftGoal(destination_m=(0.5, 0.0))])
+def test_rejected_goal_never_closes_the_hand(goal):
+    ctl = PhaseController()
+    cmd = ctl.start(goal, PERCEPT, MemoryPrior())
+    assert ctl.done and cmd.grip_force_n == 0.0
+    rep = ctl.report()
+    assert rep.outcome == REJECTED and rep.reason
+
+
+def test_no_contact_fails_the_preload():
+    ctl = PhaseController(preload=PreloadParams(timeout_s=0.2))
+    run(ctl, ToyPlant(touch_tick=10_000))
+    assert ctl.report().outcome == NOT_LIFTED
+    assert "contact" in ctl.report().reason
+
+
+def test_translation_moves_the_arm_by_the_destination():
+    ctl = PhaseController()
+    outs = run(ctl, ToyPlant(), goal=LiftGoal(0.02, 1.0, (0.03, -0.02)))
+    x = sum(o.command.arm_velocity_mps[0] for o in outs) * 0.01
+    y = sum(o.command.arm_velocity_mps[1] for o in outs) * 0.01
+    z = sum(o.command.arm_velocity_mps[2] for o in outs) * 0.01
+    assert x == pytest.approx(0.03, abs=1e-3) and y == pytest.approx(-0.02, abs=1e-3)
+    assert z <= 0.0    # came back down (to the table, or past the lift by the overtravel)
+    assert ctl.report().outcome == RELEASED
+
+
+def test_params_are_validated():
+    from dexgrip_ros.errors import UserError
+
+    with pytest.raises(UserError):
+        PhaseParams(k_ann=1.5).validate()
+    with pytest.raises(UserError):
+        PhaseParams(safety_margin=float("nan")).validate()
