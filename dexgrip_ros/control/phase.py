@@ -134,6 +134,9 @@ class PhaseParams:
     #: slip 24 % of the contact at 10 N/s, none at 5 N/s; docs/CONTROL.md)
     grip_rate_up_nps: float = 5.0
     grip_rate_down_nps: float = 20.0
+    #: ... once lifted (transitional, hold, replace): a slow decrease, below the slip
+    #: gate, so the slip test keeps watching while the grip settles (design)
+    grip_rate_down_lifted_nps: float = 1.0
     #: the slip test ignores both digits while the grip changed faster than this over
     #: the last ``gate_ticks`` (an efference copy: a harder press makes the curved pad
     #: slip radially, the flattening of docs/SIM.md, and the slip estimator reads it
@@ -206,12 +209,14 @@ class PhaseParams:
     slip_strong_share: float = 0.9
     #: hold threshold: in a static hold nothing slides unless the grasp fails, so a
     #: sustained share is a slip (the committed models/slip-loop.pt's onset threshold
-    #: is 0.10; design, twice that against its false alarms)
-    slip_threshold: float = 0.20
+    #: is 0.10; design, three times that against its false alarms)
+    slip_threshold: float = 0.30
     #: transitional threshold: the arm's accelerations change the load, and a changing
     #: load at a 20 % margin slides a Cattaneo-Mindlin annulus of about 70 % of the
     #: contact (1 - (m/(1+m))^(2/3)); design
-    slip_threshold_moving: float = 0.6
+    slip_threshold_moving: float = 0.75
+    #: confirmation ticks while moving (design)
+    slip_confirm_ticks_moving: int = 3
     #: the hold counts as steady (slip_threshold) this long after the arm stopped and
     #: while it does not translate; before, slip_threshold_moving (design)
     hold_settle_s: float = 0.15
@@ -405,7 +410,9 @@ class PhaseController:
             handler(obs, sense)
         if not self._done and self.phase not in (APPROACH, PRELOAD, UNLOADING, RELEASE):
             want = self._grip_law()
-            up, down = p.grip_rate_up_nps * p.tick_s, p.grip_rate_down_nps * p.tick_s
+            down = p.grip_rate_down_lifted_nps if self.phase in (TRANSITIONAL, HOLD, REPLACE) \
+                else p.grip_rate_down_nps
+            up, down = p.grip_rate_up_nps * p.tick_s, down * p.tick_s
             self.grip = min(max(want, self.grip - down), self.grip + up)
         self.grip_hist.append(self.grip)
         self.peak_grip = max(self.peak_grip, self.grip)
@@ -587,7 +594,8 @@ class PhaseController:
             dg.above = dg.above + 1 if s >= th else 0
             if self.t < dg.refractory_until:
                 continue
-            if dg.above >= p.slip_confirm_ticks or s >= p.slip_strong_share:
+            confirm = p.slip_confirm_ticks if steady else p.slip_confirm_ticks_moving
+            if dg.above >= confirm or s >= p.slip_strong_share:
                 dg.pending.append((self.tick + p.slip_delay_ticks, s))
                 dg.refractory_until = self.t + p.slip_refractory_s
             due = [x for x in dg.pending if x[0] <= self.tick]
