@@ -164,6 +164,9 @@ class PhaseParams:
     probe_follow: float = 0.3
     #: ticks of deficit that start a probe
     liftoff_ticks: int = 1
+    #: a deficit also exceeds this many ticks of the command's rise (the measured load
+    #: lags the command by about a tick: actuator damping and pad compliance); design
+    liftoff_lag_ticks: float = 2.5
     #: FA-II spikes per digit in a tick that make a burst: docs/AFFERENTS.md (2-11 at
     #: lift-off per digit within 20 ms)
     fa2_burst_spikes: int = 3
@@ -176,8 +179,11 @@ class PhaseParams:
     # -- transitional (Algorithm 6)
     #: arm speed up and down (m/s): the scripted lift's 0.1 m/s
     lift_speed_mps: float = 0.10
-    #: raised-cosine ramp of the arm's starts and stops (s): the scripted lift's 60 ms
-    arm_ramp_s: float = 0.06
+    #: raised-cosine ramp of the arm's starts and stops (s): design, longer than the
+    #: scripted lift's 60 ms (peak acceleration pi/2 v/ramp = 1.6 m/s^2: +16 % load)
+    arm_ramp_s: float = 0.10
+    #: ticks over which the feedforward of an arm acceleration decays (design)
+    arm_ff_ticks: int = 10
     #: grip factor while the arm stops: thesis Alg. 6's k > 1; design
     k_stop: float = 1.15
     # -- hold (Algorithm 7)
@@ -189,8 +195,12 @@ class PhaseParams:
     weigh_share: float = 0.5
     # -- replacement and unloading (Algorithm 8)
     replace_speed_mps: float = 0.05
-    #: table contact: measured load below (1 - table_drop) x held weight: design
-    table_drop: float = 0.25
+    #: table contact: measured load below (1 - table_drop) x held weight (and at least
+    #: table_drop_n below it) once the arm has come down half the lift: design (the
+    #: arm's start dips the load by m a, 13 % at its 1.3 m/s^2 peak, before that gate;
+    #: a resting object takes the digits' damping, 10 N s/m x 0.05 m/s per digit)
+    table_drop: float = 0.10
+    table_drop_n: float = 0.10
     #: load after table contact as a share of itself: thesis "about 80 %" reduction
     k_table: float = 0.2
     #: wait after table contact (s): thesis "a short delay"; design
@@ -219,7 +229,7 @@ class PhaseParams:
     slip_confirm_ticks_moving: int = 3
     #: the hold counts as steady (slip_threshold) this long after the arm stopped and
     #: while it does not translate; before, slip_threshold_moving (design)
-    hold_settle_s: float = 0.15
+    hold_settle_s: float = 0.30
     #: ratio increase of a correction: x (1 + max(slip_gain x share, slip_step_min));
     #: thesis GF x (1 + intensity + margin); design, halved (the estimate reads the
     #: annulus too)
@@ -500,6 +510,7 @@ class PhaseController:
         self.gated_ticks = 0
         self.bursts = 0
         self.lost_ticks = 0
+        self.accel_ff = 0.0
         self.probe: dict | None = None
         self.probe_target = 0.0
         self.probe_slips = 0
@@ -558,7 +569,9 @@ class PhaseController:
 
     def _grip_law(self) -> float:
         p = self.params
-        g = max(p.grip_floor_n, max(self._ratio_used(j) * max(self.loads[j], 0.0)
+        # feedforward of the arm's own acceleration (efference copy): the load it adds
+        ff = 1.0 + max(self.accel_ff, 0.0) / GRAVITY_MPS2
+        g = max(p.grip_floor_n, max(self._ratio_used(j) * max(self.loads[j], 0.0) * ff
                                     for j in range(2)))
         if self.phase == LOADING and self.t is not None:
             # the preload's press relaxes onto the law
@@ -584,8 +597,8 @@ class PhaseController:
             self.gated_ticks += 1
         if self.phase == LOADING:
             return       # loading's slip test is in _loading_step (with the load deficit)
-        steady = self.phase == HOLD and self.t - self.t_hold0 >= p.hold_settle_s and \
-            (self.translate.finished or self.translate.total <= 0)
+        steady = self.phase == HOLD and self.translate.finished and \
+            self.t - (self.t_hold0 + self.translate.total) >= p.hold_settle_s
         th = p.slip_threshold if steady else p.slip_threshold_moving
         for j, dg in enumerate(self.dig):
             s = sense["share"][j]
@@ -659,6 +672,7 @@ class PhaseController:
             self.ramp_from, self.ramp_to, self.ramp_t0, self.ramp_len = \
                 0.0, self.load_target, obs.t, p.load_time_s
             self.probing = False
+            self.prev_total = 0.0
             self.deficit_ticks = 0
             self.events.append("preload_done")
 
@@ -692,7 +706,12 @@ class PhaseController:
         # grows with the grip (the measured load follows it and the deficit closes), a
         # lifted object's load stays at its weight (the deficit stays).
         deficit = total - sense["load"]
-        need = max(p.liftoff_deficit_n, p.liftoff_deficit_share * total)
+        # the measured load lags a rising command by about a tick: a deficit must
+        # exceed liftoff_lag_ticks of the command's rise too
+        rise = max(total - self.prev_total, 0.0)
+        self.prev_total = total
+        need = max(p.liftoff_deficit_n, p.liftoff_deficit_share * total,
+                   p.liftoff_lag_ticks * rise)
         fa2 = all(sense["fa2_burst"])
         if self.probe is not None:
             self.probe["ticks"] += 1
@@ -718,7 +737,11 @@ class PhaseController:
                 self.events.append("slip_loading")
                 self.load_pause_until = obs.t + p.slip_refractory_s
             return
-        self.deficit_ticks = self.deficit_ticks + 1 if deficit > need else 0
+        # a falling grip (the preload relaxing) shifts the wrenches' vertical force on
+        # tapered faces and lets the pads' shear relax: no deficit is read then
+        h = self.grip_hist[-(p.gate_ticks + 1):]
+        falling = len(h) > 1 and h[0] - h[-1] > p.gate_rate_nps * p.tick_s * (len(h) - 1)
+        self.deficit_ticks = self.deficit_ticks + 1 if deficit > need and not falling else 0
         if self.deficit_ticks >= 1 and total > 0:
             self.probe = {"ticks": 0, "load": max(sense["load"], 1e-3), "grip": self.grip,
                           "fa2": fa2}
@@ -761,13 +784,25 @@ class PhaseController:
         self.weight_est = w
         self.phase = TRANSITIONAL
         self.arm = _ArmMove(self.goal.target_height_m, p.lift_speed_mps, p.arm_ramp_s, p.tick_s)
-        self.vel = (0.0, 0.0, self.arm.velocity())
+        # look ahead over the start ramp: the grip rises before the arm pulls
+        self.accel_ff = p.lift_speed_mps / p.arm_ramp_s * math.pi / 2
+        self._set_velocity((0.0, 0.0, self.arm.velocity()))
 
     def _servo_load(self, sense: dict) -> None:
         p = self.params
         total = self.loads[0] + self.loads[1]
         total += p.load_servo_gain * (max(sense["load"], 0.0) - total)
         self.loads = [total / 2, total / 2]
+
+    def _set_velocity(self, v: tuple[float, float, float]) -> None:
+        """Set the next arm velocity; keep its vertical acceleration for the feedforward.
+
+        The feedforward decays over ``arm_ff_ticks`` (the grip is rate limited).
+        """
+        p = self.params
+        a = (v[2] - self.vel[2]) / p.tick_s
+        self.vel = v
+        self.accel_ff = max(a, self.accel_ff * (1.0 - 1.0 / max(p.arm_ff_ticks, 1)))
 
     def _transitional_step(self, obs: Observation, sense: dict) -> None:
         p = self.params
@@ -785,7 +820,7 @@ class PhaseController:
             self.events.append("hold")
             self._hold_step(obs, sense)
             return
-        self.vel = (0.0, 0.0, self.arm.velocity())
+        self._set_velocity((0.0, 0.0, self.arm.velocity()))
 
     def _hold_step(self, obs: Observation, sense: dict) -> None:
         p = self.params
@@ -814,7 +849,8 @@ class PhaseController:
         drop = w - sense["load"]
         fa2 = all(sense["fa2_burst"])
         near = self.descent >= 0.5 * self.lifted_height
-        hit = near and (drop > p.table_drop * w or (fa2 and drop > 0.5 * p.table_drop * w))
+        thr = max(p.table_drop * w, p.table_drop_n)
+        hit = near and (drop > thr or (fa2 and drop > 0.5 * thr))
         self.table_ticks = self.table_ticks + 1 if hit else 0
         if self.table_ticks >= 1 or self.arm.finished:
             self.events.append("table_contact" if not self.arm.finished else "table_assumed")

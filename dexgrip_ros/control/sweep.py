@@ -1,4 +1,4 @@
-"""The phase controller's tuning spread, in-process (no ROS): ``python -m dexgrip_ros.control.sweep``.
+"""The phase controller's tuning spread, in process: ``python -m dexgrip_ros.control.sweep``.
 
 Lifts a small spread of objects (mu 0.2-1.2, mass 0.05-1.0 kg, taper +-20 deg, a
 COM offset) with :func:`dexgrip_ros.control.closedloop.run_lift`, each in two
@@ -105,7 +105,8 @@ def main(argv: list[str] | None = None) -> int:
             rows.append(r)
             print(f"{name:15s} {fr:8s} {r['outcome']:10s} lifted {r['lifted']!s:5} drop "
                   f"{r['dropped']!s:5} margin {r['hold_safety_margin'] or float('nan'):6.2f} "
-                  f"slips {r['slip_events']:2d} corr {r['corrections']} hold {r['hold_corrections']}"
+                  f"slips {r['slip_events']:2d} corr {r['corrections']} "
+                  f"hold {r['hold_corrections']}"
                   f" peak {r['peak_grip_force_n']:5.1f} N t_lift {r['time_to_liftoff_s'] or 0:.2f}"
                   f" s wall {r['wall_s']:.1f} s {r['reason']}", file=sys.stderr, flush=True)
     learn = []

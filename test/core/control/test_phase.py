@@ -172,11 +172,11 @@ def test_slip_in_hold_raises_only_the_slipping_digits_ratio():
         if ctl.phase == HOLD:
             n = state.setdefault("hold", 0)
             state["hold"] = n + 1
-            if n == 20:
+            if n == 35:
                 state["before"] = [d.ratio_slip for d in ctl.dig]
                 state["grip"] = ctl.grip
-            plant.share["thumb"] = 0.6 if 25 <= n < 29 else 0.0
-            if n == 40:
+            plant.share["thumb"] = 0.6 if 40 <= n < 44 else 0.0
+            if n == 60:
                 state["after"] = [d.ratio_slip for d in ctl.dig]
                 state["grip_after"] = ctl.grip
 
