@@ -33,6 +33,14 @@ def light_grippy():
     return spec, run_lift(PhaseController(), spec, GOAL, friction=stand_in_friction(spec))
 
 
+@pytest.fixture(scope="module")
+def reference():
+    """A lift that needs its slip loop: no estimate, and mu 0.2 below the conservative
+    prior's 0.4, so slips are corrected in loading and after lift-off."""
+    spec = box(0.2, 0.1)
+    return spec, run_lift(PhaseController(), spec, LiftGoal(0.02, 1.0))
+
+
 @pytest.mark.parametrize("mu,mass,taper", [(0.3, 0.5, 0.0), (0.8, 0.2, 10.0)])
 def test_lifts_holds_replaces_releases(mu, mass, taper):
     spec = box(mu, mass, taper)
@@ -53,10 +61,12 @@ def test_light_grippy_object(light_grippy):
     assert abs(res.report.time_to_liftoff_s - s["time_to_liftoff_s"]) < 0.1
 
 
-def test_controller_never_reads_truth(light_grippy, monkeypatch):
+def test_controller_never_reads_truth(reference, monkeypatch):
     """Zero the world's truth (slipping/contact flags, slip shares, table contact): the
     commands are the same, tick for tick."""
-    spec, ref = light_grippy
+    spec, ref = reference
+    assert ref.report.outcome == RELEASED
+    assert sum(ref.report.metrics["slip_corrections"]) >= 2      # the slip loop acted
     real = world_mod.GripperWorld._result
 
     def blind(self, table):
@@ -68,7 +78,7 @@ def test_controller_never_reads_truth(light_grippy, monkeypatch):
         return r
 
     monkeypatch.setattr(world_mod.GripperWorld, "_result", blind)
-    res = run_lift(PhaseController(), spec, GOAL, friction=stand_in_friction(spec))
+    res = run_lift(PhaseController(), spec, LiftGoal(0.02, 1.0))
     assert not res.trace.table_contact.any() and not res.trace.true_slip_share.any()
     np.testing.assert_array_equal(trace_commands(res.trace), trace_commands(ref.trace))
     assert list(res.trace.phase) == list(ref.trace.phase)
