@@ -110,6 +110,10 @@ class SimNode(Node):
         p("pad_radius_m", d.radius_m, float_param("fingertip pad radius", 1e-3, 0.1, True, "m"))
         p("youngs_modulus_pa", d.E, float_param("pad Young's modulus", 1e3, 1e9, True, "Pa"))
         p("poisson_ratio", d.nu, float_param("pad Poisson ratio", 0.0, 0.5, True))
+        p("sensor_noise_n", d.noise_n, float_param(
+            "taxel sensor noise per taxel and component (default: a numerical floor; 2e-4 = "
+            "the 0.2 mN sensor the slip and friction models were trained on)", 0.0, 0.01,
+            True, "N"))
         p("seed", 0, int_param(f"seed of the sensor and vision noise; {AT_START}", 0,
                                2**31 - 1, read_only=True))
         p("gui", False, plain_param("open the PyBullet GUI", read_only=True))
@@ -137,7 +141,8 @@ class SimNode(Node):
             skin = SkinConfig(rows=gp("rows").value, cols=gp("cols").value,
                               pitch_m=gp("pitch_m").value, radius_m=gp("pad_radius_m").value,
                               E=gp("youngs_modulus_pa").value,
-                              nu=gp("poisson_ratio").value).validate()
+                              nu=gp("poisson_ratio").value,
+                              noise_n=gp("sensor_noise_n").value).validate()
             self.materials = load_materials(gp("materials_file").value or None)
         except (UserError, ValueError) as exc:
             raise UserError(str(exc)) from None

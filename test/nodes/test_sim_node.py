@@ -179,6 +179,15 @@ def test_look_alike_object_with_other_friction(ros, lockstep):
     assert sim.materials["wood"].mu_static != 0.25
 
 
+def test_sensor_noise_reaches_the_skin(ros):
+    sim = SimNode(context=ros.context, parameter_overrides=[Parameter("sensor_noise_n",
+                                                                      value=2e-4)])
+    try:
+        assert sim.world.skin_cfg.noise_n == 2e-4
+    finally:
+        sim.destroy_node()
+
+
 def test_samples_per_tick_range_enforced(ros):
     with pytest.raises(InvalidParameterValueException,
                        match="samples_per_tick out of range. Min: 1, Max: 1000, value: 0"):
