@@ -240,6 +240,27 @@ def stand_in_friction(spec: ObjectSpec, rel_error: float = 0.0) -> FrictionHook:
     return hook
 
 
+def estimator_friction(path: str | None = None) -> FrictionHook:
+    """The in-grasp friction estimator as the hook: the window's spike blocks per digit.
+
+    Needs ``dexgrip_ros.estimation.grasp`` (the friction branch); one estimator per
+    digit's unit table, built on the first window (``GraspFrictionEstimator.from_file``).
+    """
+    from dexgrip_ros.estimation.grasp import GraspFrictionEstimator
+
+    built: dict[str, tuple] = {}
+
+    def hook(digit: str, window: Sequence[DigitSense]) -> float:
+        units = window[0].units
+        est = built.get(digit)
+        if est is None or est[0] is not units:
+            est = (units, GraspFrictionEstimator.from_file(path, units, window[0].spikes.dt))
+            built[digit] = est
+        return est[1].estimate([s.spikes for s in window])
+
+    return hook
+
+
 def trace_commands(trace: LiftTrace) -> np.ndarray:
     """The commands of a trace as one (T, 6) array (grip, loads, arm): for comparisons."""
     return np.column_stack([trace.grip_force_n, trace.load_force_n, trace.arm_velocity_mps])

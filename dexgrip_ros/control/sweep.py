@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from dexgrip_ros.control.api import RELEASED, LiftGoal, MemoryPrior
-from dexgrip_ros.control.closedloop import run_lift, stand_in_friction
+from dexgrip_ros.control.closedloop import estimator_friction, run_lift, stand_in_friction
 from dexgrip_ros.control.phase import PhaseController
 from dexgrip_ros.control.scoring import score
 from dexgrip_ros.core.materials import Material
@@ -48,7 +48,8 @@ def spec_of(name: str, mu: float, mass: float, taper: float, com_x: float) -> Ob
 
 def one(spec: ObjectSpec, goal: LiftGoal, friction: str, prior: MemoryPrior | None = None,
         seed: int = 0) -> dict:
-    hook = stand_in_friction(spec) if friction == "stand-in" else None
+    hook = stand_in_friction(spec) if friction == "stand-in" else \
+        estimator_friction() if friction == "estimator" else None
     t0 = time.perf_counter()
     res = run_lift(PhaseController(), spec, goal, prior, friction=hook, seed=seed)
     s = score(res.trace)
@@ -90,7 +91,9 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hold", type=float, default=2.0, help="hold duration (s)")
     ap.add_argument("--only", default="", help="comma-separated object names")
-    ap.add_argument("--friction", default="stand-in,prior")
+    ap.add_argument("--friction", default="stand-in,prior",
+                    help="comma-separated: stand-in (true mu), prior (none), estimator "
+                         "(estimation.grasp's GraspFrictionEstimator)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     goal = LiftGoal(target_height_m=0.02, hold_duration_s=a.hold, destination_m=(0.02, 0.0))
