@@ -5,14 +5,11 @@ Per control tick ``k`` (the node graph's order and tick semantics, lockstep):
 1. the world runs ``samples_per_tick`` physics steps with the command of tick k
    (:class:`dexgrip_ros.sim.ticks.TickSamples`, the conversion sim_node publishes);
 2. each digit's taxel block goes through its :class:`AfferentPopulation` (seeded
-   ``seed * 2 + digit index``, as afferent_node) and its :class:`LoopSlipEstimator`
-   (the committed ``models/slip-loop.pt``): the SlipEstimate share, and its onset
-   (the share crossing the estimator's threshold upwards, as estimator_node flags it);
-3. the friction window (:class:`dexgrip_ros.control.preload.PreloadWindow`, from the
-   taxels alone) is tracked; at its end tick the optional ``friction`` hook is called
-   per digit with the window's :class:`~dexgrip_ros.control.api.DigitSense` of each
-   tick (ticks c+1 .. c+W, oldest first) and its mu goes into that tick's
-   ``Observation.friction`` -- as estimator_node publishes FrictionEstimate;
+   ``seed * 2 + digit index``, as afferent_node), then taxels and spikes into
+   :class:`~dexgrip_ros.estimation.online.OnlineEstimators`, estimator_node's own core:
+   the slip share and onset of every digit and tick, and at the preload window's end
+   (timed from the taxels) the friction estimate per digit, which goes into that
+   tick's ``Observation.friction`` -- as estimator_node publishes FrictionEstimate;
 4. the controller steps on the :class:`Observation` of tick k (taxels, units, spikes,
    fingertip wrench, slip estimate, friction) and answers the command of tick k+1.
 
@@ -26,7 +23,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -40,7 +37,6 @@ from dexgrip_ros.control.api import (
     MemoryPrior,
     Observation,
 )
-from dexgrip_ros.control.preload import PreloadWindow
 from dexgrip_ros.control.scoring import LiftTrace, TraceBuilder
 from dexgrip_ros.core.constants import DIGITS
 from dexgrip_ros.core.objects import ObjectSpec
@@ -50,8 +46,8 @@ from dexgrip_ros.sim.skin import SkinConfig
 from dexgrip_ros.sim.ticks import TickSamples
 from dexgrip_ros.sim.world import GripperWorld, StepResult
 
-#: friction hook: (digit, the window's DigitSense per tick) -> mu
-FrictionHook = Callable[[str, Sequence[DigitSense]], float]
+#: friction hook: (digit, the window's spike blocks per tick, oldest first) -> mu
+FrictionHook = Callable[[str, Sequence[Any]], float]
 
 
 @dataclass(frozen=True)
@@ -89,22 +85,6 @@ def percept_of(spec: ObjectSpec, state: StepResult, recognize_material: bool = T
                          position_m=tuple(float(c) for c in state.object_position))
 
 
-class _SlipModel:
-    """The loop slip model loaded once per process (it is read-only)."""
-
-    cache: dict[str, tuple] = {}
-
-    @classmethod
-    def get(cls, path: str | None):
-        from dexgrip_ros.estimation.loop import model_paths
-        from dexgrip_ros.estimation.models import load_model
-
-        key = str(path or model_paths()["trial"])
-        if key not in cls.cache:
-            cls.cache[key] = load_model(Path(key))
-        return cls.cache[key]
-
-
 @dataclass
 class LoopResult:
     """A lift's outcome: the controller's report, the per-tick trace, the wall time."""
@@ -117,7 +97,7 @@ class LoopResult:
 
 def run_lift(controller: Controller, spec: ObjectSpec, goal: LiftGoal | None = None,
              prior: MemoryPrior | None = None, *, seed: int = 0,
-             friction: FrictionHook | None = None, config: LoopConfig | None = None,
+             friction: FrictionHook | bool = True, config: LoopConfig | None = None,
              skin: SkinConfig | None = None, world: GripperWorld | None = None,
              percept: ObjectPercept | None = None) -> LoopResult:
     """Lift ``spec`` with ``controller`` in the world; report and trace.
@@ -125,8 +105,11 @@ def run_lift(controller: Controller, spec: ObjectSpec, goal: LiftGoal | None = N
     ``world``: reuse a world (its skin and dt win; it is reseeded with ``seed``), else
     one is made with ``skin`` (default: sim_node's SkinConfig) and closed at the end.
     ``percept``: override what vision reports (default :func:`percept_of`).
+    ``friction``: True: the committed in-grasp estimator (as estimator_node); False:
+    no friction estimate (the controller falls back on memory or its prior); a
+    :data:`FrictionHook` in the network's place.
     """
-    from dexgrip_ros.estimation.loop import LoopSlipEstimator
+    from dexgrip_ros.core.estimates import FrictionEstimate
 
     cfg = config or LoopConfig()
     goal = (goal or LiftGoal()).validate()
@@ -142,16 +125,13 @@ def run_lift(controller: Controller, spec: ObjectSpec, goal: LiftGoal | None = N
         state = world.reset(spec)
         samples = TickSamples(world, cfg.samples_per_tick)
         wcfg = world.skin_cfg
-        model, meta = _SlipModel.get(cfg.slip_model)
-        pops, units, slip = {}, {}, {}
+        pops, units = {}, {}
         for j, d in enumerate(DIGITS):
             pops[d] = AfferentPopulation(wcfg.rows, wcfg.cols, pitch_m=wcfg.pitch_m,
                                          dt=world.dt, seed=int(seed) * 2 + j)
             units[d] = UnitTable.from_units(pops[d].units)
-            slip[d] = LoopSlipEstimator(model, meta, units[d], world.dt)
-        prev_share = dict.fromkeys(DIGITS, 0.0)
-        window = PreloadWindow()
-        window_sense: dict[str, list[DigitSense]] = {d: [] for d in DIGITS}
+        estimators = _estimators(cfg.slip_model, friction)
+        estimators.reset()
         mus = spec.face_materials
         tb = TraceBuilder(mu_true=tuple(mus[d].mu_static for d in DIGITS), mass_kg=spec.mass,
                           surface_angle_rad=spec.alpha_rad, tick_s=world.dt * samples.n,
@@ -171,32 +151,24 @@ def run_lift(controller: Controller, spec: ObjectSpec, goal: LiftGoal | None = N
             state = samples.run(ran)
             blocks = samples.taxel_blocks(k)
             wrench = state.wrench
-            digits: dict[str, DigitSense] = {}
-            onsets = []
+            spikes, out = {}, []
             for d in DIGITS:
                 b = blocks[d]
-                spikes = pops[d].process(b.normal_n, b.shear_x_n, b.shear_y_n, t0=b.stamp)
-                share = slip[d].update(spikes, b)
-                onset = share >= slip[d].threshold > prev_share[d]
-                prev_share[d] = share
-                onsets.append(onset)
-                digits[d] = DigitSense(taxels=b, units=units[d], spikes=spikes,
-                                       wrench=wrench[d], slip_share=share, slip_onset=onset)
-            fr: dict[str, float] = {}
-            started = window.contact_tick is not None
-            ended = window.observe(k, blocks)
-            if started and not window.reported or ended:
-                for d in DIGITS:
-                    window_sense[d].append(digits[d])
-            if ended and friction is not None:
-                for j, d in enumerate(DIGITS):
-                    mu = float(friction(d, list(window_sense[d])))
-                    if not math.isfinite(mu) or mu <= 0.0:
-                        raise UserError(f"friction hook: {d} mu must be finite and > 0, "
-                                        f"got {mu!r}")
-                    fr[d] = mu
-                    mu_est[j] = mu
-                window_sense = {d: [] for d in DIGITS}
+                spikes[d] = pops[d].process(b.normal_n, b.shear_x_n, b.shear_y_n, t0=b.stamp)
+                out += estimators.add_taxels(b)
+            for d in DIGITS:
+                out += estimators.add_spikes(d, units[d], spikes[d])
+            slip = {e.digit: e for e in out if not isinstance(e, FrictionEstimate)}
+            fr = {e.digit: e.mu for e in out if isinstance(e, FrictionEstimate)}
+            if set(slip) != set(DIGITS) or any(e.tick != k for e in slip.values()):
+                raise UserError(f"closed loop: tick {k} without a slip estimate per digit")
+            for j, d in enumerate(DIGITS):
+                if d in fr:
+                    mu_est[j] = fr[d]
+            digits = {d: DigitSense(taxels=blocks[d], units=units[d], spikes=spikes[d],
+                                    wrench=wrench[d], slip_share=slip[d].share,
+                                    slip_onset=slip[d].onset) for d in DIGITS}
+            onsets = [slip[d].onset for d in DIGITS]
             obs = Observation(tick=k, t=float(state.t), digits=digits, friction=fr)
             out = controller.step(obs)
             phase = out.phase
@@ -227,38 +199,33 @@ def run_lift(controller: Controller, spec: ObjectSpec, goal: LiftGoal | None = N
 
 
 def stand_in_friction(spec: ObjectSpec, rel_error: float = 0.0) -> FrictionHook:
-    """A stand-in friction estimator for tuning until the in-grasp one lands: TRUTH.
+    """A stand-in friction estimate for tuning: TRUTH, with a chosen relative error.
 
     Returns the face's true mu times (1 + ``rel_error``): it reads the object spec, so
-    it is a test double of the estimator (a known-error oracle), never a sensing path.
+    it is a test double of the estimator (a known-error oracle for sensitivity
+    studies), never a sensing path; the default loop uses the in-grasp network.
     """
     mus = {d: m.mu_static for d, m in spec.face_materials.items()}
 
-    def hook(digit: str, window: Sequence[DigitSense]) -> float:
+    def hook(digit: str, window: Sequence[Any]) -> float:
         return mus[digit] * (1.0 + rel_error)
 
     return hook
 
 
-def estimator_friction(path: str | None = None) -> FrictionHook:
-    """The in-grasp friction estimator as the hook: the window's spike blocks per digit.
+_MODELS: dict[tuple, Any] = {}
 
-    Needs ``dexgrip_ros.estimation.grasp`` (the friction branch); one estimator per
-    digit's unit table, built on the first window (``GraspFrictionEstimator.from_file``).
-    """
-    from dexgrip_ros.estimation.grasp import GraspFrictionEstimator
 
-    built: dict[str, tuple] = {}
+def _estimators(slip_model: str | None, friction: FrictionHook | bool):
+    """The online estimators for a lift (models loaded once per process, then reset)."""
+    from dexgrip_ros.estimation.online import OnlineEstimators
 
-    def hook(digit: str, window: Sequence[DigitSense]) -> float:
-        units = window[0].units
-        est = built.get(digit)
-        if est is None or est[0] is not units:
-            est = (units, GraspFrictionEstimator.from_file(path, units, window[0].spikes.dt))
-            built[digit] = est
-        return est[1].estimate([s.spikes for s in window])
-
-    return hook
+    if callable(friction):
+        return OnlineEstimators(slip_model, friction)
+    key = (slip_model, bool(friction))
+    if key not in _MODELS:
+        _MODELS[key] = OnlineEstimators(slip_model, None if friction else False)
+    return _MODELS[key]
 
 
 def trace_commands(trace: LiftTrace) -> np.ndarray:

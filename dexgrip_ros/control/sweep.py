@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from dexgrip_ros.control.api import RELEASED, LiftGoal, MemoryPrior
-from dexgrip_ros.control.closedloop import estimator_friction, run_lift, stand_in_friction
+from dexgrip_ros.control.closedloop import run_lift, stand_in_friction
 from dexgrip_ros.control.phase import PhaseController
 from dexgrip_ros.control.scoring import score
 from dexgrip_ros.core.materials import Material
@@ -48,8 +48,7 @@ def spec_of(name: str, mu: float, mass: float, taper: float, com_x: float) -> Ob
 
 def one(spec: ObjectSpec, goal: LiftGoal, friction: str, prior: MemoryPrior | None = None,
         seed: int = 0) -> dict:
-    hook = stand_in_friction(spec) if friction == "stand-in" else \
-        estimator_friction() if friction == "estimator" else None
+    hook = stand_in_friction(spec) if friction == "stand-in" else friction == "estimator"
     t0 = time.perf_counter()
     res = run_lift(PhaseController(), spec, goal, prior, friction=hook, seed=seed)
     s = score(res.trace)

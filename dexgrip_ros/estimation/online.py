@@ -93,6 +93,16 @@ def _friction_model_path(path: str | Path | None) -> Path | None:
     return path
 
 
+@dataclass(frozen=True)
+class _Callable:
+    """A friction function in the estimator's place (``estimate(blocks) -> mu``)."""
+
+    fn: Any
+
+    def estimate(self, blocks) -> float:
+        return float(self.fn(blocks))
+
+
 def _stamp_key(t: float) -> int:
     """A block's start time in integer nanoseconds (a message's resolution): the pairing key.
 
@@ -112,9 +122,11 @@ class OnlineEstimators:
 
     ``slip_model``: a loop slip model file (None: the committed one).
     ``friction_model``: an in-grasp friction model file (None: the committed one;
-    False: no friction estimates). ``threshold``: the onset threshold (None: the
-    slip model's stored one). Models are loaded, checked and kept at construction
-    (a bad file is a one-line UserError here, before any message); the estimators
+    False: no friction estimates; a callable ``(digit, window blocks) -> mu``: that
+    instead of the network, e.g. a known-error test double for tuning). ``threshold``:
+    the onset threshold (None: the slip model's stored one). Models are loaded, checked
+    and kept at construction (a bad file is a one-line UserError here, before any
+    message); the estimators
     for a digit are built from its first unit table, and rebuilt only on a reset.
     """
 
@@ -128,7 +140,8 @@ class OnlineEstimators:
         self._slip_file = load_model(slip_model or model_paths()["trial"])
         check_meta(self._slip_file[1])
         self._friction_path: Path | None = None
-        if friction_model is not False:
+        self._friction_fn = friction_model if callable(friction_model) else None
+        if friction_model is not False and self._friction_fn is None:
             self._friction_path = _friction_model_path(friction_model)
         self.preload = (preload or PreloadParams()).validate()
         self._threshold = threshold
@@ -139,7 +152,7 @@ class OnlineEstimators:
 
     @property
     def friction_enabled(self) -> bool:
-        return self._friction_path is not None
+        return self._friction_path is not None or self._friction_fn is not None
 
     def reset(self) -> None:
         """Forget the scene: estimators, windows, pending ticks (``sim/scene_reset``)."""
@@ -199,7 +212,10 @@ class OnlineEstimators:
         if est is None:
             model, meta = self._slip_file
             est = LoopSlipEstimator(model, meta, units, dt)   # UserError: units don't fit
-            if self._friction_path is not None:
+            if self._friction_fn is not None:
+                fn = self._friction_fn
+                self._friction[digit] = _Callable(lambda blocks, d=digit: fn(d, blocks))
+            elif self._friction_path is not None:
                 from dexgrip_ros.estimation.grasp import GraspFrictionEstimator
 
                 self._friction[digit] = GraspFrictionEstimator.from_file(

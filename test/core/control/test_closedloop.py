@@ -1,9 +1,10 @@
 """Closed-loop lifts in the simulated world (no ROS): the phase controller end to end.
 
 Each lift costs a few seconds of CPU; the module keeps to a handful of them. The
-friction hook is the stand-in (true mu, ``closedloop.stand_in_friction``) where the
-estimate matters, or absent (the controller's prior), until the in-grasp estimator
-lands; slip, lift-off and table contact come from the sensing only.
+friction estimate is the in-grasp network (as estimator_node makes it) where the
+estimate matters, or absent (``friction=False``: memory or the controller's prior)
+where the slip loop or memory is under test; slip, lift-off and table contact come from
+the sensing only.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import numpy as np
 import pytest
 
 from dexgrip_ros.control.api import RELEASED, LiftGoal, MemoryPrior
-from dexgrip_ros.control.closedloop import run_lift, stand_in_friction, trace_commands
+from dexgrip_ros.control.closedloop import run_lift, trace_commands
 from dexgrip_ros.control.phase import PhaseController
 from dexgrip_ros.control.scoring import score
 from dexgrip_ros.core.materials import Material
@@ -30,7 +31,7 @@ def box(mu: float, mass: float, taper: float = 0.0, name: str = "plastic") -> Ob
 @pytest.fixture(scope="module")
 def light_grippy():
     spec = box(1.0, 0.1)
-    return spec, run_lift(PhaseController(), spec, GOAL, friction=stand_in_friction(spec))
+    return spec, run_lift(PhaseController(), spec, GOAL)       # the in-grasp estimator
 
 
 @pytest.fixture(scope="module")
@@ -38,13 +39,13 @@ def reference():
     """A lift that needs its slip loop: no estimate, and mu 0.2 below the conservative
     prior's 0.4, so slips are corrected in loading and after lift-off."""
     spec = box(0.2, 0.1)
-    return spec, run_lift(PhaseController(), spec, LiftGoal(0.02, 1.0))
+    return spec, run_lift(PhaseController(), spec, LiftGoal(0.02, 1.0), friction=False)
 
 
 @pytest.mark.parametrize("mu,mass,taper", [(0.3, 0.5, 0.0), (0.8, 0.2, 10.0)])
 def test_lifts_holds_replaces_releases(mu, mass, taper):
     spec = box(mu, mass, taper)
-    res = run_lift(PhaseController(), spec, GOAL, friction=stand_in_friction(spec))
+    res = run_lift(PhaseController(), spec, GOAL)               # the in-grasp estimator
     s = score(res.trace)
     assert res.report.outcome == RELEASED, res.report.reason
     assert s["lifted"] and s["released"] and not s["dropped"]
@@ -78,7 +79,7 @@ def test_controller_never_reads_truth(reference, monkeypatch):
         return r
 
     monkeypatch.setattr(world_mod.GripperWorld, "_result", blind)
-    res = run_lift(PhaseController(), spec, LiftGoal(0.02, 1.0))
+    res = run_lift(PhaseController(), spec, LiftGoal(0.02, 1.0), friction=False)
     assert not res.trace.table_contact.any() and not res.trace.true_slip_share.any()
     np.testing.assert_array_equal(trace_commands(res.trace), trace_commands(ref.trace))
     assert list(res.trace.phase) == list(ref.trace.phase)
@@ -88,13 +89,13 @@ def test_second_lift_learns_from_memory():
     """No estimator, no memory: the first lift starts from the prior mu and a low
     density; the second starts from what the first stored."""
     spec = box(0.35, 0.3, name="silk")
-    first = run_lift(PhaseController(), spec, GOAL)
+    first = run_lift(PhaseController(), spec, GOAL, friction=False)
     s1 = score(first.trace)
     mem = first.report.memory
     assert first.report.outcome == RELEASED and mem is not None
     prior = MemoryPrior(density_kg_m3=mem["density_kg_m3"], force_ratio=mem["force_ratio"],
                         friction=mem["friction"], lift_count=1)
-    second = run_lift(PhaseController(), spec, GOAL, prior, seed=1)
+    second = run_lift(PhaseController(), spec, GOAL, prior, seed=1, friction=False)
     s2 = score(second.trace)
     assert second.report.outcome == RELEASED
     assert second.report.metrics["friction_source"] == "memory"
