@@ -39,6 +39,40 @@ QUIET_TICKS = 10         # an onset follows >= 100 ms below the threshold
 THRESHOLDS = (0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.5)
 TEST_SHARE = 0.2
 SPLIT_SEED = 0
+#: The slip alarm's onset rule: it starts at a tick whose estimate reaches the threshold
+#: *and* has risen by at least RISE since the lowest estimate of the RISE_TICKS ticks
+#: before; it lasts while the estimate stays at or above RELEASE x threshold. An
+#: estimate resting on a plateau near the threshold (the loading's Cattaneo annulus left
+#: behind, docs/ESTIMATION.md) then no longer dithers in and out of alarm; a slip's
+#: FA-I burst lifts the estimate by far more than RISE within a tick. Chosen on the
+#: training lifts (docs/ESTIMATION.md "Slip, in-loop protocol"); RISE = 0 and RELEASE =
+#: 1 give the plain crossing of the threshold.
+RISE = 0.1
+RISE_TICKS = 3
+RELEASE = 1.0
+
+
+def alarm_series(est: np.ndarray, threshold: float, release: float = RELEASE,
+                 rise: float = RISE, rise_ticks: int = RISE_TICKS) -> np.ndarray:
+    """The slip alarm at every tick of one (lift, digit) series of estimates.
+
+    Starts at a tick whose estimate is >= ``threshold`` and exceeds the lowest estimate
+    of the ``rise_ticks`` ticks before it (those available) by >= ``rise``; stays on
+    while the estimate is >= ``release`` x ``threshold``. The same rule as
+    :meth:`LoopSlipEstimator.update`.
+    """
+    e = np.asarray(est, float)
+    out = np.zeros(e.size, bool)
+    on, off = float(threshold), float(threshold) * float(release)
+    state = False
+    for i in range(e.size):
+        v = e[i]
+        if state:
+            state = v >= off
+        else:
+            state = v >= on and (rise <= 0.0 or v - e[max(0, i - rise_ticks):i + 1].min() >= rise)
+        out[i] = state
+    return out
 
 
 # ------------------------------------------------------------------ splits, metrics
@@ -65,37 +99,43 @@ def _sequences(trial, digit, tick):
 
 def loop_metrics(est: np.ndarray, y: np.ndarray, trial: np.ndarray, digit: np.ndarray,
                  tick: np.ndarray, hold: np.ndarray, tick_s: float = 0.010,
-                 threshold: float = THRESHOLD) -> dict[str, Any]:
+                 threshold: float = THRESHOLD, release: float = RELEASE, rise: float = RISE,
+                 rise_ticks: int = RISE_TICKS) -> dict[str, Any]:
     """Onset latency and false alarms per (lift, digit) time series.
 
     An *onset* is a tick where the true share reaches ``THRESHOLD`` after at least
     ``QUIET_TICKS`` consecutive ticks below it; its latency is the first tick from
-    ``ONSET_EARLY_TICKS`` before it where the estimate reaches ``threshold`` (a miss if
-    none within ``ONSET_MAX_TICKS`` after). A *false alarm* is a rising crossing of
-    ``threshold`` by the estimate at a steady-hold tick whose true share is below
-    ``THRESHOLD``; rate per 10 s of such hold.
+    ``ONSET_EARLY_TICKS`` before it where the slip alarm (:func:`alarm_series` of the
+    estimate with ``threshold``, ``release``, ``rise``, ``rise_ticks``) is on (a miss if none within
+    ``ONSET_MAX_TICKS`` after). A *false alarm* is a start of the alarm at a
+    steady-hold tick whose true share is below ``THRESHOLD``; rate per 10 s of such
+    hold. With ``release`` = 1 and ``rise`` = 0 the alarm is the estimate at or above the
+    threshold.
     """
     lat, missed, fa, hold_ticks = [], 0, 0, 0
     for idx in _sequences(trial, digit, tick):
         e, t, tk, h = est[idx], y[idx], tick[idx], hold[idx]
+        alarm = alarm_series(e, threshold, release, rise, rise_ticks)
         above = t >= THRESHOLD
         for i in range(QUIET_TICKS, len(t)):
             if above[i] and not above[i - QUIET_TICKS:i].any() and \
                     tk[i] - tk[i - QUIET_TICKS] == QUIET_TICKS:
                 lo = max(0, i - ONSET_EARLY_TICKS)
-                hit = np.flatnonzero(e[lo:i + ONSET_MAX_TICKS + 1] >= threshold)
+                hit = np.flatnonzero(alarm[lo:i + ONSET_MAX_TICKS + 1])
                 if hit.size:
                     lat.append((lo + hit[0] - i) * tick_s * 1e3)
                 else:
                     missed += 1
         quiet = h & (t < THRESHOLD)
         hold_ticks += int(quiet.sum())
-        rise = np.zeros(len(e), bool)
-        rise[1:] = (e[1:] >= threshold) & (e[:-1] < threshold)
-        fa += int((rise & quiet).sum())
+        start = np.zeros(len(e), bool)
+        start[1:] = alarm[1:] & ~alarm[:-1]
+        fa += int((start & quiet).sum())
     n_on = len(lat) + missed
     hold_s = hold_ticks * tick_s
-    return {"threshold": threshold, "onsets": n_on, "onsets_detected": len(lat),
+    return {"threshold": threshold, "release": release, "rise": rise,
+            "rise_ticks": rise_ticks, "onsets": n_on,
+            "onsets_detected": len(lat),
             # None where there is nothing to measure (the pattern split's scattered ticks)
             "onset_latency_ms_median": float(np.median(lat)) if lat else None,
             "onset_latency_ms_p90": float(np.percentile(lat, 90)) if lat else None,
@@ -281,6 +321,7 @@ class LoopSlipEstimator:
         self.n_channels = n_channels(feats)
         self.dt = float(dt)
         self.window = window_bins(feats, self.dt)
+        self._tick_bins = max(1, int(round(float(feats.get("tick_s", 0.01)) / self.dt)))
         #: ring rows oldest first, for every write position
         self._order = (np.arange(self.window)[None, :] + np.arange(self.window)[:, None]) \
             % self.window
@@ -299,6 +340,12 @@ class LoopSlipEstimator:
         self._ring = np.zeros((self.window, self.n_channels))
         self._pos = 0
         self.share: float | None = None
+        #: the slip alarm (:func:`alarm_series`'s rule) and whether it started at the
+        #: last update
+        self.slipping = False
+        self.onset = False
+        self._bins = 0
+        self._recent: list[tuple[int, float]] = []     # (end bin, share) of past updates
 
     def update(self, block, taxels=None) -> float:
         """Add a spike block's bins to the window; the share at the block's end.
@@ -329,4 +376,21 @@ class LoopSlipEstimator:
                                taxels.shear_y_n[-1:], self.params)[0]
             x = np.concatenate([x, f])
         self.share = float(self._net(x))
+        self._alarm(nb)
         return self.share
+
+    def _alarm(self, n_bins: int) -> None:
+        """:func:`alarm_series`'s rule; "the ticks before" are the updates of the last
+        ``RISE_TICKS`` control ticks (one update per tick in the node)."""
+        self._bins += n_bins
+        horizon = self._bins - RISE_TICKS * self._tick_bins
+        self._recent = [(b, v) for b, v in self._recent if b >= horizon]
+        low = min([v for _, v in self._recent], default=self.share)
+        self._recent.append((self._bins, self.share))
+        was = self.slipping
+        if was:
+            self.slipping = self.share >= self.threshold * RELEASE
+        else:
+            self.slipping = self.share >= self.threshold and \
+                (RISE <= 0.0 or self.share - min(low, self.share) >= RISE)
+        self.onset = self.slipping and not was

@@ -168,3 +168,38 @@ def test_estimator_window_at_any_block_end(short):
         want.append(float(model.predict(x[None])[0]))
     assert np.ptp(want) > 0.3                  # the drop is in it
     np.testing.assert_allclose(got, want, atol=1e-9)
+
+
+def test_alarm_onset_rule_ignores_a_plateau_dithering_at_the_threshold():
+    """An estimate resting at the threshold is no alarm; a jump onto it is one."""
+    est = np.array([0.09, 0.09, 0.11, 0.09, 0.12, 0.08, 0.11, 0.09, 0.02, 0.0, 0.2, 0.15, 0.05])
+    plain = loop.alarm_series(est, 0.1, 1.0, 0.0)
+    np.testing.assert_array_equal(plain, est >= 0.1)
+    a = loop.alarm_series(est, 0.1)                         # RISE 0.1 over 3 ticks
+    np.testing.assert_array_equal(a, [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 0])
+    held = loop.alarm_series(est, 0.1, 0.25, 0.0)          # hysteresis instead
+    np.testing.assert_array_equal(held, [0, 0, 1, 1, 1, 1, 1, 1, 0, 0, 1, 1, 1])
+    n = est.size
+    y, z, hold = np.zeros(n), np.zeros(n, int), np.ones(n, bool)
+    fa = [loop.loop_metrics(est, y, z, z, np.arange(n), hold, 0.01, 0.1, *args)["false_alarms"]
+          for args in ((1.0, 0.0), (), (0.25, 0.0))]
+    assert fa == [4, 1, 2]
+
+
+def test_estimator_alarm_follows_alarm_series(short):
+    _params, _cond, (_f, _fl, _ts, dt, cfg) = short
+    pop = AfferentPopulation(cfg.rows, cfg.cols, dt=dt, seed=0)
+    est = loop.LoopSlipEstimator.from_file(None, UnitTable.from_units(pop.units), dt)
+    shares = [0.0, 0.3, 0.2, 0.3, 0.01, 0.5]
+    want = loop.alarm_series(np.array(shares), est.threshold)
+    got, onsets = [], []
+    for s in shares:
+        est._net = lambda x, s=s: s                  # the network's answer, scripted
+        z = np.zeros((10, cfg.rows, cfg.cols), np.float32)
+        est.update(pop.process(z, z, z), TaxelBlock("thumb", 0, 0.0, cfg.pitch_m, dt, z, z, z))
+        got.append(est.slipping)
+        onsets.append(est.onset)
+    np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(onsets, want & ~np.concatenate([[False], want[:-1]]))
+    est.reset()
+    assert not est.slipping and not est.onset
