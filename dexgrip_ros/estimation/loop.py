@@ -380,8 +380,11 @@ class LoopSlipEstimator:
         return self.share
 
     def _alarm(self, n_bins: int) -> None:
-        """:func:`alarm_series`'s rule; "the ticks before" are the updates of the last
-        ``RISE_TICKS`` control ticks (one update per tick in the node)."""
+        """Advance the slip alarm by :func:`alarm_series`'s rule.
+
+        "The ticks before" are the updates of the last ``RISE_TICKS`` control ticks (the
+        node updates once per tick).
+        """
         self._bins += n_bins
         horizon = self._bins - RISE_TICKS * self._tick_bins
         self._recent = [(b, v) for b, v in self._recent if b >= horizon]
