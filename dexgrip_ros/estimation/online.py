@@ -10,8 +10,9 @@ Per digit and control tick (the sensing of tick k):
 * **slip** (:class:`~dexgrip_ros.estimation.loop.LoopSlipEstimator`, the in-loop
   protocol): the slipping share from the trailing window of spikes and the tick's
   last taxel sample; 0 when no taxel is in contact (the network was trained on
-  contact ticks only); ``onset`` when the share rises through the model's
-  threshold.
+  contact ticks only); ``onset`` when the slip alarm starts
+  (:func:`~dexgrip_ros.estimation.loop.alarm_series`'s rule: the share reaches the
+  model's threshold after rising by ``RISE`` within ``RISE_TICKS`` ticks).
 * **friction**, once per grasp (:class:`~dexgrip_ros.estimation.grasp.GraspFrictionEstimator`,
   the in-grasp protocol): at the tick that ends the preload's friction window,
   timed from the taxels alone by :class:`~dexgrip_ros.control.preload.PreloadWindow`
@@ -150,6 +151,14 @@ class OnlineEstimators:
         self.lost = 0
         self.reset()
 
+    def set_threshold(self, threshold: float | None) -> None:
+        """The slip alarm's threshold from now on (None: the model's own)."""
+        if threshold is not None and not 0.0 < float(threshold) < 1.0:
+            raise UserError(f"onset threshold must be in (0, 1), got {threshold!r}")
+        self._threshold = threshold
+        for est in self._slip.values():
+            est.threshold = self._model_threshold if threshold is None else float(threshold)
+
     @property
     def friction_enabled(self) -> bool:
         return self._friction_path is not None or self._friction_fn is not None
@@ -168,7 +177,6 @@ class OnlineEstimators:
         self._next: dict[str, int] = dict.fromkeys(DIGITS, -1)   # last processed tick
         self._observed = -1                                      # last tick seen by the window
         self._friction_due: int | None = None
-        self._prev_share: dict[str, float] = dict.fromkeys(DIGITS, 0.0)
 
     # -- input ---------------------------------------------------------------------
     def add_taxels(self, block: TaxelBlock) -> list[Estimate]:
@@ -212,6 +220,9 @@ class OnlineEstimators:
         if est is None:
             model, meta = self._slip_file
             est = LoopSlipEstimator(model, meta, units, dt)   # UserError: units don't fit
+            self._model_threshold = est.threshold
+            if self._threshold is not None:
+                est.threshold = float(self._threshold)
             if self._friction_fn is not None:
                 fn = self._friction_fn
                 self._friction[digit] = _Callable(lambda blocks, d=digit: fn(d, blocks))
@@ -259,9 +270,9 @@ class OnlineEstimators:
         contact = int(np.count_nonzero(last > est.params["contact_n"]))
         if contact == 0:
             share = 0.0
-        threshold = est.threshold if self._threshold is None else float(self._threshold)
-        onset = share >= threshold > self._prev_share[d]
-        self._prev_share[d] = share
+        # the slip alarm's onset rule is the estimator's own (loop.alarm_series: the
+        # threshold reached after a rise, so a plateau near it does not dither)
+        onset = est.onset and contact > 0
         stamp = taxels.stamp + (taxels.samples - 1) * taxels.sample_period_s
         out: list[Estimate] = []
         self._blocks[d].append((tick, block))

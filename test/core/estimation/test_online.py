@@ -8,6 +8,7 @@ from dexgrip_ros.core.constants import DIGITS
 from dexgrip_ros.core.estimates import FrictionEstimate, SlipEstimate
 from dexgrip_ros.core.sensing import TaxelBlock, UnitTable
 from dexgrip_ros.errors import UserError
+from dexgrip_ros.estimation import loop
 from dexgrip_ros.estimation import loopdata as LD
 from dexgrip_ros.estimation.loop import LoopSlipEstimator
 from dexgrip_ros.estimation.online import OnlineEstimators
@@ -57,19 +58,19 @@ def test_slip_every_tick_and_digit_equals_the_loop_estimator(lift):
         mine = [e for e in got if e.digit == d]
         assert [e.tick for e in mine] == list(range(ticks))
         est = LoopSlipEstimator.from_file(None, data[d][0][1])
-        want = []
+        want, onsets = [], []
         for taxels, _units, spikes in data[d]:
             share = est.update(spikes, taxels)
             contact = int(np.count_nonzero(taxels.normal_n[-1] > est.params["contact_n"]))
             want.append(share if contact else 0.0)
+            onsets.append(bool(est.onset and contact))
         np.testing.assert_allclose([e.share for e in mine], want, atol=1e-12)
         assert mine[-1].stamp == pytest.approx((ticks * N - 1) * 1e-3)
         assert max(want) > 0.3 and min(want) == 0.0        # the gross slip and the approach
-        # onset: the share rises through the model's threshold
-        th = est.threshold
-        prev = np.r_[0.0, want[:-1]]
-        onsets = [(w >= th > p) for w, p in zip(want, prev, strict=True)]
+        # onset: the slip alarm's start by the estimator's own rule (loop.alarm_series)
         assert [e.onset for e in mine] == onsets and any(onsets)
+        alarm = loop.alarm_series(np.asarray(want), est.threshold)
+        assert any(onsets) == bool(alarm.any())
 
 
 def test_any_arrival_order_gives_the_same_estimates(lift):
