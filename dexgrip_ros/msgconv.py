@@ -62,7 +62,7 @@ from dexgrip_ros.core.sensing import (
     check_positive,
 )
 from dexgrip_ros.core.truth import ObjectTruth, TaxelTruth
-from dexgrip_ros.errors import UserError
+from dexgrip_ros.errors import UserError, echo
 from dexgrip_ros.memory import LastObject, MaterialRecord
 
 _TYPECODES = {np.dtype(np.float32): "f", np.dtype(np.float64): "d",
@@ -333,7 +333,7 @@ def spec_from_msg(msg: ObjectSpecMsg, materials: Mapping[str, Material]) -> Obje
     """ResetScene's ObjectSpec message → validated core spec (SpecError/UserError)."""
     if msg.material not in materials:
         known = ", ".join(sorted(materials))
-        raise UserError(f"unknown material '{msg.material}' (known: {known})")
+        raise UserError(f"unknown material {echo(msg.material)} (known: {known})")
     material = materials[msg.material]
     if msg.mu_override != 0.0:
         # Looks like the catalogue material (same name for vision) but has another friction.

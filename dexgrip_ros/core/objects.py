@@ -9,7 +9,7 @@ from typing import Any
 
 from dexgrip_ros.core.constants import GRAVITY_MPS2
 from dexgrip_ros.core.materials import Material
-from dexgrip_ros.errors import SpecError, finite_number, label
+from dexgrip_ros.errors import SpecError, echo, finite_number, label
 
 ALPHA_MAX_DEG = 30.0
 MAX_SIZE_M = 0.3
@@ -29,7 +29,7 @@ def _finite(value: Any, what: str) -> float:
 
 def _vec3(value: Any, what: str) -> tuple[float, float, float]:
     if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 3:
-        raise SpecError(f"object spec: {what} must be 3 numbers, got {value!r}")
+        raise SpecError(f"object spec: {what} must be 3 numbers, got {echo(value)}")
     return tuple(_finite(v, what) for v in value)  # type: ignore[return-value]
 
 

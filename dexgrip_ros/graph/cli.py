@@ -56,11 +56,79 @@ def _bench_starts(args: argparse.Namespace) -> int:
     return 0 if res["hangs"] == 0 else 1
 
 
+def _soak(args: argparse.Namespace) -> int:
+    import sys
+
+    from dexgrip_ros.graph.soak import plot_soak, run_soak
+
+    path = plot_path(args)
+    duration = args.minutes * 60.0 if args.minutes is not None else args.duration
+    log = (lambda line: print(line, file=sys.stderr, flush=True)) if args.verbose else None
+    res = run_soak(duration, mode="composed" if args.composed else "processes", seed=args.seed,
+                   hang_s=args.hang_s, sample_s=args.sample_s, max_lifts=args.max_lifts,
+                   log=log)
+    if path:
+        plot_soak(res, path)
+    if not args.series:
+        res.pop("samples")
+        res.pop("lift_records")
+    t = res["tick_ms"]
+    la = res["load_average"]
+    lines = [f"soak ({res['mode']}, {res['driver']}): {res['lifts']} lifts "
+             f"({res['lifted']} lifted), {res['ticks']} ticks in {res['elapsed_s'] / 60:.1f} min; "
+             f"{res['hangs']} hang(s) (tick > {res['hang_s']:g} s), {res['errors']} error(s)",
+             f"  tick latency median {t['median']:.2f} ms, p99 {t['p99']:.2f} ms, "
+             f"max {t['max']:.1f} ms; load average {la['start'][0]:.2f} at start, "
+             f"{la['end'][0]:.2f} at end ({res['cpus']} CPUs)"]
+    for name, n in res["nodes"].items():
+        if n:
+            lines.append(f"  {name:>14}: RSS {n['rss_mb_warm']:.1f} MB after warm-up -> "
+                         f"{n['rss_mb_end']:.1f} MB at end ({n['rss_growth_mb']:+.1f} MB, "
+                         f"{n['rss_growth_pct']:+.1f} %), max {n['rss_mb_max']:.1f} MB; "
+                         f"CPU {n['cpu_pct_mean']:.0f} % mean")
+    for e in res["error_events"][:10]:
+        lines.append(f"  error in lift {e['lift']}: {e['error']}")
+    if path:
+        lines.append(f"figure: {path}")
+    emit(args, res, "\n".join(lines))
+    return 0 if res["hangs"] == 0 and res["errors"] == 0 else 1
+
+
 def register_commands(sub) -> None:
-    """Add ``dexgrip launch``: the launcher brings the graph up."""
+    """Add ``dexgrip launch`` (the launcher brings the graph up) and ``dexgrip soak``."""
+    from dexgrip_ros.cliutil import bounded, seed_arg
     from dexgrip_ros.launch import register_command
 
     register_command(sub)
+    p = sub.add_parser(
+        "soak", help="the graph lifting random objects back to back: RSS, CPU, latency, hangs",
+        description="Bring up the lockstep graph (sim_node, afferent_node, memory_node) and "
+                    "run scripted lifts of random objects back to back for --duration, "
+                    "sampling each node's RSS and CPU share; per lift the tick latency "
+                    "median and p99; a tick not complete within --hang-s is a hang. Exit 1 "
+                    "on any hang or error.")
+    when = p.add_mutually_exclusive_group()
+    when.add_argument("--duration", type=bounded(float, 0.0, 7 * 86400.0, lo_open=True),
+                      default=1800.0, metavar="SECONDS", help="how long (default 1800 s)")
+    when.add_argument("--minutes", type=bounded(float, 0.0, 7 * 1440.0, lo_open=True),
+                      default=None, help="how long, in minutes")
+    how = p.add_mutually_exclusive_group()
+    how.add_argument("--processes", action="store_true",
+                     help="one process per node (the default)")
+    how.add_argument("--composed", action="store_true",
+                     help="every node in this process, on one executor")
+    p.add_argument("--seed", type=seed_arg, default=0, help="seed of the objects (default 0)")
+    p.add_argument("--hang-s", type=bounded(float, 0.0, 3600.0, lo_open=True), default=10.0,
+                   help="a tick taking longer is a hang (default 10 s)")
+    p.add_argument("--sample-s", type=bounded(float, 0.1, 3600.0), default=10.0,
+                   help="RSS and CPU sampling period (default 10 s)")
+    p.add_argument("--max-lifts", type=bounded(int, 1, 10**9), default=None,
+                   help="stop after this many lifts even before --duration")
+    p.add_argument("--series", action="store_true",
+                   help="include every sample and every lift's record in the JSON")
+    p.add_argument("--verbose", action="store_true", help="one line per lift on stderr")
+    add_output_args(p)
+    p.set_defaults(func=_soak)
 
 
 def register_benches(subparsers) -> None:

@@ -73,6 +73,13 @@ COUPLE_HALF_ARM_M = 0.01
 #: that a removed body used), about 3.5 kB each: a stream of resets with ever new
 #: sizes would grow without bound. A rebuild costs one reset's time, once per 256.
 MAX_CACHED_SHAPES = 256
+#: Object bodies a world creates before it rebuilds its PyBullet client. Bullet keeps
+#: about 0.9 kB of native memory for every body created and removed while the client
+#: lives (measured: createMultiBody + removeBody of one cached box shape, 5000 cycles,
+#: PyBullet 3.2.7; a disconnect frees it), and every scene reset creates one: without a
+#: bound a node serving resets grows without limit even when the shape is always the
+#: same. 1000 bodies bound it at about 1 MB; a rebuild (about 0.1 s) per 1000 resets.
+MAX_BODIES_PER_CLIENT = 1000
 
 # Indices into StepResult.values (kernels.R_* then the skin's sums, per digit).
 V_CENTRE, V_ORN, V_PADS, V_HAND, V_WRENCH = (kernels.R_CENTRE, kernels.R_ORN, kernels.R_PADS,
@@ -210,6 +217,13 @@ class GripperWorld:
         self.spec: ObjectSpec | None = None
         self.obj = -1
         self._shapes: dict[tuple, tuple[int, int]] = {}
+        self._bodies = 0          # object bodies created on this client
+        # The vertex lists handed to every mesh shape (filled in place): PyBullet 3.2.7's
+        # createCollisionShape(vertices=...) never releases two references to the vertex
+        # sequence and to each vertex, so fresh lists would leak about 0.9 kB of Python
+        # objects per tapered shape -- across client rebuilds too. The same 8 lists
+        # leak nothing but their reference count.
+        self._mesh_vertices = [[0.0, 0.0, 0.0] for _ in range(8)]
         self.t = 0.0
         self.time_physics = 0.0
         self.time_skin = 0.0
@@ -286,12 +300,14 @@ class GripperWorld:
         if self.cid < 0:
             raise UserError("GripperWorld: could not reconnect to PyBullet")
         self._shapes.clear()
+        self._bodies = 0
         self.obj = -1
         self._build_static()
 
     def _build_object(self, spec: ObjectSpec) -> None:
         key = (tuple(spec.size_m), spec.surface_angle_deg, tuple(spec.com_offset_m))
-        if key not in self._shapes and len(self._shapes) >= MAX_CACHED_SHAPES:
+        if (key not in self._shapes and len(self._shapes) >= MAX_CACHED_SHAPES) \
+                or self._bodies >= MAX_BODIES_PER_CLIENT:
             self._reconnect()
         pb, cid = self._pb, self.cid
         if self.obj >= 0:
@@ -311,17 +327,20 @@ class GripperWorld:
                                        physicsClientId=cid) if self.gui else -1
         else:
             ta = math.tan(spec.alpha_rad)
-            verts = []
+            verts = self._mesh_vertices
+            i = 0
             for z in (-sz / 2, sz / 2):
                 w = sy / 2 - z * ta
                 for x in (-sx / 2, sx / 2):
                     for y in (-w, w):
-                        verts.append([x - com[0], y - com[1], z - com[2]])
+                        verts[i][:] = (x - com[0], y - com[1], z - com[2])
+                        i += 1
             col = pb.createCollisionShape(pb.GEOM_MESH, vertices=verts, physicsClientId=cid)
             vis = -1
         self._shapes[key] = (col, vis)
         self.obj = pb.createMultiBody(spec.mass, col, vis, (com + [0, 0, sz / 2]).tolist(),
                                       physicsClientId=cid)
+        self._bodies += 1
         m = spec.mass
         inertia = [m / 12 * (sy ** 2 + sz ** 2) + m * (com[1] ** 2 + com[2] ** 2),
                    m / 12 * (sx ** 2 + sz ** 2) + m * (com[0] ** 2 + com[2] ** 2),

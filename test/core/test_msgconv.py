@@ -349,3 +349,18 @@ def test_memory_records_roundtrip_every_field():
     assert msg.stamp == Time(sec=1700000001, nanosec=250_000_000)
     assert mc.last_object_from_msg(msg) == obj
 
+
+
+def test_a_rejected_spec_echoes_no_oversized_string():
+    """A 10^6-character material or visual id is named in a line, not copied into it:
+    sim_node logs every rejection (its /rosout history keeps 1000 lines) and returns it
+    in the response, so a whole echo grew its RSS with every hostile reset (issue 12)."""
+    materials = load_materials()
+    spec = ObjectSpec.from_dict({"material": "wood"}, materials)
+    for field, value in (("material", "w" * 10**6), ("visual_id", "\x01" + "v" * 10**6)):
+        msg = mc.spec_to_msg(spec, materials)
+        setattr(msg, field, value)
+        with pytest.raises(UserError) as err:
+            mc.spec_from_msg(msg, materials)
+        assert len(str(err.value)) < 400
+        assert "1000001 characters" in str(err.value) or "1000000 characters" in str(err.value)

@@ -6,8 +6,6 @@ must give the same taxel forces as before the stream.
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pytest
 from dexgrip_interfaces.msg import GripCommand, TaxelArray
@@ -36,10 +34,6 @@ def grip(tick: int) -> GripCommand:
                        load_force_finger_n=0.1)
 
 
-@pytest.mark.xfail(int(os.environ.get("DEXGRIP_FUZZ_N", "150")) > 2000, strict=False,
-                   reason="open defect (issue 12): over 10 000 hostile resets sim_node's RSS "
-                          "grows ~40 MB (about 2 kB a reset; valid resets of new sizes are "
-                          "flat since the world's shape bound, hostile ones are not yet)")
 def test_hostile_commands_and_resets_leave_the_simulator_alive_bounded_and_right(ros, fuzz_n):
     sim = ros.add(SimNode(context=ros.context, parameter_overrides=[
         Parameter("lockstep", value=True), Parameter("rows", value=5),
@@ -85,4 +79,6 @@ def test_hostile_commands_and_resets_leave_the_simulator_alive_bounded_and_right
         resets_ok += future.result().success
     assert sim.rejected_commands > 0 and resets_ok < fuzz_n     # the checks did fire
     np.testing.assert_array_equal(lift(), reference)
-    assert rss_mb() - rss0 < 20.0
+    grown = rss_mb() - rss0
+    print(f"sim_node fuzz: {fuzz_n} resets, RSS grew {grown:.2f} MB")
+    assert grown < 20.0, f"RSS grew {grown:.1f} MB over {fuzz_n} hostile resets"

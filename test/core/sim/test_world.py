@@ -197,3 +197,56 @@ def test_the_world_rebuilds_its_client_instead_of_hoarding_shapes(monkeypatch):
         for _ in range(300):
             r = w.step(GripCommand(grip_force_n=2.0))
         assert r.contact_normal_n["thumb"] == pytest.approx(2.0, rel=0.02)   # physics intact
+
+
+def test_the_world_rebuilds_its_client_after_a_bounded_number_of_bodies(monkeypatch):
+    """Bullet keeps ~0.9 kB per body created on a client: resets of one cached shape
+    rebuild the client after MAX_BODIES_PER_CLIENT bodies, and the lift after the
+    rebuild is the lift of a fresh world (issue 12's reset RSS growth)."""
+    import dexgrip_ros.sim.world as world_mod
+
+    monkeypatch.setattr(world_mod, "MAX_BODIES_PER_CLIENT", 4)
+    spec = ObjectSpec(surface_angle_deg=5.0)
+
+    def lift(w):
+        w.reset(spec)
+        return np.array([w.step(GripCommand(grip_force_n=2.0)).taxel_forces for _ in range(60)])
+
+    with GripperWorld() as fresh:
+        reference = lift(fresh)
+    with GripperWorld() as w:
+        for _ in range(9):
+            w.reset(spec)
+            assert 1 <= w._bodies <= 4                  # rebuilt every 4 bodies
+        np.testing.assert_array_equal(lift(w), reference)
+
+
+def test_tapered_shapes_leak_no_python_objects():
+    """PyBullet keeps two references to the vertex lists a mesh shape is made from: the
+    world hands it the same lists every time, so new tapered shapes leave no objects."""
+    import gc
+    import tracemalloc
+
+    with GripperWorld() as w:
+        w.reset(ObjectSpec(surface_angle_deg=1.0))
+        gc.collect()
+        tracemalloc.start()
+        try:
+            before = tracemalloc.take_snapshot()
+            for k in range(200):
+                w.reset(ObjectSpec(surface_angle_deg=2.0 + 0.05 * k))
+            w._reconnect()           # the shape cache (bounded) goes: what stays is leaked
+            gc.collect()
+            after = tracemalloc.take_snapshot()
+        finally:
+            tracemalloc.stop()
+    world_file = world_mod_file()
+    grown = sum(s.size_diff for s in after.compare_to(before, "filename")
+                if s.traceback[0].filename == world_file)
+    assert grown < 200 * 20        # bytes; fresh vertex lists: ~930 bytes per shape
+
+
+def world_mod_file() -> str:
+    import dexgrip_ros.sim.world as world_mod
+
+    return world_mod.__file__
