@@ -12,9 +12,10 @@ size and a grip-face taper varied) for ``duration_s``. Recorded:
 * per lift: ticks, tick latency median / p99 / max (the client's wall time from
   a tick's command to its last message), the object's lift height (ground truth:
   this process scores), success (lifted at least ``LIFTED_MM``);
-* hangs: a tick not complete within ``hang_s`` (the client's
-  :class:`~dexgrip_ros.lockstep.LockstepTimeout`); the tick is waited for once
-  more, then the lift is given up and the next one starts with a scene reset;
+* hangs: a tick not complete within ``hang_s``: timed out (the client's
+  :class:`~dexgrip_ros.lockstep.LockstepTimeout`; the tick is waited for once
+  more, then the lift is given up and the next one starts with a scene reset) or
+  complete but late;
 * errors: a failed scene reset, a lift given up, a node process that exited
   (which ends the soak).
 
@@ -48,7 +49,10 @@ class LiftContext:
     """What a lift driver gets: the lockstep client, the tick bound, and ``step``.
 
     ``step(command)`` runs one tick through :meth:`LockstepClient.step` with the soak's
-    hang bound, counts a hang and waits for the tick once more before it raises.
+    hang bound. A tick over the bound is a hang: one that timed out (``kind``
+    "timeout"; the tick is waited for once more before the error goes up and the lift
+    is given up) or one that completed late ("late"; composed, the graph's callbacks
+    run inside the wait, so a slow tick completes instead of timing out).
     ``samples_per_tick`` and ``dt`` give the tick's simulated time.
     """
 
@@ -64,10 +68,16 @@ class LiftContext:
 
         k = self.client.tick
         try:
-            return self.client.step(command, timeout=self.hang_s)
+            out = self.client.step(command, timeout=self.hang_s)
         except LockstepTimeout as exc:
-            self.hangs.append({"lift": self.lift, "tick": k, "error": str(exc)})
-        return self.client.step(command, timeout=self.hang_s)   # a late tick returns now
+            self.hangs.append({"lift": self.lift, "tick": k, "kind": "timeout",
+                               "error": str(exc)})
+            return self.client.step(command, timeout=self.hang_s)   # a late tick returns now
+        took = self.client.tick_s[-1]
+        if took > self.hang_s:     # complete, but late (composed: the wait cannot time out
+            self.hangs.append({"lift": self.lift, "tick": k, "kind": "late",   # mid-callback)
+                               "error": f"tick {k} took {took:.3f} s (bound {self.hang_s:g} s)"})
+        return out
 
 
 #: ``driver(ctx, spec) -> dict``: run one whole lift of ``spec`` through ``ctx.step``
