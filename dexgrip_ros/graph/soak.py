@@ -209,13 +209,13 @@ def run_soak(duration_s: float, mode: str = "processes", seed: int = 0,
     the clock of ``duration_s`` and the sampling start; a graph that does not come up
     is a UserError.
     """
+    from dexgrip_interfaces.srv import ResetScene
+
     from dexgrip_ros.core.materials import load_materials
     from dexgrip_ros.graph.bench import DT_S, SAMPLES_PER_TICK, lockstep_session
     from dexgrip_ros.lockstep import OBJECT_TRUTH_STREAM, tick_summary
     from dexgrip_ros.msgconv import spec_to_msg
     from dexgrip_ros.nodeutil import freeze_startup_objects
-
-    from dexgrip_interfaces.srv import ResetScene
 
     if not (duration_s > 0 and math.isfinite(duration_s)):
         raise UserError(f"soak: duration must be a positive number of seconds, got {duration_s}")

@@ -7,7 +7,6 @@ must give the same taxel forces as before the stream.
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from dexgrip_interfaces.msg import GripCommand, TaxelArray
 from dexgrip_interfaces.srv import ResetScene
 from rclpy.node import Node

@@ -1,4 +1,4 @@
-"""``dexgrip soak``: lifts back to back with per-node RSS/CPU, latency, hangs; a swappable driver."""
+"""``dexgrip soak``: lifts back to back, per-node RSS/CPU, latency, hangs; a swapped driver."""
 
 from __future__ import annotations
 
