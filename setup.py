@@ -28,6 +28,7 @@ DATA_FILES = [
     ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
     (f"share/{PACKAGE}", ["package.xml"]),
     (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
+    (f"share/{PACKAGE}/config/foxglove", sorted(glob("config/foxglove/*.json"))),
     (f"share/{PACKAGE}/launch", sorted(glob("launch/*.launch.py"))),
     # the committed estimator models, their metrics and test sets (dexgrip_ros.estimation)
     (f"share/{PACKAGE}/models", sorted(glob("models/*.pt") + glob("models/*.json")
