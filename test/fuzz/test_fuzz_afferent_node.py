@@ -94,7 +94,10 @@ def test_hostile_taxel_streams_leave_the_node_alive_bounded_and_right(ros, fuzz_
     ros.spin_until(lambda: False, 1.0)
     assert sent == fuzz_n
     assert node.rejected > 0                                   # the checks did fire
-    assert rss_mb() - rss0 < 20.0
+    grown = rss_mb() - rss0
+    print(f"afferent_node fuzz: {fuzz_n} taxel messages, {node.rejected} rejected, "
+          f"RSS grew {grown:.2f} MB")   # make fuzz's figures
+    assert grown < 20.0, f"RSS grew {grown:.1f} MB"
     assert press_spikes(ros, peer) == reference                # right afterwards
 
 

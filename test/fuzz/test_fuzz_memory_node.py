@@ -48,4 +48,7 @@ def test_every_service_survives_hostile_requests(ros, tmp_path, fuzz_n):
         material="fuzz-check", density_kg_m3=500.0, force_ratio=3.0, friction=0.4)),
         resend_s=None)
     assert ok.success and ok.record.friction == 0.4 and ok.record.lift_count == 1
-    assert rss_mb() - rss0 < 20.0
+    grown = rss_mb() - rss0
+    print(f"memory_node fuzz: {fuzz_n} requests per service ({len(SERVICES)} services), "
+          f"RSS grew {grown:.2f} MB")   # make fuzz's figures
+    assert grown < 20.0, f"RSS grew {grown:.1f} MB"
