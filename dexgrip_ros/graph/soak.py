@@ -26,6 +26,7 @@ passing ``driver=`` to :func:`run_soak`, nothing else changes.
 
 from __future__ import annotations
 
+import array
 import math
 import os
 import threading
@@ -225,7 +226,7 @@ def run_soak(duration_s: float, mode: str = "processes", seed: int = 0,
     load0 = os.getloadavg()
     lifts: list[dict] = []
     errors: list[dict] = []
-    all_ticks: list[float] = []
+    all_ticks = array.array("d")    # 8 bytes a tick: the soak's own memory stays small
     t_start = time.monotonic()
     with lockstep_session(mode, seed) as client:
         procs = client.processes
