@@ -13,6 +13,7 @@ sim_node:
     lockstep: false              # true: advance only when the controller answers
     real_time_factor: 1.0        # free-running speed, 0 = as fast as possible
     seed: 0                      # sensor and vision noise
+    sensor_noise_n: 0.0002       # taxel sensor noise [N]: the estimators' 0.2 mN sensor
     object.material: plastic     # the object spawned at start
     object.mass_kg: 0.2          # [kg]
 

@@ -77,7 +77,7 @@ from dexgrip_ros.nodeutil import (
     plain_param,
     run_node,
 )
-from dexgrip_ros.sim.skin import SkinConfig
+from dexgrip_ros.sim.skin import SENSOR_NOISE_N, SkinConfig
 from dexgrip_ros.sim.ticks import TickSamples
 from dexgrip_ros.sim.world import GripperWorld, StepResult, warm_up
 
@@ -110,10 +110,10 @@ class SimNode(Node):
         p("pad_radius_m", d.radius_m, float_param("fingertip pad radius", 1e-3, 0.1, True, "m"))
         p("youngs_modulus_pa", d.E, float_param("pad Young's modulus", 1e3, 1e9, True, "Pa"))
         p("poisson_ratio", d.nu, float_param("pad Poisson ratio", 0.0, 0.5, True))
-        p("sensor_noise_n", d.noise_n, float_param(
-            "taxel sensor noise per taxel and component (default: a numerical floor; 2e-4 = "
-            "the 0.2 mN sensor the slip and friction models were trained on)", 0.0, 0.01,
-            True, "N"))
+        p("sensor_noise_n", SENSOR_NOISE_N, float_param(
+            "taxel sensor noise per taxel and component (default: the 0.2 mN sensor the "
+            "slip and friction models were trained on; 1e-8 = a numerical floor)", 0.0,
+            0.01, True, "N"))
         p("seed", 0, int_param(f"seed of the sensor and vision noise; {AT_START}", 0,
                                2**31 - 1, read_only=True))
         p("gui", False, plain_param("open the PyBullet GUI", read_only=True))

@@ -42,7 +42,7 @@ from dexgrip_ros.core.constants import DIGITS
 from dexgrip_ros.core.objects import ObjectSpec
 from dexgrip_ros.core.sensing import ObjectPercept, UnitTable
 from dexgrip_ros.errors import UserError
-from dexgrip_ros.sim.skin import SkinConfig
+from dexgrip_ros.sim.skin import SENSOR_NOISE_N, SkinConfig
 from dexgrip_ros.sim.ticks import TickSamples
 from dexgrip_ros.sim.world import GripperWorld, StepResult
 
@@ -68,7 +68,7 @@ class LoopConfig:
     #: loop slip model was trained with (estimation/loopdata.py ``sensor_noise_n``).
     #: sim_node's SkinConfig default is a 10 nN numerical floor, on which the model
     #: reads a share of 0.13-0.2 in a quiet hold (above its 0.10 threshold).
-    sensor_noise_n: float = 2e-4
+    sensor_noise_n: float = SENSOR_NOISE_N
 
     @property
     def tick_s(self) -> float:

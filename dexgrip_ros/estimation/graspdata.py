@@ -6,8 +6,8 @@ trial is a grasp of a box in :class:`~dexgrip_ros.sim.world.GripperWorld`, drive
 by tick exactly as the controller drives it: each control tick is ``samples_per_tick``
 physics steps with one held :class:`~dexgrip_ros.core.command.GripCommand` whose grip
 is :meth:`Preload.update`'s answer to the previous tick's taxels (load force 0, arm
-still). The skin is sim_node's (the default :class:`SkinConfig`, its sensor noise
-seeded per trial), the spikes are :meth:`AfferentPopulation.process` of each tick's
+still). The skin is sim_node's with the graph's 0.2 mN tactile sensor
+(``sensor_noise_n``, seeded per trial), the spikes are :meth:`AfferentPopulation.process` of each tick's
 taxel block per digit, as afferent_node computes them (one population per digit,
 seeded per trial). Trials vary the face materials (thumb and finger on different mu in
 part of them), the mass, the box size and the faces' taper.
@@ -57,6 +57,10 @@ GRASP: dict[str, Any] = {
     "rings": 10,
     "preload": None,                         # None: PreloadParams() (stored resolved)
     "max_ticks": 200,
+    # the tactile sensor's noise (N): the 0.2 mN of the node graph's sim_node and of the
+    # loop slip model's lifts (loopdata ``sensor_noise_n``), so every network of the
+    # graph reads one sensor
+    "sensor_noise_n": 2e-4,                  # = sim.skin.SENSOR_NOISE_N (a test says so)
 }
 
 
@@ -199,7 +203,8 @@ def run_preload(cond: dict[str, Any], params: dict[str, Any], samples_per_tick: 
 
     seed = int(cond["seed"])
     pre = Preload(preload_params(params))
-    world = GripperWorld(skin=SkinConfig(), seed=datasets.trial_seed(cond["mu_thumb"], seed, 0))
+    world = GripperWorld(skin=SkinConfig(noise_n=float(params["sensor_noise_n"])),
+                         seed=datasets.trial_seed(cond["mu_thumb"], seed, 0))
     try:
         world.reset(spec_of(cond, params))
         cfg = world.skin_cfg

@@ -53,6 +53,13 @@ from dexgrip_ros.errors import SpecError
 from dexgrip_ros.sim import kernels
 
 # The grid must lie on the cap of the pad: every taxel within this share of R.
+#: The tactile sensor of the node graph (N rms per taxel and force component): a
+#: 0.2 mN array, of the order of capacitive fingertip arrays' resolution. sim_node
+#: reads with it, and the estimators' lifts and grasps were generated with it
+#: (estimation/loopdata.py, graspdata.py), so every network reads the sensor it was
+#: trained on. SkinConfig's own default is a 10 nN numerical floor (experiments,
+#: closed-form validation).
+SENSOR_NOISE_N = 2e-4
 PAD_FOOTPRINT = 0.9
 # The 1-D MDR bed spans contact radii up to this share of R (about 70 N of load).
 MDR_SPAN = 0.75

@@ -35,10 +35,11 @@ from dexgrip_ros.sim_node import SimNode
 N = 10  # samples per tick
 
 
-def start_lockstep(ros, rows=3, cols=19):
+def start_lockstep(ros, rows=3, cols=19, noise_n=None):
+    extra = [] if noise_n is None else [Parameter("sensor_noise_n", value=noise_n)]
     sim = ros.add(SimNode(context=ros.context, parameter_overrides=[
         Parameter("lockstep", value=True), Parameter("samples_per_tick", value=N),
-        Parameter("rows", value=rows), Parameter("cols", value=cols)]))
+        Parameter("rows", value=rows), Parameter("cols", value=cols), *extra]))
     # the scorer: it may read ground truth (topics.GROUND_TRUTH_READERS)
     peer = ros.add(Node("controller", context=ros.context))
     got = {"thumb": [], "finger": [], "object": [], "wrench": [], "percept": [], "reset": []}
@@ -215,9 +216,10 @@ def test_press_load_lift_and_slip_give_known_values(ros):
     shear along the pad's x axis (up the face) with the signs of docs/SIM.md's frame,
     the object's height from its pose, slip in the ground truth when the grip gives way.
 
-    Full 19 x 19 pads, so the taxels cover the whole contact and sum to its force.
+    Full 19 x 19 pads, so the taxels cover the whole contact and sum to its force; the
+    skin's numerical noise floor instead of the 0.2 mN sensor, so the sums are exact.
     """
-    sim, _, cmd, got = start_lockstep(ros, rows=19, cols=19)
+    sim, _, cmd, got = start_lockstep(ros, rows=19, cols=19, noise_n=1e-8)
     spec = sim.world.spec
     assert spec.size_m == DEFAULT_SIZE_M and spec.material.mu_static == 0.6
     half = spec.size_m[2] / 2

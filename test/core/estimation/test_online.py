@@ -183,3 +183,18 @@ def test_friction_once_per_grasp_at_the_windows_end_as_the_grasp_estimator_reads
         assert e.mu == pytest.approx(cond[f"mu_{e.digit}"], abs=0.15)
     slips = [e for e in got if isinstance(e, SlipEstimate)]
     assert len(slips) == 2 * 60
+
+
+def test_every_network_was_trained_on_the_graphs_tactile_sensor():
+    from dexgrip_ros.estimation import graspdata
+    from dexgrip_ros.sim.skin import SENSOR_NOISE_N
+
+    assert LD.default_params()["sensor_noise_n"] == SENSOR_NOISE_N
+    assert graspdata.default_params()["sensor_noise_n"] == SENSOR_NOISE_N
+    import json
+
+    from dexgrip_ros.estimation.pipeline import models_dir
+
+    for name in ("slip-loop", "friction-grasp"):     # the committed models' own datasets
+        metrics = json.loads((models_dir() / f"{name}.metrics.json").read_text())
+        assert metrics["dataset"]["params"]["sensor_noise_n"] == SENSOR_NOISE_N, name
