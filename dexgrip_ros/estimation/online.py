@@ -236,21 +236,37 @@ class OnlineEstimators:
         return est
 
     def _advance(self) -> list[Estimate]:
-        """Process every digit-tick that is complete, each digit's ticks in order."""
+        """Process every digit-tick that is complete, each digit's ticks in order.
+
+        A reliable stream delivers in order: once a later tick holds a stream's message,
+        that stream's message of an earlier tick will never come, and the earlier tick
+        is given up for it at once (counted in :attr:`lost`) instead of holding every
+        later tick back.
+        """
         out: list[Estimate] = []
         blocked: set[str] = set()
-        for tick in sorted(self._ticks):
+        ticks = sorted(self._ticks)
+        for i, tick in enumerate(ticks):
             t = self._ticks[tick]
+            later = [self._ticks[j] for j in ticks[i + 1:]]
             if tick > self._observed:
-                if len(t.taxels) < len(DIGITS):
+                missing = [d for d in DIGITS if d not in t.taxels]
+                if not missing:
+                    if self._window.observe(tick, t.taxels):
+                        self._friction_due = tick
+                elif all(any(d in u.taxels for u in later) for d in missing):
+                    self.lost += 1            # the window skips a tick whose taxels were lost
+                else:
                     break                     # the window sees the ticks in order
-                if self._window.observe(tick, t.taxels):
-                    self._friction_due = tick
                 self._observed = tick
             for d in DIGITS:
                 if d in t.done or d in blocked:
                     continue
                 if d not in t.spikes:
+                    if any(d in u.spikes for u in later):
+                        t.done.add(d)         # lost on its way: no estimate of this tick
+                        self.lost += 1
+                        continue
                     blocked.add(d)            # this digit's later ticks wait for this one
                     continue
                 out.extend(self._process(d, tick, t))

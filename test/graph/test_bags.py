@@ -229,9 +229,11 @@ def test_replayed_taxels_reproduce_the_recorded_spikes(lift):
         first = next(bag.messages(["/tactile/thumb/taxels"]))[1]
         skip_s = (first - bag.start_ns) // 1_000_000 / 1000
     # at half the recorded pace, which the afferent node kept up with while recording (a
-    # replay has no flow control: a subscriber stalled for 100 messages loses the oldest)
+    # replay has no flow control: a subscriber stalled for 100 messages loses the oldest);
+    # --delay: the subscriber's side of the match settles too (0.5 s lost the first
+    # message once under load)
     player = subprocess.Popen([*DEXGRIP, "replay", str(lift["dir"]), "--start", f"{skip_s}",
-                               "--rate", "0.5", "--delay", "0.5",
+                               "--rate", "0.5", "--delay", "2.0",
                                "--topics", "/tactile/thumb/taxels", "/tactile/finger/taxels",
                                "--remap", *(f"/tactile/{d}/taxels:=/replayed/tactile/{d}/taxels"
                                             for d in topics.DIGITS),
@@ -286,7 +288,7 @@ def test_a_recorded_lift_replayed_into_a_fresh_estimator_node_gives_the_same_est
         first = next(bag.messages(["/tactile/thumb/taxels"]))[1]
         skip_s = (first - bag.start_ns) // 1_000_000 / 1000
     player = subprocess.Popen([*DEXGRIP, "replay", str(lift["dir"]), "--start", f"{skip_s}",
-                               "--rate", "0.5", "--delay", "0.5", "--topics", *streams,
+                               "--rate", "0.5", "--delay", "2.0", "--topics", *streams,
                                "--remap", *(f"{t}:={ns}{t}" for t in streams),
                                "--wait-for-subscribers", "30"],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,

@@ -198,3 +198,22 @@ def test_every_network_was_trained_on_the_graphs_tactile_sensor():
     for name in ("slip-loop", "friction-grasp"):     # the committed models' own datasets
         metrics = json.loads((models_dir() / f"{name}.metrics.json").read_text())
         assert metrics["dataset"]["params"]["sensor_noise_n"] == SENSOR_NOISE_N, name
+
+
+def test_a_lost_message_costs_its_own_tick_only(lift):
+    """Streams are reliable and in order: a later message proves an earlier one lost."""
+    data, ticks = lift
+    core = OnlineEstimators(friction_model=False)
+    got = []
+    for k in range(12):
+        for d in DIGITS:
+            taxels, units, spikes = data[d][k]
+            if not (d == "thumb" and k == 3):            # thumb spikes of tick 3 lost
+                got += core.add_spikes(d, units, spikes)
+            if not (d == "finger" and k == 5):           # finger taxels of tick 5 lost
+                got += core.add_taxels(taxels)
+    thumb = [e.tick for e in got if e.digit == "thumb"]
+    finger = [e.tick for e in got if e.digit == "finger"]
+    assert thumb == [k for k in range(12) if k != 3]
+    assert finger == [k for k in range(12) if k != 5]
+    assert core.lost == 3          # thumb's tick 3, finger's tick 5, the window's tick 5
