@@ -18,6 +18,7 @@ NODES = {
     "memory_node": "dexgrip_ros.memory_node",
     "sim_node": "dexgrip_ros.sim_node",
     "afferent_node": "dexgrip_ros.afferent_node",
+    "controller_node": "dexgrip_ros.controller_node",
     "recorder_node": "dexgrip_ros.recorder_node",
 }
 

@@ -23,3 +23,11 @@ afferent_node:
 memory_node:
   ros__parameters:
     memory_weight: 0.95          # k of new = k*old + (1-k)*last
+
+controller_node:
+  ros__parameters:
+    controller: phase            # phase (ours), fixed_high, fixed_low, oracle (baselines)
+    stall_timeout_s: 2.0         # a tick not complete within this wall time aborts the goal
+    graph_timeout_s: 5.0         # a goal waits this long for the graph's hops to match
+    memory_timeout_s: 2.0        # longest wait for a memory service
+    require_estimates: true      # wait for estimator_node's estimates every tick

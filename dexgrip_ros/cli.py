@@ -22,7 +22,7 @@ from dexgrip_ros.errors import UserError
 # Parts that contribute commands, experiments or benchmarks, in the order they are listed
 # (each through its ``cli`` module's register_commands / _experiments / _benches).
 PARTS = ("dexgrip_ros.memory", "dexgrip_ros.graph", "dexgrip_ros.sim", "dexgrip_ros.afferents",
-         "dexgrip_ros.estimation", "dexgrip_ros.bags")
+         "dexgrip_ros.estimation", "dexgrip_ros.bags", "dexgrip_ros.control")
 
 
 class OneLineParser(argparse.ArgumentParser):

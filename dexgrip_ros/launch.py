@@ -46,10 +46,12 @@ from dexgrip_ros.cliutil import bounded
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.nodes import GRAPH, RECORDER, NodeEntry, graph_entries
 
-#: Stop order: the simulator (the source of every stream) first, so the nodes
-#: downstream of it drain their queues; then the consumers; the memory after its
-#: clients; the recorder last, so it records the others' last messages.
-STOP_ORDER: tuple[str, ...] = ("sim_node", "afferent_node", "memory_node", "recorder_node")
+#: Stop order: the controller (which commands every tick) first, then the simulator
+#: (the source of every stream), so the nodes downstream of it drain their queues;
+#: then the consumers; the memory after its clients; the recorder last, so it
+#: records the others' last messages.
+STOP_ORDER: tuple[str, ...] = ("controller_node", "sim_node", "afferent_node", "memory_node",
+                               "recorder_node")
 #: The name the launcher gives the one process of a ``--composed`` graph.
 COMPOSED = "graph"
 

@@ -116,57 +116,46 @@ def default_peer_hops() -> list[Hop]:
     return hops
 
 
-class LockstepClient(Spinner):
-    """Publishes the grip commands of a lockstep graph and collects its streams."""
+class ReadinessProbe:
+    """Which hops between named nodes are not matched both ways yet (the readiness probe).
 
-    def __init__(self, node, executor, streams: Sequence[Stream] | None = None,
-                 peer_hops: Sequence[Hop] | None = None) -> None:
-        from dexgrip_interfaces.msg import GripCommand as GripCommandMsg
+    Publishes probes on ``graph/probe`` (:meth:`probe`), collects every node's
+    :class:`~dexgrip_ros.nodeutil.EndpointReporter` answer and checks each
+    :class:`Hop` at both ends (:meth:`missing`). Never spins: the owner spins its
+    executor (the lockstep client from plain code, the controller node from its
+    callbacks). ``hops`` may be changed between checks.
+    """
+
+    def __init__(self, node, hops: Sequence[Hop]) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
         from std_msgs.msg import Header
 
-        super().__init__(executor)
         self.node = node
-        self.streams = list(default_streams() if streams is None else streams)
-        self.received: dict[str, list] = {s.name: [] for s in self.streams}
-        self._tick_done = None   # a Future while step() waits, done when the tick is in
-        for s in self.streams:
-            node.create_subscription(s.msg_type, s.topic,
-                                     lambda msg, name=s.name: self._on_stream(name, msg),
-                                     topics.STREAM_QOS)
-        self._cmd = node.create_publisher(GripCommandMsg, topics.GRIP_COMMAND,
-                                          topics.COMMAND_QOS)
-        self.hops = [Hop(topics.GRIP_COMMAND, CLIENT, SIM_NODE)]
-        self.hops += [Hop(s.topic, s.source, CLIENT) for s in self.streams]
-        self.hops += list(default_peer_hops() if peer_hops is None else peer_hops)
+        self.hops = hops if isinstance(hops, list) else list(hops)   # shared, not copied
         self._probe = node.create_publisher(Header, topics.GRAPH_PROBE, topics.PROBE_QOS)
         self._probes = 0
         self.reports: dict[str, list[Endpoint]] = {}
         node.create_subscription(DiagnosticArray, topics.GRAPH_ENDPOINTS, self._on_report,
                                  topics.PROBE_QOS)
         self.me = node_fqn(node.get_name(), node.get_namespace())
-        self.ready = False
-        self.tick = 0
-        self.tick_s: list[float] = []   # wall time of each step, publish to last message
 
-    def _on_stream(self, name: str, msg) -> None:
-        self.received[name].append(msg)
-        done = self._tick_done
-        if done is not None and not done.done() and all(
-                len(m) > self.tick for m in self.received.values()):
-            done.set_result(True)
-
-    # -- readiness ---------------------------------------------------------------
     def _on_report(self, msg) -> None:
         eps = endpoints_from_msg(msg)
         if eps:
             self.reports[eps[0].node] = eps
 
+    def probe(self) -> None:
+        """Ask every graph node for its endpoints (answers arrive as the owner spins)."""
+        from std_msgs.msg import Header
+
+        self._probes += 1
+        self._probe.publish(Header(frame_id=f"{self.me}#{self._probes}"))
+
     def _fqn(self, name: str) -> str:
         return self.me if name == CLIENT else node_fqn(name, self.node.get_namespace())
 
     def missing(self) -> list[str]:
-        """What still keeps tick 0 back, one phrase per unmet condition (empty: ready)."""
+        """What is not matched yet, one phrase per unmet condition (empty: ready)."""
         local = endpoint_status(self.node)
         out: list[str] = []
         for hop in self.hops:
@@ -188,10 +177,52 @@ class LockstepClient(Spinner):
                                f"{len(e.peers)} ({', '.join(e.peers)})")
         return list(dict.fromkeys(out))
 
+
+class LockstepClient(Spinner):
+    """Publishes the grip commands of a lockstep graph and collects its streams."""
+
+    def __init__(self, node, executor, streams: Sequence[Stream] | None = None,
+                 peer_hops: Sequence[Hop] | None = None) -> None:
+        from dexgrip_interfaces.msg import GripCommand as GripCommandMsg
+
+        super().__init__(executor)
+        self.node = node
+        self.streams = list(default_streams() if streams is None else streams)
+        self.received: dict[str, list] = {s.name: [] for s in self.streams}
+        self._tick_done = None   # a Future while step() waits, done when the tick is in
+        for s in self.streams:
+            node.create_subscription(s.msg_type, s.topic,
+                                     lambda msg, name=s.name: self._on_stream(name, msg),
+                                     topics.STREAM_QOS)
+        self._cmd = node.create_publisher(GripCommandMsg, topics.GRIP_COMMAND,
+                                          topics.COMMAND_QOS)
+        self.hops = [Hop(topics.GRIP_COMMAND, CLIENT, SIM_NODE)]
+        self.hops += [Hop(s.topic, s.source, CLIENT) for s in self.streams]
+        self.hops += list(default_peer_hops() if peer_hops is None else peer_hops)
+        self.readiness = ReadinessProbe(node, self.hops)
+        self.me = self.readiness.me
+        self.ready = False
+        self.tick = 0
+        self.tick_s: list[float] = []   # wall time of each step, publish to last message
+
+    def _on_stream(self, name: str, msg) -> None:
+        self.received[name].append(msg)
+        done = self._tick_done
+        if done is not None and not done.done() and all(
+                len(m) > self.tick for m in self.received.values()):
+            done.set_result(True)
+
+    # -- readiness (the shared ReadinessProbe) --------------------------------------
+    @property
+    def reports(self) -> dict[str, list[Endpoint]]:
+        return self.readiness.reports
+
+    def missing(self) -> list[str]:
+        """What still keeps tick 0 back, one phrase per unmet condition (empty: ready)."""
+        return self.readiness.missing()
+
     def wait_ready(self, timeout: float = 30.0) -> None:
         """Probe until every hop is matched both ways by its named nodes; else raise."""
-        from std_msgs.msg import Header
-
         deadline = time.monotonic() + timeout
         while True:
             missing = self.missing()
@@ -201,8 +232,7 @@ class LockstepClient(Spinner):
             if time.monotonic() >= deadline:
                 raise LockstepTimeout(f"lockstep: not ready after {timeout:g} s: "
                                       + "; ".join(missing))
-            self._probes += 1
-            self._probe.publish(Header(frame_id=f"{self.me}#{self._probes}"))
+            self.readiness.probe()
             self.spin_until(lambda: False, min(PROBE_PERIOD_S, deadline - time.monotonic()))
 
     # -- scene and ticks -----------------------------------------------------------

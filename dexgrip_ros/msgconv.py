@@ -20,6 +20,12 @@ ObjectSpec             :class:`core.objects.ObjectSpec` (needs the material cata
 ObjectPercept          :class:`core.sensing.ObjectPercept`
 MaterialRecord         :class:`memory.MaterialRecord`
 LastObject             :class:`memory.LastObject`
+SlipEstimate           :class:`core.state.SlipEstimate`
+FrictionEstimate       :class:`core.state.FrictionEstimate`
+GraspState             :class:`core.state.GraspState`
+Lift goal              ``(control.api.LiftGoal, core.sensing.ObjectPercept | None)``
+Lift result            :class:`control.api.LiftReport` (memory entries not carried)
+Lift feedback          a dict (phase, grip_force_n, load_force_n, slip_share)
 =====================  =========================================================
 
 Numeric arrays: rosidl's Python messages store sequences as ``array.array``;
@@ -61,6 +67,7 @@ from dexgrip_ros.core.sensing import (
     check_grid,
     check_positive,
 )
+from dexgrip_ros.core.state import FrictionEstimate, GraspState, SlipEstimate
 from dexgrip_ros.core.truth import ObjectTruth, TaxelTruth
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.memory import LastObject, MaterialRecord
@@ -329,21 +336,36 @@ def command_to_msg(cmd: GripCommand, tick: int) -> GripCommandMsg:
     return msg
 
 
-def spec_from_msg(msg: ObjectSpecMsg, materials: Mapping[str, Material]) -> ObjectSpec:
-    """ResetScene's ObjectSpec message → validated core spec (SpecError/UserError)."""
-    if msg.material not in materials:
+def _face_material(name: str, mu_override: float, materials: Mapping[str, Material],
+                   what: str) -> Material:
+    """A catalogue material, with its friction overridden when ``mu_override`` != 0."""
+    if name not in materials:
         known = ", ".join(sorted(materials))
-        raise UserError(f"unknown material '{msg.material}' (known: {known})")
-    material = materials[msg.material]
-    if msg.mu_override != 0.0:
+        raise UserError(f"unknown material '{name}' (known: {known})")
+    material = materials[name]
+    if mu_override != 0.0:
         # Looks like the catalogue material (same name for vision) but has another friction.
-        if not (math.isfinite(msg.mu_override) and 0.0 < msg.mu_override <= MAX_MU_OVERRIDE):
-            raise UserError(f"mu_override must be in (0, {MAX_MU_OVERRIDE:g}] (or 0 for none), "
-                            f"got {msg.mu_override}")
+        if not (math.isfinite(mu_override) and 0.0 < mu_override <= MAX_MU_OVERRIDE):
+            raise UserError(f"{what} must be in (0, {MAX_MU_OVERRIDE:g}] (or 0 for none), "
+                            f"got {mu_override}")
         ratio = material.mu_dynamic / material.mu_static
-        material = Material(material.name, msg.mu_override, msg.mu_override * ratio,
+        material = Material(material.name, mu_override, mu_override * ratio,
                             material.density_kg_m3, f"{material.source} (mu overridden)")
-    d = {"material": material,
+    return material
+
+
+def spec_from_msg(msg: ObjectSpecMsg, materials: Mapping[str, Material]) -> ObjectSpec:
+    """ResetScene's ObjectSpec message → validated core spec (SpecError/UserError).
+
+    The finger face has its own material when ``material_finger`` (and/or
+    ``mu_override_finger``) is set; otherwise both faces are ``material``.
+    """
+    material = _face_material(msg.material, msg.mu_override, materials, "mu_override")
+    finger = None
+    if msg.material_finger or msg.mu_override_finger != 0.0:
+        finger = _face_material(msg.material_finger or msg.material, msg.mu_override_finger,
+                                materials, "mu_override_finger")
+    d = {"material": material, "material_finger": finger,
          "size_m": (msg.size_m.x, msg.size_m.y, msg.size_m.z),
          "surface_angle_deg": math.degrees(msg.surface_angle_rad),
          "com_offset_m": (msg.com_offset_m.x, msg.com_offset_m.y, msg.com_offset_m.z),
@@ -355,29 +377,40 @@ def spec_from_msg(msg: ObjectSpecMsg, materials: Mapping[str, Material]) -> Obje
     return ObjectSpec.from_dict(d, materials)
 
 
+def _override_of(m: Material, materials: Mapping[str, Material], what: str) -> float:
+    if m.name not in materials:
+        raise UserError(f"spec_to_msg: {what} '{m.name}' is not in the catalogue "
+                        f"(known: {', '.join(sorted(materials))})")
+    catalogue = materials[m.name]
+    return 0.0 if m.mu_static == catalogue.mu_static else float(m.mu_static)
+
+
 def spec_to_msg(spec: ObjectSpec, materials: Mapping[str, Material]) -> ObjectSpecMsg:
     """A core spec as the ObjectSpec message that :func:`spec_from_msg` turns back into it.
 
-    The message names a catalogue material (friction other than the catalogue's goes in
-    ``mu_override``) and one material for both faces; a spec it cannot express (a
-    material not in ``materials``, different face materials) is a UserError. The spec's
+    The message names catalogue materials (friction other than the catalogue's goes in
+    ``mu_override`` / ``mu_override_finger``); a finger face of another material goes in
+    ``material_finger``. A material not in ``materials`` is a UserError. The spec's
     ``name`` is not carried.
     """
     spec.validate()
     m = spec.material
-    if m.name not in materials:
-        raise UserError(f"spec_to_msg: material '{m.name}' is not in the catalogue "
-                        f"(known: {', '.join(sorted(materials))})")
-    if spec.material_finger is not None and spec.material_finger != m:
-        raise UserError("spec_to_msg: the ObjectSpec message carries one material for both "
-                        f"faces, got {m.name} and {spec.material_finger.name}")
+    override = _override_of(m, materials, "material")
     catalogue = materials[m.name]
     by_density = spec.mass_kg is None and spec.density_kg_m3 in (None, catalogue.density_kg_m3)
     msg = ObjectSpecMsg(visual_id=spec.visual_id, material=m.name,
                         mass_kg=0.0 if by_density else float(spec.mass),
                         surface_angle_rad=math.radians(spec.surface_angle_deg),
-                        mu_override=(0.0 if m.mu_static == catalogue.mu_static
-                                     else float(m.mu_static)))
+                        mu_override=override)
+    f = spec.material_finger
+    if f is not None and f != m:
+        msg.mu_override_finger = _override_of(f, materials, "material_finger")
+        if f.name != m.name:
+            msg.material_finger = f.name
+        elif msg.mu_override_finger == 0.0:
+            # the catalogue's own friction on the finger, another one on the thumb
+            msg.material_finger = f.name
+            msg.mu_override_finger = float(f.mu_static)
     msg.size_m.x, msg.size_m.y, msg.size_m.z = (float(s) for s in spec.size_m)
     msg.com_offset_m.x, msg.com_offset_m.y, msg.com_offset_m.z = (
         float(c) for c in spec.com_offset_m)
@@ -431,3 +464,148 @@ def last_object_from_msg(msg: LastObjectMsg) -> LastObject:
                       force_ratio_thumb=msg.force_ratio_thumb,
                       force_ratio_finger=msg.force_ratio_finger, weight_n=msg.weight_n,
                       stamp=seconds(msg.stamp))
+
+
+# -- estimates, grasp state, the Lift action ---------------------------------------------
+def slip_estimate_to_msg(est: SlipEstimate):
+    """Slip estimate → SlipEstimate message (frame ``<digit>_pad``)."""
+    from dexgrip_interfaces.msg import SlipEstimate as SlipEstimateMsg
+
+    msg = SlipEstimateMsg(tick=int(est.tick), digit=est.digit,
+                          slip_share=float(est.slip_share),
+                          contact_taxels=int(est.contact_taxels), onset=bool(est.onset))
+    msg.header.stamp, msg.header.frame_id = to_time(est.stamp), f"{est.digit}_pad"
+    return msg
+
+
+def slip_estimate_from_msg(msg) -> SlipEstimate:
+    """SlipEstimate message → validated slip estimate (UserError on a bad value)."""
+    return SlipEstimate(digit=msg.digit, tick=int(msg.tick), stamp=seconds(msg.header.stamp),
+                        slip_share=msg.slip_share, contact_taxels=int(msg.contact_taxels),
+                        onset=bool(msg.onset))
+
+
+def friction_estimate_to_msg(est: FrictionEstimate):
+    """Friction estimate → FrictionEstimate message (frame ``<digit>_pad``)."""
+    from dexgrip_interfaces.msg import FrictionEstimate as FrictionEstimateMsg
+
+    msg = FrictionEstimateMsg(tick=int(est.tick), digit=est.digit, mu=float(est.mu),
+                              force_ratio=float(est.force_ratio),
+                              mu_memory=float(est.mu_memory), mu_fused=float(est.mu_fused))
+    msg.header.stamp, msg.header.frame_id = to_time(est.stamp), f"{est.digit}_pad"
+    return msg
+
+
+def friction_estimate_from_msg(msg) -> FrictionEstimate:
+    """FrictionEstimate message → validated friction estimate."""
+    return FrictionEstimate(digit=msg.digit, tick=int(msg.tick), stamp=seconds(msg.header.stamp),
+                            mu=msg.mu, force_ratio=msg.force_ratio, mu_memory=msg.mu_memory,
+                            mu_fused=msg.mu_fused)
+
+
+def grasp_state_to_msg(state: GraspState):
+    """Grasp state → GraspState message."""
+    from dexgrip_interfaces.msg import GraspState as GraspStateMsg
+
+    msg = GraspStateMsg(tick=int(state.tick), phase=state.phase,
+                        grip_force_n=float(state.grip_force_n),
+                        load_force_thumb_n=float(state.load_force_n[0]),
+                        load_force_finger_n=float(state.load_force_n[1]),
+                        force_ratio_thumb=float(state.force_ratio[0]),
+                        force_ratio_finger=float(state.force_ratio[1]),
+                        estimated_weight_n=float(state.estimated_weight_n),
+                        events=list(state.events))
+    msg.header.stamp = to_time(state.stamp)
+    return msg
+
+
+def grasp_state_from_msg(msg) -> GraspState:
+    """GraspState message → validated grasp state."""
+    return GraspState(tick=int(msg.tick), stamp=seconds(msg.header.stamp), phase=msg.phase,
+                      grip_force_n=msg.grip_force_n,
+                      load_force_n=(msg.load_force_thumb_n, msg.load_force_finger_n),
+                      force_ratio=(msg.force_ratio_thumb, msg.force_ratio_finger),
+                      estimated_weight_n=msg.estimated_weight_n, events=tuple(msg.events))
+
+
+def lift_goal_to_msg(goal, percept: ObjectPercept | None = None, stamp: float = 0.0):
+    """A LiftGoal (and the percept, None: the controller uses vision's latest) → Lift goal."""
+    from dexgrip_interfaces.action import Lift
+
+    msg = Lift.Goal(target_height_m=float(goal.target_height_m),
+                    hold_duration_s=float(goal.hold_duration_s))
+    msg.destination_m.x, msg.destination_m.y = (float(v) for v in goal.destination_m)
+    if percept is not None:
+        msg.percept = percept_to_msg(percept, stamp)
+    return msg
+
+
+def lift_goal_from_msg(msg):
+    """Lift goal → ``(LiftGoal, percept or None)``, validated (UserError with the reason).
+
+    An empty ``percept.visual_id`` means no percept in the goal (None).
+    """
+    from dexgrip_ros.control.api import LiftGoal
+
+    d = msg.destination_m
+    if d.z != 0.0:
+        raise UserError(f"destination_m.z must be 0 (the hold moves horizontally), got {d.z!r}")
+    goal = LiftGoal(target_height_m=msg.target_height_m, hold_duration_s=msg.hold_duration_s,
+                    destination_m=(d.x, d.y)).validate()
+    percept = percept_from_msg(msg.percept) if msg.percept.visual_id else None
+    return goal, percept
+
+
+_REPORT_FLOATS = ("duration_s", "time_to_liftoff_s", "peak_grip_force_n", "max_slip_share",
+                  "estimated_weight_n")
+
+
+def lift_result_to_msg(report):
+    """A LiftReport → Lift result (``metrics`` as JSON; memory entries are not carried)."""
+    import json
+
+    from dexgrip_interfaces.action import Lift
+
+    res = Lift.Result(success=report.success, outcome=report.outcome, reason=report.reason,
+                      lifted=bool(report.lifted), dropped=report.outcome == "dropped",
+                      released=bool(report.released), slip_events=int(report.slip_events),
+                      friction_thumb=float(report.friction[0]),
+                      friction_finger=float(report.friction[1]), phases=list(report.phases),
+                      metrics_json=json.dumps(report.metrics, sort_keys=True, default=float))
+    for name in _REPORT_FLOATS:
+        setattr(res, name, float(getattr(report, name)))
+    return res
+
+
+def lift_result_from_msg(res):
+    """Lift result → LiftReport (UserError on metrics_json that is not a JSON object)."""
+    import json
+
+    from dexgrip_ros.control.api import LiftReport
+
+    try:
+        metrics = json.loads(res.metrics_json) if res.metrics_json else {}
+    except ValueError as exc:
+        raise UserError(f"Lift result: metrics_json is not JSON: {exc}") from None
+    if not isinstance(metrics, dict):
+        raise UserError("Lift result: metrics_json must be a JSON object")
+    return LiftReport(outcome=res.outcome, reason=res.reason, lifted=res.lifted,
+                      released=res.released, slip_events=int(res.slip_events),
+                      friction=(res.friction_thumb, res.friction_finger),
+                      phases=list(res.phases), metrics=metrics,
+                      **{n: getattr(res, n) for n in _REPORT_FLOATS})
+
+
+def lift_feedback_to_msg(phase: str, grip_force_n: float, load_force_n: float,
+                         slip_share: float):
+    """The Lift action's feedback of one tick."""
+    from dexgrip_interfaces.action import Lift
+
+    return Lift.Feedback(phase=phase, grip_force_n=float(grip_force_n),
+                         load_force_n=float(load_force_n), slip_share=float(slip_share))
+
+
+def lift_feedback_from_msg(msg) -> dict:
+    """Lift feedback → ``{phase, grip_force_n, load_force_n, slip_share}``."""
+    return {"phase": msg.phase, "grip_force_n": msg.grip_force_n,
+            "load_force_n": msg.load_force_n, "slip_share": msg.slip_share}

@@ -32,6 +32,7 @@ GRAPH: tuple[NodeEntry, ...] = (
     NodeEntry("memory_node", "dexgrip_ros.memory_node", "MemoryNode"),
     NodeEntry("sim_node", "dexgrip_ros.sim_node", "SimNode"),
     NodeEntry("afferent_node", "dexgrip_ros.afferent_node", "AfferentNode"),
+    NodeEntry("controller_node", "dexgrip_ros.controller_node", "ControllerNode"),
 )
 RECORDER = NodeEntry("recorder_node", "dexgrip_ros.recorder_node", "RecorderNode")
 

@@ -62,6 +62,23 @@ OBJECT_TRUTH = f"{GROUND_TRUTH_PREFIX}/object"
 #: graph's subscribers and fails on any other reader.
 GROUND_TRUTH_READERS = ("recorder_node",)
 
+def slip_estimate(digit: str) -> str:
+    """SlipEstimate stream of one digit (estimator_node, every tick)."""
+    return f"estimation/{digit}/slip"
+
+
+def friction_estimate(digit: str) -> str:
+    """FrictionEstimate of one digit (estimator_node, once per grasp)."""
+    return f"estimation/{digit}/friction"
+
+
+GRASP_STATE = "controller/state"       # dexgrip_interfaces/GraspState, every tick
+LIFT_ACTION = "controller/lift"        # dexgrip_interfaces/action/Lift
+LOOKUP_MATERIAL_SRV = "memory/lookup_material"
+UPDATE_MATERIAL_SRV = "memory/update_material"
+GET_LAST_OBJECT_SRV = "memory/get_last_object"
+SET_LAST_OBJECT_SRV = "memory/set_last_object"
+
 PERCEPT = "vision/percept"             # dexgrip_interfaces/ObjectPercept
 GRIP_COMMAND = "grip/command"          # dexgrip_interfaces/GripCommand
 SCENE_RESET = "sim/scene_reset"        # std_msgs/Header: stamp = sim time of the reset

@@ -315,9 +315,39 @@ def test_bad_specs_are_user_errors():
     msg.mass_kg = -1.0
     with pytest.raises(UserError, match="mass_kg must be in"):
         mc.spec_from_msg(msg, materials)
+    msg = mc.spec_to_msg(spec, materials)
+    msg.mu_override_finger = -0.5
+    with pytest.raises(UserError, match="mu_override_finger must be in"):
+        mc.spec_from_msg(msg, materials)
+    msg = mc.spec_to_msg(spec, materials)
+    msg.material_finger = "unobtainium"
+    with pytest.raises(UserError, match="unknown material 'unobtainium'"):
+        mc.spec_from_msg(msg, materials)
+
+
+def test_spec_with_two_face_materials_roundtrips():
+    materials = load_materials()
     two = ObjectSpec.from_dict({"material": "wood", "material_finger": "suede"}, materials)
-    with pytest.raises(UserError, match="one material for both faces, got wood and suede"):
-        mc.spec_to_msg(two, materials)
+    msg = mc.spec_to_msg(two, materials)
+    assert (msg.material, msg.material_finger, msg.mu_override, msg.mu_override_finger) == (
+        "wood", "suede", 0.0, 0.0)
+    back = mc.spec_from_msg(msg, materials)
+    assert back.face_materials == {"thumb": materials["wood"], "finger": materials["suede"]}
+    # the same material on both faces, the finger's friction overridden
+    wood = materials["wood"]
+    slick = Material("wood", 0.3, 0.3 * wood.mu_dynamic / wood.mu_static, wood.density_kg_m3,
+                     "test")
+    odd = ObjectSpec(material=wood, material_finger=slick).validate()
+    msg = mc.spec_to_msg(odd, materials)
+    assert (msg.material_finger, msg.mu_override_finger) == ("", 0.3)
+    back = mc.spec_from_msg(msg, materials)
+    assert back.face_materials["thumb"] == wood
+    assert back.face_materials["finger"].mu_static == 0.3
+    # overridden thumb, catalogue finger
+    odd2 = ObjectSpec(material=slick, material_finger=wood).validate()
+    back2 = mc.spec_from_msg(mc.spec_to_msg(odd2, materials), materials)
+    assert back2.face_materials["thumb"].mu_static == 0.3
+    assert back2.face_materials["finger"].mu_static == wood.mu_static
 
 
 def test_percept_roundtrip_every_field():
@@ -349,3 +379,112 @@ def test_memory_records_roundtrip_every_field():
     assert msg.stamp == Time(sec=1700000001, nanosec=250_000_000)
     assert mc.last_object_from_msg(msg) == obj
 
+
+
+# -- estimates, grasp state, the Lift action -------------------------------------------
+def test_slip_estimate_roundtrip_every_field():
+    from dexgrip_ros.core.state import SlipEstimate
+
+    est = SlipEstimate(digit="finger", tick=17, stamp=0.125, slip_share=0.25, contact_taxels=42,
+                       onset=True)
+    msg = mc.slip_estimate_to_msg(est)
+    assert (msg.digit, msg.tick, msg.slip_share, msg.contact_taxels, msg.onset) == (
+        "finger", 17, 0.25, 42, True)
+    assert msg.header.frame_id == "finger_pad"
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (0, 125_000_000)
+    assert mc.slip_estimate_from_msg(msg) == est
+    msg.slip_share = 1.5
+    with pytest.raises(UserError, match="slip_share must be in"):
+        mc.slip_estimate_from_msg(msg)
+    msg.slip_share, msg.digit = 0.1, "toe"
+    with pytest.raises(UserError, match="digit"):
+        mc.slip_estimate_from_msg(msg)
+
+
+def test_friction_estimate_roundtrip_every_field():
+    from dexgrip_ros.core.state import FrictionEstimate
+
+    est = FrictionEstimate(digit="thumb", tick=30, stamp=0.25, mu=0.5, force_ratio=2.0,
+                           mu_memory=0.6, mu_fused=0.55)
+    msg = mc.friction_estimate_to_msg(est)
+    assert (msg.digit, msg.tick, msg.mu, msg.force_ratio, msg.mu_memory, msg.mu_fused) == (
+        "thumb", 30, 0.5, 2.0, 0.6, 0.55)
+    assert mc.friction_estimate_from_msg(msg) == est
+    none = FrictionEstimate(digit="thumb", tick=30, stamp=0.25, mu=0.5, force_ratio=2.0)
+    back = mc.friction_estimate_from_msg(mc.friction_estimate_to_msg(none))
+    assert math.isnan(back.mu_memory) and math.isnan(back.mu_fused)
+    msg.mu = -0.1
+    with pytest.raises(UserError, match="mu must be > 0"):
+        mc.friction_estimate_from_msg(msg)
+
+
+def test_grasp_state_roundtrip_every_field():
+    from dexgrip_ros.core.state import GraspState
+
+    st = GraspState(tick=5, stamp=0.0625, phase="load", grip_force_n=3.5, load_force_n=(1.0, 1.25),
+                    force_ratio=(3.5, 2.8), estimated_weight_n=1.96,
+                    events=("contact", "slip_thumb"))
+    msg = mc.grasp_state_to_msg(st)
+    assert (msg.tick, msg.phase, msg.grip_force_n, msg.load_force_thumb_n,
+            msg.load_force_finger_n, msg.force_ratio_thumb, msg.force_ratio_finger,
+            msg.estimated_weight_n, list(msg.events)) == (
+        5, "load", 3.5, 1.0, 1.25, 3.5, 2.8, 1.96, ["contact", "slip_thumb"])
+    assert mc.grasp_state_from_msg(msg) == st
+    msg.grip_force_n = math.nan
+    with pytest.raises(UserError, match="grip_force_n"):
+        mc.grasp_state_from_msg(msg)
+
+
+def test_lift_goal_roundtrip_every_field():
+    from dexgrip_ros.control.api import LiftGoal
+
+    goal = LiftGoal(target_height_m=0.03, hold_duration_s=1.5, destination_m=(0.02, -0.01))
+    p = ObjectPercept(visual_id="box", material="unknown", size_m=(0.05, 0.04, 0.08),
+                      surface_angle_rad=0.1, position_m=(0.0, 0.0, 0.04))
+    msg = mc.lift_goal_to_msg(goal, p, 1.0)
+    assert (msg.target_height_m, msg.hold_duration_s, msg.destination_m.x, msg.destination_m.y,
+            msg.destination_m.z) == (0.03, 1.5, 0.02, -0.01, 0.0)
+    assert mc.lift_goal_from_msg(msg) == (goal, p)
+    assert mc.lift_goal_from_msg(mc.lift_goal_to_msg(goal)) == (goal, None)
+    for field, value, match in (("target_height_m", math.nan, "target_height_m"),
+                                ("target_height_m", -0.01, "target_height_m"),
+                                ("hold_duration_s", math.inf, "hold_duration_s")):
+        bad = mc.lift_goal_to_msg(goal)
+        setattr(bad, field, value)
+        with pytest.raises(UserError, match=match):
+            mc.lift_goal_from_msg(bad)
+    bad = mc.lift_goal_to_msg(goal)
+    bad.destination_m.x = 0.5
+    with pytest.raises(UserError, match="out of reach"):
+        mc.lift_goal_from_msg(bad)
+    bad.destination_m.x, bad.destination_m.z = 0.0, 0.1
+    with pytest.raises(UserError, match="z must be 0"):
+        mc.lift_goal_from_msg(bad)
+
+
+def test_lift_result_roundtrip_every_field():
+    from dexgrip_ros.control.api import LiftReport
+
+    rep = LiftReport(outcome="dropped", reason="contact lost", lifted=True, released=False,
+                     duration_s=1.2, time_to_liftoff_s=0.4, peak_grip_force_n=6.5,
+                     max_slip_share=0.9, slip_events=3, estimated_weight_n=2.0,
+                     friction=(0.5, 0.7), phases=["preload", "load", "done"],
+                     metrics={"a": 1.5, "b": [1, 2]})
+    res = mc.lift_result_to_msg(rep)
+    assert (res.success, res.outcome, res.reason, res.lifted, res.dropped, res.released,
+            res.duration_s, res.time_to_liftoff_s, res.peak_grip_force_n, res.max_slip_share,
+            res.slip_events, res.estimated_weight_n, res.friction_thumb, res.friction_finger,
+            list(res.phases)) == (False, "dropped", "contact lost", True, True, False, 1.2, 0.4,
+                                  6.5, 0.9, 3, 2.0, 0.5, 0.7, ["preload", "load", "done"])
+    assert mc.lift_result_from_msg(res) == rep
+    ok = mc.lift_result_to_msg(LiftReport(outcome="released", released=True, lifted=True))
+    assert ok.success and not ok.dropped and ok.metrics_json == "{}"
+    res.metrics_json = "[1]"
+    with pytest.raises(UserError, match="JSON object"):
+        mc.lift_result_from_msg(res)
+
+
+def test_lift_feedback_roundtrip_every_field():
+    msg = mc.lift_feedback_to_msg("static", 4.0, 2.0, 0.1)
+    assert mc.lift_feedback_from_msg(msg) == {"phase": "static", "grip_force_n": 4.0,
+                                              "load_force_n": 2.0, "slip_share": 0.1}

@@ -1,0 +1,556 @@
+"""controller_node: serves the ``Lift`` action by driving the lockstep graph tick by tick.
+
+Action ``controller/lift`` (dexgrip_interfaces/action/Lift). A goal runs one lift of
+the object in the current scene with the controller named by the ``controller``
+parameter (``phase``: ours; ``fixed_high``, ``fixed_low``, ``oracle``: the baselines,
+``control/registry.py``).
+
+The tick protocol (sim_node in lockstep):
+
+1. the goal is checked (height, hold, reach; one goal at a time; a percept, in the
+   goal or vision's latest ``vision/percept``) and the graph probed: every hop the
+   lift relies on must be matched both ways by its named nodes (the readiness probe
+   of :class:`~dexgrip_ros.lockstep.ReadinessProbe`: this node <-> sim_node,
+   afferent_node and estimator_node). Memory is asked (``memory/lookup_material``
+   for the percept's material, ``memory/get_last_object``); a missing memory_node
+   only means no prior. A refused goal ends at once with outcome ``rejected`` and
+   the reason (the action status is ABORTED).
+2. the controller's command of tick 0 is published on ``grip/command`` with
+   ``tick = 0``: the scene must be fresh (the caller resets it with
+   ``sim/reset_scene`` before each goal; the node never resets a scene itself, so a
+   caller chooses the object, and a goal on a used scene stalls at tick 0 and
+   aborts with that reason).
+3. tick k is complete when this node has, for each digit, the TaxelArray of tick k
+   and the k-th AfferentSpikes and WrenchStamped since the goal began, the
+   SlipEstimate of tick k and, at the tick ending the preload's friction window (the
+   same contact test as the estimator, :class:`~dexgrip_ros.control.preload.PreloadWindow`),
+   the FrictionEstimate of tick k. Then the controller's ``step`` gives the command
+   of tick k+1, published at once, with ``controller/state`` (GraspState of tick k)
+   and the action's feedback.
+4. when the controller is done, memory is updated (``memory/update_material`` with
+   what the lift measured, ``memory/set_last_object``) and the result sent.
+
+Fail-safe: if a tick's messages do not all arrive within ``stall_timeout_s`` (wall
+time), the controller's ``abort`` gives a safe grip (it never opens the hand; the arm
+stops), that command is sent as the next tick when the simulator has run the stalled
+one, and the goal aborts with the reason naming the missing streams. A cancel does
+the same. The lockstep simulator does not step without a command, so the grip stays.
+
+This node never reads ``sim/ground_truth`` (test/nodes/test_ground_truth_isolation.py):
+the oracle baseline's truth comes in as its ``oracle.*`` parameters, set by the suite.
+
+Parameters: ``controller``, ``oracle.mass_kg``, ``oracle.mu_static``,
+``oracle.mu_dynamic`` (0 = not told), ``stall_timeout_s``, ``graph_timeout_s``,
+``memory_timeout_s``, ``require_estimates`` (false: run without estimator_node, the
+estimates then read 0 slip and no friction; for baselines and tests of the graph
+without estimators). All apply from the next goal.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from dexgrip_interfaces.action import Lift
+from dexgrip_interfaces.msg import AfferentSpikes, FrictionEstimate, SlipEstimate, TaxelArray
+from dexgrip_interfaces.msg import GraspState as GraspStateMsg
+from dexgrip_interfaces.msg import GripCommand as GripCommandMsg
+from dexgrip_interfaces.msg import ObjectPercept as ObjectPerceptMsg
+from dexgrip_interfaces.srv import GetLastObject, LookupMaterial, SetLastObject, UpdateMaterial
+from geometry_msgs.msg import WrenchStamped
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.clock import Clock as RosClock
+from rclpy.clock_type import ClockType
+from rclpy.node import Node
+from rclpy.task import Future
+
+from dexgrip_ros import topics
+from dexgrip_ros.control.api import ABORTED, REJECTED, DigitSense, LiftReport, MemoryPrior, \
+    Observation
+from dexgrip_ros.control.baselines import Truth
+from dexgrip_ros.control.preload import PreloadWindow
+from dexgrip_ros.control.registry import CONTROLLERS, make_controller
+from dexgrip_ros.core.constants import DIGITS
+from dexgrip_ros.core.sensing import ObjectPercept
+from dexgrip_ros.core.state import GraspState
+from dexgrip_ros.errors import UserError
+from dexgrip_ros.lockstep import AFFERENT_NODE, CLIENT, SIM_NODE, Hop, ReadinessProbe
+from dexgrip_ros.memory import LastObject, MaterialRecord
+from dexgrip_ros.msgconv import (
+    command_to_msg,
+    friction_estimate_from_msg,
+    grasp_state_to_msg,
+    last_object_from_msg,
+    last_object_to_msg,
+    lift_feedback_to_msg,
+    lift_goal_from_msg,
+    lift_result_to_msg,
+    percept_from_msg,
+    record_from_msg,
+    record_to_msg,
+    slip_estimate_from_msg,
+    spikes_from_msg,
+    taxels_from_msg,
+    wrench_from_msg,
+)
+from dexgrip_ros.nodeutil import (
+    EndpointReporter,
+    ParameterValidator,
+    float_param,
+    plain_param,
+    run_node,
+)
+
+ESTIMATOR_NODE = "estimator_node"
+NEXT_GOAL = "applies from the next goal"
+
+
+def controller_hops(require_estimates: bool) -> list[Hop]:
+    """Every hop a lift relies on, this node being :data:`~dexgrip_ros.lockstep.CLIENT`."""
+    hops = [Hop(topics.GRIP_COMMAND, CLIENT, SIM_NODE), Hop(topics.SCENE_RESET, SIM_NODE,
+                                                             AFFERENT_NODE)]
+    for d in DIGITS:
+        hops += [Hop(topics.taxels(d), SIM_NODE, CLIENT), Hop(topics.wrench(d), SIM_NODE, CLIENT),
+                 Hop(topics.spikes(d), AFFERENT_NODE, CLIENT),
+                 Hop(topics.taxels(d), SIM_NODE, AFFERENT_NODE)]
+        if require_estimates:
+            hops += [Hop(topics.slip_estimate(d), ESTIMATOR_NODE, CLIENT),
+                     Hop(topics.friction_estimate(d), ESTIMATOR_NODE, CLIENT),
+                     Hop(topics.taxels(d), SIM_NODE, ESTIMATOR_NODE),
+                     Hop(topics.spikes(d), AFFERENT_NODE, ESTIMATOR_NODE)]
+    return hops
+
+
+@dataclass
+class _Run:
+    """One goal's lift in progress."""
+
+    controller: Any
+    done: Future
+    require_estimates: bool
+    tick: int = 0
+    last_progress: float = 0.0
+    window: PreloadWindow = field(default_factory=PreloadWindow)
+    due: dict[int, bool] = field(default_factory=dict)      # tick -> friction due
+    taxels: dict[str, dict[int, Any]] = field(default_factory=dict)
+    slip: dict[str, dict[int, Any]] = field(default_factory=dict)
+    friction: dict[str, dict[int, Any]] = field(default_factory=dict)
+    spikes: dict[str, list] = field(default_factory=dict)
+    wrench: dict[str, list] = field(default_factory=dict)
+    report: LiftReport | None = None
+    status: str = "succeed"       # how the goal handle ends: succeed, abort, canceled
+    max_slip: float = 0.0
+
+    def __post_init__(self) -> None:
+        for d in DIGITS:
+            self.taxels[d], self.slip[d], self.friction[d] = {}, {}, {}
+            self.spikes[d], self.wrench[d] = [], []
+
+
+class ControllerNode(Node):
+    """Serves ``controller/lift``: one closed-loop lift per goal (module docstring)."""
+
+    NAME = "controller_node"
+
+    def __init__(self, **kwargs) -> None:
+        # kwargs go to rclpy's Node (context, parameter_overrides, namespace, ...).
+        super().__init__(self.NAME, **kwargs)
+        p = self.declare_parameter
+        p("controller", "phase", plain_param(
+            f"controller of the next goals: {', '.join(CONTROLLERS)}; {NEXT_GOAL}"))
+        for name, what in (("mass_kg", "true mass [kg]"), ("mu_static", "true static mu"),
+                           ("mu_dynamic", "true dynamic mu")):
+            p(f"oracle.{name}", 0.0, float_param(
+                f"the oracle baseline's {what} (0 = not told), set by the suite; "
+                f"{NEXT_GOAL}", 0.0, 10.0))
+        p("stall_timeout_s", 2.0, float_param(
+            "a tick whose messages do not all arrive within this wall time aborts the goal "
+            f"(the grip is kept); {NEXT_GOAL}", 0.05, 600.0, unit="s"))
+        p("graph_timeout_s", 5.0, float_param(
+            f"how long a goal waits for the graph's hops to match before it is rejected; "
+            f"{NEXT_GOAL}", 0.0, 600.0, unit="s"))
+        p("memory_timeout_s", 2.0, float_param(
+            f"longest wait for a memory service answer (none: no prior); {NEXT_GOAL}",
+            0.0, 60.0, unit="s"))
+        p("require_estimates", True, plain_param(
+            "wait for estimator_node's SlipEstimate every tick and FrictionEstimate at the "
+            f"preload's end (false: run without estimators); {NEXT_GOAL}"))
+        ParameterValidator(self, {"controller": lambda v: None if v in CONTROLLERS else
+                                  f"must be one of {', '.join(CONTROLLERS)}, got {v!r}"})
+        self._run: _Run | None = None
+        self._percept: ObjectPercept | None = None
+        q = topics.STREAM_QOS
+        self._cmd = self.create_publisher(GripCommandMsg, topics.GRIP_COMMAND, topics.COMMAND_QOS)
+        self._state = self.create_publisher(GraspStateMsg, topics.GRASP_STATE, q)
+        for d in DIGITS:
+            self.create_subscription(TaxelArray, topics.taxels(d),
+                                     lambda m, d=d: self._on_taxels(d, m), q)
+            self.create_subscription(AfferentSpikes, topics.spikes(d),
+                                     lambda m, d=d: self._on_counted("spikes", d, m), q)
+            self.create_subscription(WrenchStamped, topics.wrench(d),
+                                     lambda m, d=d: self._on_counted("wrench", d, m), q)
+            self.create_subscription(SlipEstimate, topics.slip_estimate(d),
+                                     lambda m, d=d: self._on_estimate("slip", d, m), q)
+            self.create_subscription(FrictionEstimate, topics.friction_estimate(d),
+                                     lambda m, d=d: self._on_estimate("friction", d, m), q)
+        self.create_subscription(ObjectPerceptMsg, topics.PERCEPT, self._on_percept,
+                                 topics.LATCHED_QOS)
+        self._memory = {
+            "lookup": self.create_client(LookupMaterial, topics.LOOKUP_MATERIAL_SRV),
+            "update": self.create_client(UpdateMaterial, topics.UPDATE_MATERIAL_SRV),
+            "get_last": self.create_client(GetLastObject, topics.GET_LAST_OBJECT_SRV),
+            "set_last": self.create_client(SetLastObject, topics.SET_LAST_OBJECT_SRV)}
+        self.readiness = ReadinessProbe(self, controller_hops(True))
+        self._steady = RosClock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.05, self._watchdog, clock=self._steady)
+        self._action = ActionServer(self, Lift, topics.LIFT_ACTION,
+                                    execute_callback=self._execute,
+                                    goal_callback=lambda _: GoalResponse.ACCEPT,
+                                    cancel_callback=lambda _: CancelResponse.ACCEPT)
+        EndpointReporter(self)
+        self.get_logger().info(f"serving {topics.LIFT_ACTION} "
+                               f"(controller {self.get_parameter('controller').value})")
+
+    # -- streams ---------------------------------------------------------------------
+    def _on_percept(self, msg: ObjectPerceptMsg) -> None:
+        try:
+            self._percept = percept_from_msg(msg)
+        except UserError as exc:
+            self.get_logger().warning(f"percept dropped: {exc}", throttle_duration_sec=1.0)
+
+    def _on_taxels(self, digit: str, msg: TaxelArray) -> None:
+        run = self._run
+        if run is None:
+            return
+        if msg.digit != digit:
+            self.get_logger().warning(f"taxels for '{msg.digit}' on the {digit} topic dropped",
+                                      throttle_duration_sec=1.0)
+            return
+        run.taxels[digit][int(msg.tick)] = msg
+        self._advance()
+
+    def _on_counted(self, kind: str, digit: str, msg) -> None:
+        run = self._run
+        if run is None:
+            return
+        getattr(run, kind)[digit].append(msg)
+        self._advance()
+
+    def _on_estimate(self, kind: str, digit: str, msg) -> None:
+        run = self._run
+        if run is None:
+            return
+        if msg.digit != digit:
+            self.get_logger().warning(f"{kind} estimate for '{msg.digit}' on the {digit} topic "
+                                      "dropped", throttle_duration_sec=1.0)
+            return
+        getattr(run, kind)[digit][int(msg.tick)] = msg
+        self._advance()
+
+    # -- ticks -----------------------------------------------------------------------
+    def _friction_due(self, run: _Run, k: int) -> bool:
+        """Whether tick k ends the friction window (taxels of ticks <= k seen in order)."""
+        if k not in run.due:
+            blocks = {d: taxels_from_msg(run.taxels[d][k]) for d in DIGITS}
+            run.due[k] = run.window.observe(k, blocks)
+        return run.due[k]
+
+    def _missing(self, run: _Run, k: int) -> list[str]:
+        """The streams whose message of tick k has not arrived (empty: tick k complete)."""
+        out = []
+        for d in DIGITS:
+            if k not in run.taxels[d]:
+                out.append(f"{SIM_NODE} ({topics.taxels(d)})")
+            if len(run.wrench[d]) <= k:
+                out.append(f"{SIM_NODE} ({topics.wrench(d)})")
+            if len(run.spikes[d]) <= k:
+                out.append(f"{AFFERENT_NODE} ({topics.spikes(d)})")
+            if run.require_estimates and k not in run.slip[d]:
+                out.append(f"{ESTIMATOR_NODE} ({topics.slip_estimate(d)})")
+        if out or not run.require_estimates:
+            return out
+        try:
+            due = self._friction_due(run, k)
+        except UserError as exc:
+            return [f"a valid TaxelArray ({exc})"]
+        if due:
+            out += [f"{ESTIMATOR_NODE} ({topics.friction_estimate(d)})" for d in DIGITS
+                    if k not in run.friction[d]]
+        return out
+
+    def _observation(self, run: _Run, k: int) -> Observation:
+        digits = {}
+        friction: dict[str, float] = {}
+        for d in DIGITS:
+            _, units, block = spikes_from_msg(run.spikes[d][k])
+            slip = run.slip[d].get(k)
+            est = slip_estimate_from_msg(slip) if slip is not None else None
+            digits[d] = DigitSense(taxels=taxels_from_msg(run.taxels[d][k]), units=units,
+                                   spikes=block, wrench=wrench_from_msg(run.wrench[d][k]),
+                                   slip_share=est.slip_share if est else 0.0,
+                                   slip_onset=est.onset if est else False)
+            fr = run.friction[d].get(k)
+            if fr is not None:
+                friction[d] = friction_estimate_from_msg(fr).mu
+        first = digits[DIGITS[0]].taxels
+        t = first.stamp + first.samples * first.sample_period_s
+        return Observation(tick=k, t=t, digits=digits, friction=friction)
+
+    def _advance(self) -> None:
+        """Step the controller through every complete tick; publish each next command."""
+        run = self._run
+        while run is not None and not run.done.done() and not self._missing(run, run.tick):
+            k = run.tick
+            try:
+                obs = self._observation(run, k)
+            except UserError as exc:
+                self._stop(run, f"tick {k}: bad message: {exc}")
+                return
+            out = run.controller.step(obs)
+            cmd = out.command
+            slip = max(s.slip_share for s in obs.digits.values())
+            run.max_slip = max(run.max_slip, slip)
+            state = GraspState(tick=k, stamp=obs.t, phase=out.phase,
+                               grip_force_n=cmd.grip_force_n,
+                               load_force_n=(cmd.load_force_thumb_n, cmd.load_force_finger_n),
+                               force_ratio=out.force_ratio,
+                               estimated_weight_n=out.estimated_weight_n, events=out.events)
+            self._state.publish(grasp_state_to_msg(state))
+            self._feedback(out.phase, cmd, slip)
+            if run.controller.done:
+                run.report = run.controller.report()
+                run.done.set_result(True)
+                return
+            self._publish_command(run, cmd, k + 1)
+            for store in (run.taxels, run.slip, run.friction):   # keep memory flat
+                for d in DIGITS:
+                    store[d].pop(k - 1, None)
+
+    def _publish_command(self, run: _Run, cmd, tick: int) -> None:
+        try:
+            msg = command_to_msg(cmd, tick)
+        except UserError as exc:
+            self._stop(run, f"controller gave an invalid command for tick {tick}: {exc}")
+            return
+        self._cmd.publish(msg)
+        run.tick = tick
+        run.last_progress = time.monotonic()
+
+    def _feedback(self, phase: str, cmd, slip: float) -> None:
+        handle = getattr(self, "_handle", None)
+        if handle is not None:
+            handle.publish_feedback(lift_feedback_to_msg(
+                phase, cmd.grip_force_n, cmd.load_force_thumb_n + cmd.load_force_finger_n, slip))
+
+    def _stop(self, run: _Run, reason: str, status: str = "abort") -> None:
+        """Abort the lift: the controller's safe grip, sent if the simulator can run it."""
+        if run.done.done():
+            return
+        cmd = run.controller.abort(reason)
+        k = run.tick
+        ran = all(k in run.taxels[d] for d in DIGITS)   # the simulator has run tick k
+        if ran:
+            try:
+                self._cmd.publish(command_to_msg(cmd, k + 1))
+            except UserError:
+                pass   # the last valid command stays applied
+        self.get_logger().warning(f"lift aborted at tick {k}: {reason}")
+        run.report = run.controller.report()
+        run.status = status
+        run.done.set_result(True)
+
+    def _watchdog(self) -> None:
+        run = self._run
+        if run is None or run.done.done():
+            return
+        handle = getattr(self, "_handle", None)
+        if handle is not None and handle.is_cancel_requested:
+            self._stop(run, "canceled", status="canceled")
+            return
+        limit = float(self.get_parameter("stall_timeout_s").value)
+        waited = time.monotonic() - run.last_progress
+        if waited > limit:
+            missing = self._missing(run, run.tick)
+            hint = " (was the scene reset before the goal?)" if run.tick == 0 else ""
+            self._stop(run, f"streams stalled: no message of tick {run.tick} within "
+                            f"{limit:g} s from {'; '.join(missing) or 'nobody'}{hint}")
+
+    # -- goals -----------------------------------------------------------------------
+    async def _execute(self, handle) -> Lift.Result:
+        started = time.monotonic()
+        try:
+            goal, percept = lift_goal_from_msg(handle.request)
+            if self._run is not None:
+                raise UserError("another goal is running (one lift at a time)")
+            percept = percept or self._percept
+            if percept is None:
+                raise UserError(f"no percept: none in the goal and none on {topics.PERCEPT}")
+            controller = self._make_controller()
+        except UserError as exc:
+            return self._rejected(handle, str(exc))
+        require = bool(self.get_parameter("require_estimates").value)
+        run = _Run(controller=controller, done=Future(), require_estimates=require)
+        self._run = run            # claimed: a second goal is now refused
+        try:
+            problem = await self._graph_ready(require)
+            if problem:
+                return self._rejected(handle, problem)
+            prior = await self._prior(percept)
+            try:
+                cmd = controller.start(goal, percept, prior)
+            except UserError as exc:
+                return self._rejected(handle, str(exc))
+            self._handle = handle
+            self._publish_command(run, cmd, 0)
+            run.tick = 0
+            await run.done
+            report = run.report or LiftReport(outcome=ABORTED, reason="no report")
+            report.metrics.setdefault("controller", controller.name)
+            report.metrics["ticks"] = run.tick + 1
+            report.metrics["wall_s"] = time.monotonic() - started
+            if run.status == "succeed" and report.outcome != ABORTED:
+                await self._remember(report)
+            result = lift_result_to_msg(report)
+            if run.status == "canceled":
+                handle.canceled()
+            elif report.success:
+                handle.succeed()
+            else:
+                handle.abort()
+            self.get_logger().info(f"lift done: {report.outcome}"
+                                   + (f" ({report.reason})" if report.reason else ""))
+            return result
+        finally:
+            self._run = None
+            self._handle = None
+
+    def _rejected(self, handle, reason: str) -> Lift.Result:
+        self.get_logger().warning(f"goal rejected: {reason}")
+        handle.abort()
+        return lift_result_to_msg(LiftReport(outcome=REJECTED, reason=reason))
+
+    def _make_controller(self):
+        gp = self.get_parameter
+        name = gp("controller").value
+        truth = None
+        if name == "oracle":
+            vals = [float(gp(f"oracle.{n}").value) for n in ("mass_kg", "mu_static", "mu_dynamic")]
+            if all(v > 0 for v in vals):
+                truth = Truth(*vals)
+        try:
+            return make_controller(name, truth)
+        except ImportError as exc:
+            raise UserError(f"controller '{name}' is not available: {exc}") from None
+
+    async def _sleep(self, seconds: float) -> None:
+        fut = Future()
+        timer = self.create_timer(max(seconds, 1e-3), lambda: fut.done() or fut.set_result(True),
+                                  clock=self._steady)
+        try:
+            await fut
+        finally:
+            self.destroy_timer(timer)
+
+    async def _graph_ready(self, require_estimates: bool) -> str | None:
+        """None once every hop is matched both ways, else (after the timeout) why not."""
+        self.readiness.hops[:] = controller_hops(require_estimates)
+        deadline = time.monotonic() + float(self.get_parameter("graph_timeout_s").value)
+        while True:
+            missing = self.readiness.missing()
+            if not missing:
+                return None
+            if time.monotonic() >= deadline:
+                return "graph not ready: " + "; ".join(missing)
+            self.readiness.probe()
+            await self._sleep(0.1)
+
+    async def _call(self, name: str, request):
+        """A memory service's response, or None when it is not there or does not answer."""
+        client = self._memory[name]
+        timeout = float(self.get_parameter("memory_timeout_s").value)
+        if not client.service_is_ready():
+            deadline = time.monotonic() + timeout
+            while not client.service_is_ready() and time.monotonic() < deadline:
+                await self._sleep(0.05)
+            if not client.service_is_ready():
+                return None
+        fut = client.call_async(request)
+        waiter = Future()
+        fut.add_done_callback(lambda f: waiter.done() or waiter.set_result(True))
+        timer = self.create_timer(max(timeout, 1e-3),
+                                  lambda: waiter.done() or waiter.set_result(False),
+                                  clock=self._steady)
+        try:
+            await waiter
+        finally:
+            self.destroy_timer(timer)
+        if not fut.done():
+            client.remove_pending_request(fut)
+            self.get_logger().warning(f"memory: {client.srv_name} did not answer in {timeout:g} s")
+            return None
+        return fut.result()
+
+    async def _prior(self, percept: ObjectPercept) -> MemoryPrior:
+        """What memory knows of the percept's material and the last object."""
+        kw: dict[str, Any] = {}
+        if percept.material != "unknown":
+            res = await self._call("lookup", LookupMaterial.Request(material=percept.material))
+            if res is not None and res.found:
+                try:
+                    rec = record_from_msg(res.record)
+                    kw.update(density_kg_m3=rec.density_kg_m3, force_ratio=rec.force_ratio,
+                              friction=rec.friction, lift_count=int(rec.lift_count))
+                except UserError as exc:
+                    self.get_logger().warning(f"memory record ignored: {exc}")
+        res = await self._call("get_last", GetLastObject.Request())
+        if res is not None and res.found:
+            try:
+                last = last_object_from_msg(res.last_object)
+                kw.update(last_visual_id=last.visual_id,
+                          last_force_ratio=(last.force_ratio_thumb, last.force_ratio_finger),
+                          last_weight_n=last.weight_n)
+            except UserError as exc:
+                self.get_logger().warning(f"last object ignored: {exc}")
+        return MemoryPrior(**kw)
+
+    async def _remember(self, report: LiftReport) -> None:
+        """Fold what the lift measured into memory (nothing for the baselines)."""
+        stored: dict[str, Any] = {}
+        if report.memory:
+            m = report.memory
+            try:
+                rec = MaterialRecord(material=str(m["material"]),
+                                     density_kg_m3=float(m["density_kg_m3"]),
+                                     force_ratio=float(m["force_ratio"]),
+                                     friction=float(m["friction"]), lift_count=0,
+                                     last_update=0.0)
+                res = await self._call("update", UpdateMaterial.Request(
+                    observed=record_to_msg(rec)))
+                stored["material"] = bool(res is not None and res.success)
+            except (KeyError, TypeError, ValueError, UserError) as exc:
+                self.get_logger().warning(f"memory update skipped: {exc}")
+        if report.last_object:
+            o = report.last_object
+            try:
+                obj = LastObject(visual_id=str(o["visual_id"]), material=str(o["material"]),
+                                 force_ratio_thumb=float(o["force_ratio_thumb"]),
+                                 force_ratio_finger=float(o["force_ratio_finger"]),
+                                 weight_n=float(o["weight_n"]), stamp=0.0)
+                res = await self._call("set_last", SetLastObject.Request(
+                    last_object=last_object_to_msg(obj)))
+                stored["last_object"] = bool(res is not None and res.success)
+            except (KeyError, TypeError, ValueError, UserError) as exc:
+                self.get_logger().warning(f"last object not stored: {exc}")
+        if stored:
+            report.metrics["memory_stored"] = stored
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run dexgrip_ros controller_node``."""
+    return run_node(ControllerNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
+
