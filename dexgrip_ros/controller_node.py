@@ -79,7 +79,7 @@ from dexgrip_ros.lockstep import AFFERENT_NODE, CLIENT, SIM_NODE, Hop, Readiness
 from dexgrip_ros.memory import LastObject, MaterialRecord
 from dexgrip_ros.msgconv import (
     command_to_msg,
-    friction_estimate_from_msg,
+    friction_from_msg,
     grasp_state_to_msg,
     last_object_from_msg,
     last_object_to_msg,
@@ -89,7 +89,7 @@ from dexgrip_ros.msgconv import (
     percept_from_msg,
     record_from_msg,
     record_to_msg,
-    slip_estimate_from_msg,
+    slip_from_msg,
     spikes_from_msg,
     taxels_from_msg,
     wrench_from_msg,
@@ -285,14 +285,14 @@ class ControllerNode(Node):
         for d in DIGITS:
             _, units, block = spikes_from_msg(run.spikes[d][k])
             slip = run.slip[d].get(k)
-            est = slip_estimate_from_msg(slip) if slip is not None else None
+            est = slip_from_msg(slip) if slip is not None else None
             digits[d] = DigitSense(taxels=taxels_from_msg(run.taxels[d][k]), units=units,
                                    spikes=block, wrench=wrench_from_msg(run.wrench[d][k]),
-                                   slip_share=est.slip_share if est else 0.0,
+                                   slip_share=est.share if est else 0.0,
                                    slip_onset=est.onset if est else False)
             fr = run.friction[d].get(k)
             if fr is not None:
-                friction[d] = friction_estimate_from_msg(fr).mu
+                friction[d] = friction_from_msg(fr).mu
         first = digits[DIGITS[0]].taxels
         t = first.stamp + first.samples * first.sample_period_s
         return Observation(tick=k, t=t, digits=digits, friction=friction)

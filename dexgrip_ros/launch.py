@@ -50,8 +50,8 @@ from dexgrip_ros.nodes import GRAPH, RECORDER, NodeEntry, graph_entries
 #: (the source of every stream), so the nodes downstream of it drain their queues;
 #: then the consumers; the memory after its clients; the recorder last, so it
 #: records the others' last messages.
-STOP_ORDER: tuple[str, ...] = ("controller_node", "sim_node", "afferent_node", "memory_node",
-                               "recorder_node")
+STOP_ORDER: tuple[str, ...] = ("controller_node", "sim_node", "afferent_node", "estimator_node",
+                               "memory_node", "recorder_node")
 #: The name the launcher gives the one process of a ``--composed`` graph.
 COMPOSED = "graph"
 

@@ -20,8 +20,8 @@ ObjectSpec             :class:`core.objects.ObjectSpec` (needs the material cata
 ObjectPercept          :class:`core.sensing.ObjectPercept`
 MaterialRecord         :class:`memory.MaterialRecord`
 LastObject             :class:`memory.LastObject`
-SlipEstimate           :class:`core.state.SlipEstimate`
-FrictionEstimate       :class:`core.state.FrictionEstimate`
+SlipEstimate           :class:`core.estimates.SlipEstimate`
+FrictionEstimate       :class:`core.estimates.FrictionEstimate`
 GraspState             :class:`core.state.GraspState`
 Lift goal              ``(control.api.LiftGoal, core.sensing.ObjectPercept | None)``
 Lift result            :class:`control.api.LiftReport` (memory entries not carried)
@@ -43,16 +43,19 @@ from collections.abc import Mapping
 import numpy as np
 from builtin_interfaces.msg import Time
 from dexgrip_interfaces.msg import AfferentSpikes, ObjectGroundTruth, TaxelArray, TaxelGroundTruth
+from dexgrip_interfaces.msg import FrictionEstimate as FrictionEstimateMsg
 from dexgrip_interfaces.msg import GripCommand as GripCommandMsg
 from dexgrip_interfaces.msg import LastObject as LastObjectMsg
 from dexgrip_interfaces.msg import MaterialRecord as MaterialRecordMsg
 from dexgrip_interfaces.msg import ObjectPercept as ObjectPerceptMsg
 from dexgrip_interfaces.msg import ObjectSpec as ObjectSpecMsg
+from dexgrip_interfaces.msg import SlipEstimate as SlipEstimateMsg
 from geometry_msgs.msg import Pose as PoseMsg
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 
 from dexgrip_ros.core.command import GripCommand
 from dexgrip_ros.core.constants import DIGITS
+from dexgrip_ros.core.estimates import FrictionEstimate, SlipEstimate
 from dexgrip_ros.core.materials import MU_MAX as MAX_MU_OVERRIDE
 from dexgrip_ros.core.materials import Material
 from dexgrip_ros.core.objects import ObjectSpec
@@ -67,7 +70,7 @@ from dexgrip_ros.core.sensing import (
     check_grid,
     check_positive,
 )
-from dexgrip_ros.core.state import FrictionEstimate, GraspState, SlipEstimate
+from dexgrip_ros.core.state import GraspState
 from dexgrip_ros.core.truth import ObjectTruth, TaxelTruth
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.memory import LastObject, MaterialRecord
@@ -466,43 +469,44 @@ def last_object_from_msg(msg: LastObjectMsg) -> LastObject:
                       stamp=seconds(msg.stamp))
 
 
-# -- estimates, grasp state, the Lift action ---------------------------------------------
-def slip_estimate_to_msg(est: SlipEstimate):
-    """Slip estimate → SlipEstimate message (frame ``<digit>_pad``)."""
-    from dexgrip_interfaces.msg import SlipEstimate as SlipEstimateMsg
-
-    msg = SlipEstimateMsg(tick=int(est.tick), digit=est.digit,
-                          slip_share=float(est.slip_share),
+# -- estimates -------------------------------------------------------------------------
+def slip_to_msg(est: SlipEstimate) -> SlipEstimateMsg:
+    """A digit's slip estimate of one tick → SlipEstimate."""
+    msg = SlipEstimateMsg(tick=int(est.tick), digit=est.digit, slip_share=float(est.share),
                           contact_taxels=int(est.contact_taxels), onset=bool(est.onset))
     msg.header.stamp, msg.header.frame_id = to_time(est.stamp), f"{est.digit}_pad"
     return msg
 
 
-def slip_estimate_from_msg(msg) -> SlipEstimate:
-    """SlipEstimate message → validated slip estimate (UserError on a bad value)."""
+def slip_from_msg(msg: SlipEstimateMsg) -> SlipEstimate:
+    """SlipEstimate → core value (UserError if out of range)."""
     return SlipEstimate(digit=msg.digit, tick=int(msg.tick), stamp=seconds(msg.header.stamp),
-                        slip_share=msg.slip_share, contact_taxels=int(msg.contact_taxels),
+                        share=float(msg.slip_share), contact_taxels=int(msg.contact_taxels),
                         onset=bool(msg.onset))
 
 
-def friction_estimate_to_msg(est: FrictionEstimate):
-    """Friction estimate → FrictionEstimate message (frame ``<digit>_pad``)."""
-    from dexgrip_interfaces.msg import FrictionEstimate as FrictionEstimateMsg
+def friction_to_msg(est: FrictionEstimate, mu_memory: float = math.nan,
+                    mu_fused: float | None = None) -> FrictionEstimateMsg:
+    """A digit's friction estimate → FrictionEstimate.
 
+    ``force_ratio`` is the slip ratio 1/mu; the estimator knows no memory, so
+    ``mu_memory`` defaults to NaN and ``mu_fused`` to the estimate itself (the
+    controller fuses, thesis Alg. 2, and reports the result in GraspState).
+    """
     msg = FrictionEstimateMsg(tick=int(est.tick), digit=est.digit, mu=float(est.mu),
-                              force_ratio=float(est.force_ratio),
-                              mu_memory=float(est.mu_memory), mu_fused=float(est.mu_fused))
+                              force_ratio=1.0 / float(est.mu), mu_memory=float(mu_memory),
+                              mu_fused=float(est.mu if mu_fused is None else mu_fused))
     msg.header.stamp, msg.header.frame_id = to_time(est.stamp), f"{est.digit}_pad"
     return msg
 
 
-def friction_estimate_from_msg(msg) -> FrictionEstimate:
-    """FrictionEstimate message → validated friction estimate."""
+def friction_from_msg(msg: FrictionEstimateMsg) -> FrictionEstimate:
+    """FrictionEstimate → core value (the network's mu; UserError if out of range)."""
     return FrictionEstimate(digit=msg.digit, tick=int(msg.tick), stamp=seconds(msg.header.stamp),
-                            mu=msg.mu, force_ratio=msg.force_ratio, mu_memory=msg.mu_memory,
-                            mu_fused=msg.mu_fused)
+                            mu=float(msg.mu))
 
 
+# -- grasp state, the Lift action -------------------------------------------------------
 def grasp_state_to_msg(state: GraspState):
     """Grasp state → GraspState message."""
     from dexgrip_interfaces.msg import GraspState as GraspStateMsg

@@ -41,6 +41,16 @@ def wrench(digit: str) -> str:
     return f"fingertip/{digit}/wrench"
 
 
+def slip_estimate(digit: str) -> str:
+    """SlipEstimate stream of one digit (estimator_node, every tick)."""
+    return f"estimation/{digit}/slip"
+
+
+def friction_estimate(digit: str) -> str:
+    """FrictionEstimate of one digit (estimator_node, once per grasp)."""
+    return f"estimation/{digit}/friction"
+
+
 GROUND_TRUTH_PREFIX = "sim/ground_truth"
 
 
@@ -61,16 +71,6 @@ OBJECT_TRUTH = f"{GROUND_TRUTH_PREFIX}/object"
 #: sensing topics instead; test/nodes/test_ground_truth_isolation.py lists the
 #: graph's subscribers and fails on any other reader.
 GROUND_TRUTH_READERS = ("recorder_node",)
-
-def slip_estimate(digit: str) -> str:
-    """SlipEstimate stream of one digit (estimator_node, every tick)."""
-    return f"estimation/{digit}/slip"
-
-
-def friction_estimate(digit: str) -> str:
-    """FrictionEstimate of one digit (estimator_node, once per grasp)."""
-    return f"estimation/{digit}/friction"
-
 
 GRASP_STATE = "controller/state"       # dexgrip_interfaces/GraspState, every tick
 LIFT_ACTION = "controller/lift"        # dexgrip_interfaces/action/Lift

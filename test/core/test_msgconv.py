@@ -381,43 +381,40 @@ def test_memory_records_roundtrip_every_field():
 
 
 
-# -- estimates, grasp state, the Lift action -------------------------------------------
 def test_slip_estimate_roundtrip_every_field():
-    from dexgrip_ros.core.state import SlipEstimate
+    from dexgrip_ros.core.estimates import SlipEstimate
 
-    est = SlipEstimate(digit="finger", tick=17, stamp=0.125, slip_share=0.25, contact_taxels=42,
-                       onset=True)
-    msg = mc.slip_estimate_to_msg(est)
-    assert (msg.digit, msg.tick, msg.slip_share, msg.contact_taxels, msg.onset) == (
-        "finger", 17, 0.25, 42, True)
-    assert msg.header.frame_id == "finger_pad"
-    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (0, 125_000_000)
-    assert mc.slip_estimate_from_msg(msg) == est
+    est = SlipEstimate("finger", 41, 0.5, 0.375, 88, True)
+    msg = mc.slip_to_msg(est)
+    assert (msg.tick, msg.digit, msg.slip_share, msg.contact_taxels, msg.onset) == \
+        (41, "finger", 0.375, 88, True)
+    assert msg.header.frame_id == "finger_pad" and mc.seconds(msg.header.stamp) == 0.5
+    assert mc.slip_from_msg(msg) == est
     msg.slip_share = 1.5
-    with pytest.raises(UserError, match="slip_share must be in"):
-        mc.slip_estimate_from_msg(msg)
-    msg.slip_share, msg.digit = 0.1, "toe"
+    with pytest.raises(UserError, match="share"):
+        mc.slip_from_msg(msg)
+    msg.slip_share, msg.digit = 0.2, "toe"
     with pytest.raises(UserError, match="digit"):
-        mc.slip_estimate_from_msg(msg)
+        mc.slip_from_msg(msg)
 
 
 def test_friction_estimate_roundtrip_every_field():
-    from dexgrip_ros.core.state import FrictionEstimate
+    from dexgrip_ros.core.estimates import FrictionEstimate
 
-    est = FrictionEstimate(digit="thumb", tick=30, stamp=0.25, mu=0.5, force_ratio=2.0,
-                           mu_memory=0.6, mu_fused=0.55)
-    msg = mc.friction_estimate_to_msg(est)
-    assert (msg.digit, msg.tick, msg.mu, msg.force_ratio, msg.mu_memory, msg.mu_fused) == (
-        "thumb", 30, 0.5, 2.0, 0.6, 0.55)
-    assert mc.friction_estimate_from_msg(msg) == est
-    none = FrictionEstimate(digit="thumb", tick=30, stamp=0.25, mu=0.5, force_ratio=2.0)
-    back = mc.friction_estimate_from_msg(mc.friction_estimate_to_msg(none))
-    assert math.isnan(back.mu_memory) and math.isnan(back.mu_fused)
-    msg.mu = -0.1
-    with pytest.raises(UserError, match="mu must be > 0"):
-        mc.friction_estimate_from_msg(msg)
+    est = FrictionEstimate("thumb", 23, 0.25, 0.8)
+    msg = mc.friction_to_msg(est)
+    assert (msg.tick, msg.digit, msg.mu, msg.force_ratio, msg.mu_fused) == \
+        (23, "thumb", 0.8, 1.25, 0.8)
+    assert math.isnan(msg.mu_memory) and mc.seconds(msg.header.stamp) == 0.25
+    assert mc.friction_from_msg(msg) == est
+    fused = mc.friction_to_msg(est, mu_memory=0.6, mu_fused=0.7)
+    assert (fused.mu_memory, fused.mu_fused) == (0.6, 0.7)
+    msg.mu = float("inf")
+    with pytest.raises(UserError, match="mu"):
+        mc.friction_from_msg(msg)
 
 
+# -- estimates, grasp state, the Lift action -------------------------------------------
 def test_grasp_state_roundtrip_every_field():
     from dexgrip_ros.core.state import GraspState
 
