@@ -36,4 +36,5 @@ controller_node:
     stall_timeout_s: 2.0         # a tick not complete within this wall time aborts the goal
     graph_timeout_s: 5.0         # a goal waits this long for the graph's hops to match
     memory_timeout_s: 2.0        # longest wait for a memory service
-    require_estimates: true      # wait for estimator_node's estimates every tick
+    require_estimates: true      # wait for estimator_node's slip estimate every tick
+    require_friction: true       # and for its friction estimate at the preload's end

@@ -37,13 +37,15 @@ one, and the goal aborts with the reason naming the missing streams. A cancel do
 the same. The lockstep simulator does not step without a command, so the grip stays.
 
 This node never reads ``sim/ground_truth`` (test/nodes/test_ground_truth_isolation.py):
-the oracle baseline's truth comes in as its ``oracle.*`` parameters, set by the suite.
+what a baseline is told (the fixed grips the mass, the oracle mass and mu) comes in as
+the ``baseline.*`` parameters, set by ``dexgrip lift`` / the suite; ``phase`` ignores them.
 
-Parameters: ``controller``, ``oracle.mass_kg``, ``oracle.mu_static``,
-``oracle.mu_dynamic`` (0 = not told), ``stall_timeout_s``, ``graph_timeout_s``,
+Parameters: ``controller``, ``baseline.mass_kg``, ``baseline.mu_static``,
+``baseline.mu_dynamic`` (0 = not told), ``stall_timeout_s``, ``graph_timeout_s``,
 ``memory_timeout_s``, ``require_estimates`` (false: run without estimator_node, the
 estimates then read 0 slip and no friction; for baselines and tests of the graph
-without estimators). All apply from the next goal.
+without estimators), ``require_friction`` (false: do not wait for a FrictionEstimate,
+for an estimator without a friction model). All apply from the next goal.
 """
 
 from __future__ import annotations
@@ -129,6 +131,7 @@ class _Run:
     controller: Any
     done: Future
     require_estimates: bool
+    require_friction: bool = True
     tick: int = 0
     last_progress: float = 0.0
     window: PreloadWindow = field(default_factory=PreloadWindow)
@@ -159,11 +162,12 @@ class ControllerNode(Node):
         p = self.declare_parameter
         p("controller", "phase", plain_param(
             f"controller of the next goals: {', '.join(CONTROLLERS)}; {NEXT_GOAL}"))
-        for name, what in (("mass_kg", "true mass [kg]"), ("mu_static", "true static mu"),
-                           ("mu_dynamic", "true dynamic mu")):
-            p(f"oracle.{name}", 0.0, float_param(
-                f"the oracle baseline's {what} (0 = not told), set by the suite; "
-                f"{NEXT_GOAL}", 0.0, 10.0))
+        for name, what in (("mass_kg", "true mass [kg] (fixed grips and oracle)"),
+                           ("mu_static", "true static mu (oracle)"),
+                           ("mu_dynamic", "true dynamic mu (oracle)")):
+            p(f"baseline.{name}", 0.0, float_param(
+                f"what a baseline controller is told: the object's {what}, 0 = not told; "
+                f"set by the suite, ignored by the phase controller; {NEXT_GOAL}", 0.0, 10.0))
         p("stall_timeout_s", 2.0, float_param(
             "a tick whose messages do not all arrive within this wall time aborts the goal "
             f"(the grip is kept); {NEXT_GOAL}", 0.05, 600.0, unit="s"))
@@ -174,8 +178,12 @@ class ControllerNode(Node):
             f"longest wait for a memory service answer (none: no prior); {NEXT_GOAL}",
             0.0, 60.0, unit="s"))
         p("require_estimates", True, plain_param(
-            "wait for estimator_node's SlipEstimate every tick and FrictionEstimate at the "
-            f"preload's end (false: run without estimators); {NEXT_GOAL}"))
+            "wait for estimator_node's SlipEstimate every tick (false: run without "
+            f"estimators); {NEXT_GOAL}"))
+        p("require_friction", True, plain_param(
+            "also wait for its FrictionEstimate at the tick ending the preload's friction "
+            "window (false when the estimator has no friction model: the controller then "
+            f"grasps from its prior); {NEXT_GOAL}"))
         ParameterValidator(self, {"controller": lambda v: None if v in CONTROLLERS else
                                   f"must be one of {', '.join(CONTROLLERS)}, got {v!r}"})
         self._run: _Run | None = None
@@ -268,7 +276,7 @@ class ControllerNode(Node):
                 out.append(f"{AFFERENT_NODE} ({topics.spikes(d)})")
             if run.require_estimates and k not in run.slip[d]:
                 out.append(f"{ESTIMATOR_NODE} ({topics.slip_estimate(d)})")
-        if out or not run.require_estimates:
+        if out or not (run.require_estimates and run.require_friction):
             return out
         try:
             due = self._friction_due(run, k)
@@ -390,7 +398,8 @@ class ControllerNode(Node):
         except UserError as exc:
             return self._rejected(handle, str(exc))
         require = bool(self.get_parameter("require_estimates").value)
-        run = _Run(controller=controller, done=Future(), require_estimates=require)
+        run = _Run(controller=controller, done=Future(), require_estimates=require,
+                   require_friction=bool(self.get_parameter("require_friction").value))
         self._run = run            # claimed: a second goal is now refused
         try:
             problem = await self._graph_ready(require)
@@ -434,10 +443,11 @@ class ControllerNode(Node):
         gp = self.get_parameter
         name = gp("controller").value
         truth = None
-        if name == "oracle":
-            vals = [float(gp(f"oracle.{n}").value) for n in ("mass_kg", "mu_static", "mu_dynamic")]
-            if all(v > 0 for v in vals):
-                truth = Truth(*vals)
+        if name != "phase":   # our controller is told nothing
+            vals = [float(gp(f"baseline.{n}").value) for n in ("mass_kg", "mu_static",
+                                                               "mu_dynamic")]
+            if vals[0] > 0 and (name != "oracle" or all(v > 0 for v in vals)):
+                truth = Truth(vals[0], vals[1] or 1.0, vals[2] or 1.0)
         try:
             return make_controller(name, truth)
         except ImportError as exc:

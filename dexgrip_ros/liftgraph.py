@@ -44,6 +44,13 @@ def estimator_available() -> bool:
     return any(e.name == ESTIMATOR_NODE for e in GRAPH)
 
 
+def friction_model_installed() -> bool:
+    """Whether estimator_node will publish FrictionEstimates (its default model exists)."""
+    from dexgrip_ros.estimation.online import default_friction_model
+
+    return default_friction_model().is_file()
+
+
 @dataclass
 class GraphOptions:
     """How to bring the lift graph up."""
@@ -153,6 +160,7 @@ class LiftGraph:
                          "seed": o.seed},
             "afferent_node": {"seed": o.seed},
             CONTROLLER_NODE: {"controller": o.controller, "require_estimates": self.require,
+                              "require_friction": friction_model_installed(),
                               "stall_timeout_s": o.stall_timeout_s, "graph_timeout_s": 30.0},
         }
         specs = []
@@ -260,12 +268,12 @@ class LiftGraph:
             raise UserError(f"{node} refused its parameters: {bad[0]}")
 
     def set_controller(self, name: str, truth=None) -> None:
-        """Choose the controller of the next goals (and tell the oracle its truth)."""
+        """Choose the controller of the next goals and what a baseline is told (truth)."""
         t = truth
         self.set_params(CONTROLLER_NODE, {
-            "controller": name, "oracle.mass_kg": float(t.mass_kg) if t else 0.0,
-            "oracle.mu_static": float(t.mu_static) if t else 0.0,
-            "oracle.mu_dynamic": float(t.mu_dynamic) if t else 0.0})
+            "controller": name, "baseline.mass_kg": float(t.mass_kg) if t else 0.0,
+            "baseline.mu_static": float(t.mu_static) if t else 0.0,
+            "baseline.mu_dynamic": float(t.mu_dynamic) if t else 0.0})
 
     def reset(self, spec: ObjectSpec, seed: int):
         """Spawn ``spec`` (sim/reset_scene); vision's new percept (message)."""

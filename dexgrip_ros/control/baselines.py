@@ -14,9 +14,14 @@ scripted load and arm schedule (load rises with a minimum-jerk ease, the arm lif
   truth explicitly (:class:`Truth`, by the suite, never from the simulator's topics):
   a baseline of what knowing the object is worth, not a controller of unknown objects.
 
-The fixed-grip baselines get only the percept and memory: the load schedule is scaled
-to the weight estimated from the percept's size times a density (memory's, else the
-catalogue's for a recognised material, else :data:`UNKNOWN_DENSITY_KG_M3`).
+The fixed-grip baselines are told the object's weight (as an industrial cell is
+programmed with its part's payload), never its friction: in this hand the digits
+carry the object through their vertical load actuators, so an open-loop schedule that
+does not know the weight cannot lift at all (a light guess leaves the object on the
+table while the digits slide down their 30 mm travel), and the comparison is about
+the grip. Without a told weight they scale the schedule to the weight estimated from
+the percept's size times a density (memory's, else the catalogue's for a recognised
+material, else :data:`UNKNOWN_DENSITY_KG_M3`).
 
 What they report comes from the hand's sensing only (taxel forces): contact, a drop
 (both pads lose contact while the arm is up), the load carried in the hold.
@@ -59,6 +64,8 @@ UNKNOWN_DENSITY_KG_M3 = 400.0
 CONTACT_N = PreloadParams().contact_n
 #: Hold window for the weight measured from the pads' shear (s, scripted schedule).
 HOLD_T0, HOLD_T1 = sc.T_HOLD + 0.1, sc.T_REPLACE
+#: Longest wait after the schedule's end for the opened digits to leave the object (s).
+RELEASE_WAIT_S = 0.5
 
 #: The schedule's phases (the names control/scoring.py scores: "hold" is the static
 #: phase whose safety margin counts, "replace" the lowering to the table).
@@ -72,7 +79,7 @@ def phase_at(t: float) -> str:
     for t_end, name in PHASES:
         if t < t_end:
             return name
-    return "done"
+    return "release"
 
 
 def weight_from_percept(percept: ObjectPercept, prior: MemoryPrior,
@@ -109,6 +116,12 @@ class Truth:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0.0):
                 raise UserError(f"oracle truth: {name} must be a finite number > 0, got {v!r}")
         return self
+
+
+def truth_of(spec) -> Truth:
+    """What a baseline may be told of ``spec`` (an ObjectSpec): mass, the lower face's mu."""
+    mats = spec.face_materials.values()
+    return Truth(spec.mass, min(m.mu_static for m in mats), min(m.mu_dynamic for m in mats))
 
 
 class ScriptedBaseline:
@@ -193,7 +206,11 @@ class ScriptedBaseline:
                 events.append(f"slip_{d}")
         next_t = t_now                       # tick k+1 starts where tick k ended
         cmd = self._command(next_t)
-        if next_t >= sc.T_END or not math.isnan(self.dropped_at):
+        # the schedule ends at T_END; the hand then waits (grip 0: the digits open) until
+        # neither pad touches, at most RELEASE_WAIT_S longer
+        open_hand = not any(f > CONTACT_N for f in forces.values())
+        if (next_t >= sc.T_END and open_hand) or next_t >= sc.T_END + RELEASE_WAIT_S \
+                or not math.isnan(self.dropped_at):
             self._finish()
         lf = cmd.load_force_thumb_n + cmd.load_force_finger_n
         ratio = cmd.grip_force_n / lf if lf > 1e-6 else math.nan
@@ -212,6 +229,8 @@ class ScriptedBaseline:
                 outcome, reason = DROPPED, f"contact lost at t = {self.dropped_at:.2f} s"
             elif not self.was_in_contact:
                 outcome, reason = NOT_LIFTED, "no contact"
+            elif self.in_contact:
+                outcome, reason = ABORTED, "the digits did not leave the object after the release"
             else:
                 outcome = RELEASED
         self._done = True
@@ -248,8 +267,12 @@ class ScriptedBaseline:
 class FixedGrip(ScriptedBaseline):
     """One constant grip from the approach to the release (``fixed_high``/``fixed_low``)."""
 
-    def __init__(self, grip_n: float, name: str, catalogue: dict[str, float] | None = None):
+    def __init__(self, grip_n: float, name: str, catalogue: dict[str, float] | None = None,
+                 mass_kg: float | None = None):
         super().__init__(catalogue)
+        if mass_kg is not None and not (math.isfinite(mass_kg) and mass_kg > 0.0):
+            raise UserError(f"{name}: the told mass must be > 0 kg, got {mass_kg!r}")
+        self.mass_kg = mass_kg
         if not (math.isfinite(grip_n) and sc.PRELOAD_N <= grip_n <= MAX_FORCE_N):
             raise UserError(f"{name}: grip must be in [{sc.PRELOAD_N:g}, {MAX_FORCE_N:g}] N, "
                             f"got {grip_n!r}")
@@ -257,6 +280,8 @@ class FixedGrip(ScriptedBaseline):
         self.name = name
 
     def _profile(self, percept, prior):
+        if self.mass_kg is not None:
+            return (self.mass_kg * GRAVITY_MPS2, 1.0, 1.0)
         if self._catalogue is None:
             self._catalogue = catalogue_densities()
         return (weight_from_percept(percept, prior, self._catalogue), 1.0, 1.0)
@@ -284,9 +309,11 @@ class Oracle(ScriptedBaseline):
         return (t.mass_kg * GRAVITY_MPS2, t.mu_static, t.mu_dynamic)
 
 
-def fixed_high() -> FixedGrip:
-    return FixedGrip(FIXED_HIGH_N, "fixed_high")
+def fixed_high(mass_kg: float | None = None) -> FixedGrip:
+    """The industrial baseline: FIXED_HIGH_N from contact to release."""
+    return FixedGrip(FIXED_HIGH_N, "fixed_high", mass_kg=mass_kg)
 
 
-def fixed_low() -> FixedGrip:
-    return FixedGrip(FIXED_LOW_N, "fixed_low")
+def fixed_low(mass_kg: float | None = None) -> FixedGrip:
+    """The gentle baseline: FIXED_LOW_N from contact to release."""
+    return FixedGrip(FIXED_LOW_N, "fixed_low", mass_kg=mass_kg)

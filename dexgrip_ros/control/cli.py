@@ -107,7 +107,7 @@ def _lift(args: argparse.Namespace) -> int:
     path = plot_path(args)
     opts = _graph_options(args, sensing=path is not None, controller=args.controller)
     with LiftGraph(opts) as graph:
-        truth = _truth(obj.spec) if args.controller == "oracle" else None
+        truth = _truth(obj.spec) if args.controller != "phase" else None
         result = graph.lift(obj.spec, args.controller, goal, seed=args.seed, truth=truth,
                             unknown=obj.unknown)
     out = lift_json(result, obj.spec)
@@ -151,10 +151,9 @@ def lift_text(out: dict, obj, controller: str) -> str:
 
 
 def _truth(spec):
-    from dexgrip_ros.control.baselines import Truth
+    from dexgrip_ros.control.baselines import truth_of
 
-    mats = spec.face_materials.values()
-    return Truth(spec.mass, min(m.mu_static for m in mats), min(m.mu_dynamic for m in mats))
+    return truth_of(spec)
 
 
 def _suite(args: argparse.Namespace) -> int:
@@ -180,7 +179,7 @@ def _suite(args: argparse.Namespace) -> int:
     with LiftGraph(_graph_options(args, controller=controllers[0])) as graph:
         bar = progress(runs, total=len(runs), desc=f"suite {name}")
         for i, (obj, ctl) in enumerate(bar):
-            truth = _truth(obj.spec) if ctl == "oracle" else None
+            truth = _truth(obj.spec) if ctl != "phase" else None   # baselines only
             res = graph.lift(obj.spec, ctl, goal, seed=args.seed + i, truth=truth,
                              unknown=obj.unknown)
             row = lift_json(res, obj.spec)

@@ -14,12 +14,14 @@ import math
 import pytest
 
 from dexgrip_ros.control.api import LiftGoal
+from dexgrip_ros.control.baselines import truth_of
 from dexgrip_ros.control.suite import object_from_dict
 from dexgrip_ros.core.constants import DIGITS
 from dexgrip_ros.liftgraph import GraphOptions, LiftGraph
 
 WOOD = object_from_dict({"name": "wood_200g", "material": "wood", "mass_kg": 0.2}).spec
 SHORT = LiftGoal(target_height_m=0.02, hold_duration_s=0.5)
+TOLD = truth_of(WOOD)     # the baselines are told the weight (control/baselines.py)
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +34,7 @@ def graph():
 
 
 def test_lift_action_end_to_end(graph):
-    res = graph.lift(WOOD, "fixed_high", SHORT, seed=3)
+    res = graph.lift(WOOD, "fixed_high", SHORT, seed=3, truth=TOLD)
     r = res.report
     assert r.outcome == "released", r.reason
     assert r.success and r.released and r.lifted
@@ -53,10 +55,10 @@ def test_lift_action_end_to_end(graph):
 
 
 def test_same_seed_same_lift(graph):
-    a = graph.lift(WOOD, "fixed_low", SHORT, seed=7)
+    a = graph.lift(WOOD, "fixed_low", SHORT, seed=7, truth=TOLD)
     cmds_a = {k: (m.grip_force_n, m.load_force_thumb_n) for k, m in
               graph.col.by_tick["command"].items()}
-    b = graph.lift(WOOD, "fixed_low", SHORT, seed=7)
+    b = graph.lift(WOOD, "fixed_low", SHORT, seed=7, truth=TOLD)
     cmds_b = {k: (m.grip_force_n, m.load_force_thumb_n) for k, m in
               graph.col.by_tick["command"].items()}
     assert a.ticks == b.ticks and cmds_a == cmds_b
@@ -97,7 +99,7 @@ def test_bad_goals_are_rejected_with_a_reason(graph, field, value, match):
 def test_a_second_goal_while_one_runs_is_rejected(graph):
     from dexgrip_interfaces.action import Lift
 
-    graph.set_controller("fixed_high")
+    graph.set_controller("fixed_high", TOLD)
     percept = graph.reset(WOOD, 1)
     goal = Lift.Goal(target_height_m=0.02, hold_duration_s=0.5, percept=percept)
     first = _send(graph, goal)
@@ -123,7 +125,7 @@ def test_stalled_afferent_stream_keeps_the_grip_and_aborts(graph):
                 afferent.publishers_[d] = Muted()
 
     try:
-        res = graph.lift(WOOD, "fixed_high", SHORT, seed=4, on_tick=on_tick)
+        res = graph.lift(WOOD, "fixed_high", SHORT, seed=4, truth=TOLD, on_tick=on_tick)
     finally:
         afferent.publishers_.update(real)
     r = res.report
