@@ -133,6 +133,7 @@ class _Run:
     require_estimates: bool
     require_friction: bool = True
     tick: int = 0
+    started: bool = False          # tick 0's command sent (the watchdog runs from then)
     last_progress: float = 0.0
     window: PreloadWindow = field(default_factory=PreloadWindow)
     due: dict[int, bool] = field(default_factory=dict)      # tick -> friction due
@@ -370,7 +371,7 @@ class ControllerNode(Node):
 
     def _watchdog(self) -> None:
         run = self._run
-        if run is None or run.done.done():
+        if run is None or run.done.done() or not run.started:
             return
         handle = getattr(self, "_handle", None)
         if handle is not None and handle.is_cancel_requested:
@@ -411,8 +412,8 @@ class ControllerNode(Node):
             except UserError as exc:
                 return self._rejected(handle, str(exc))
             self._handle = handle
+            run.started = True
             self._publish_command(run, cmd, 0)
-            run.tick = 0
             await run.done
             report = run.report or LiftReport(outcome=ABORTED, reason="no report")
             report.metrics.setdefault("controller", controller.name)

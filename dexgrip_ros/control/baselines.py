@@ -23,8 +23,9 @@ the grip. Without a told weight they scale the schedule to the weight estimated 
 the percept's size times a density (memory's, else the catalogue's for a recognised
 material, else :data:`UNKNOWN_DENSITY_KG_M3`).
 
-What they report comes from the hand's sensing only (taxel forces): contact, a drop
-(both pads lose contact while the arm is up), the load carried in the hold.
+What they report comes from the hand's sensing only: contact and a drop (both pads'
+taxel forces; a drop is both pads losing contact while the arm is up), the weight
+carried in the hold (the fingertip wrenches' vertical forces).
 """
 
 from __future__ import annotations
@@ -193,11 +194,10 @@ class ScriptedBaseline:
             events.append("drop")
         self.was_in_contact = self.was_in_contact or touching
         self.in_contact = touching
-        if HOLD_T0 <= t_now < HOLD_T1:
-            self.hold_load.append(sum(
-                float(np.hypot(obs.digits[d].taxels.shear_x_n[-1].sum(dtype="float64"),
-                               obs.digits[d].taxels.shear_y_n[-1].sum(dtype="float64")))
-                for d in DIGITS))
+        wrenches = [obs.digits[d].wrench for d in DIGITS]
+        if HOLD_T0 <= t_now < HOLD_T1 and all(w is not None for w in wrenches):
+            # the weight the digits carry: the vertical forces of the object on them
+            self.hold_load.append(abs(sum(float(w.force[2]) for w in wrenches)))
         for d in DIGITS:
             s = obs.digits[d]
             self.max_slip = max(self.max_slip, float(s.slip_share))
@@ -250,7 +250,11 @@ class ScriptedBaseline:
 
     def abort(self, reason: str) -> GripCommand:
         """Keep the grip the schedule has now (never less than the preload), stop the arm."""
-        cmd = self._command(self.t) if hasattr(self, "params") else GripCommand()
+        if not hasattr(self, "params"):          # never started: nothing to keep
+            self._report = LiftReport(outcome=ABORTED, reason=reason)
+            self._done = True
+            return GripCommand()
+        cmd = self._command(self.t)
         cmd.grip_force_n = max(cmd.grip_force_n, sc.PRELOAD_N)
         cmd.arm_velocity_mps = (0.0, 0.0, 0.0)
         if not self._done:
