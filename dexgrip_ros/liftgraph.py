@@ -391,9 +391,13 @@ class LiftGraph:
                    contact_tangential_n=tuple((last(t.tangential_x_n), last(t.tangential_y_n))
                                               for t in tt),
                    events=list(st.events))
+        def num(x: float) -> float | None:
+            return float(x) if math.isfinite(x) else None
+
         rep = {"outcome": report.outcome, "reason": report.reason,
-               "slip_events": report.slip_events, "time_to_liftoff_s": report.time_to_liftoff_s,
-               "estimated_weight_n": report.estimated_weight_n}
+               "slip_events": report.slip_events,
+               "time_to_liftoff_s": num(report.time_to_liftoff_s),
+               "estimated_weight_n": num(report.estimated_weight_n)}
         return tb.build(report=rep)
 
     # -- the end ----------------------------------------------------------------------

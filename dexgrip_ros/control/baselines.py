@@ -158,6 +158,7 @@ class ScriptedBaseline:
         self.in_contact = False
         self.was_in_contact = False
         self.dropped_at = math.nan
+        self.held = False
         self.hold_load: list[float] = []
         self.max_slip = 0.0
         self.slip_events = 0
@@ -194,6 +195,8 @@ class ScriptedBaseline:
             events.append("drop")
         self.was_in_contact = self.was_in_contact or touching
         self.in_contact = touching
+        if touching and HOLD_T0 <= t_now < HOLD_T1:
+            self.held = True      # both pads on the object with the arm up: it was lifted
         wrenches = [obs.digits[d].wrench for d in DIGITS]
         if HOLD_T0 <= t_now < HOLD_T1 and all(w is not None for w in wrenches):
             # the weight the digits carry: the vertical forces of the object on them
@@ -222,8 +225,7 @@ class ScriptedBaseline:
         return float(np.median(self.hold_load)) if self.hold_load else math.nan
 
     def _finish(self, outcome: str | None = None, reason: str = "") -> None:
-        lifted = self.was_in_contact and self.t >= HOLD_T0 and (
-            not math.isnan(self.dropped_at) or self.in_contact)
+        lifted = self.held or not math.isnan(self.dropped_at)
         if outcome is None:
             if not math.isnan(self.dropped_at):
                 outcome, reason = DROPPED, f"contact lost at t = {self.dropped_at:.2f} s"
