@@ -81,7 +81,8 @@ def wait_for(cond, timeout=10.0):
 
 def test_streams_every_line_with_the_node_name_and_stops_in_order(stand_ins, tmp_path):
     lines: list[str] = []
-    names = ["recorder_node", "memory_node", "sim_node", "estimator_node", "afferent_node"]
+    names = ["recorder_node", "memory_node", "sim_node", "estimator_node", "afferent_node",
+             "controller_node"]
     assert sorted(names) == sorted(STOP_ORDER)
     la = make(entries(*names), lines, log_dir=tmp_path / "logs")
     la.start()
@@ -90,7 +91,7 @@ def test_streams_every_line_with_the_node_name_and_stops_in_order(stand_ins, tmp
     codes = la.shutdown()
     assert codes == {n: 0 for n in STOP_ORDER}
     stopped = [name for _, name, what in trace_events(stand_ins) if what == "stopped"]
-    assert stopped == list(STOP_ORDER)              # sim first, recorder last
+    assert stopped == list(STOP_ORDER)        # controller, then sim first; recorder last
     assert stopped[-1] == "recorder_node"
     assert "hello from memory_node" in (tmp_path / "logs" / "memory_node.log").read_text()
 

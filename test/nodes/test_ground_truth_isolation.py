@@ -1,6 +1,7 @@
 """No node outside the recorder and scoring reads the simulator's ground truth.
 
-Brings up every node that exists (sim, afferents, memory) and a scorer, lists the
+Brings up every node of the graph (nodes.GRAPH: memory, sim, afferents, estimator,
+controller) and a scorer, lists the
 graph's topics with their types and each ground-truth topic's subscribers.
 """
 
@@ -10,7 +11,10 @@ from rclpy.parameter import Parameter
 
 from dexgrip_ros import topics
 from dexgrip_ros.afferent_node import AfferentNode
+from dexgrip_ros.controller_node import ControllerNode
+from dexgrip_ros.estimator_node import EstimatorNode
 from dexgrip_ros.memory_node import MemoryNode
+from dexgrip_ros.nodes import GRAPH
 from dexgrip_ros.sim_node import SimNode
 
 SCORER = "scorer"   # this test's peer: scoring may read ground truth
@@ -27,6 +31,10 @@ def test_only_recorder_and_scoring_subscribe_to_ground_truth(ros, tmp_path):
     ros.add(AfferentNode(context=c))
     ros.add(MemoryNode(context=c, parameter_overrides=[
         Parameter("database", value=str(tmp_path / "memory.sqlite3"))]))
+    ros.add(EstimatorNode(context=c))
+    ros.add(ControllerNode(context=c))
+    # every node of the graph is in this test: a new one must be added here too
+    assert {n.get_name() for n in ros.nodes} >= {e.name for e in GRAPH}
     scorer = ros.add(Node(SCORER, context=c))
     scorer.create_subscription(ObjectGroundTruth, topics.OBJECT_TRUTH, lambda _: None,
                                topics.STREAM_QOS)
@@ -41,8 +49,8 @@ def test_only_recorder_and_scoring_subscribe_to_ground_truth(ros, tmp_path):
     def graph_up() -> bool:
         names = {t for t, _ in scorer.get_topic_names_and_types()}
         return (truth_topics <= names and SCORER in readers("/" + topics.OBJECT_TRUTH)
-                and all("afferent_node" in readers("/" + topics.taxels(d))
-                        for d in topics.DIGITS))
+                and all({"afferent_node", "estimator_node", "controller_node"}
+                        <= readers("/" + topics.taxels(d)) for d in topics.DIGITS))
 
     assert ros.spin_until(graph_up, timeout=20), scorer.get_topic_names_and_types()
     listing = scorer.get_topic_names_and_types()
