@@ -65,6 +65,9 @@ UNKNOWN_DENSITY_KG_M3 = 400.0
 CONTACT_N = PreloadParams().contact_n
 #: Hold window for the weight measured from the pads' shear (s, scripted schedule).
 HOLD_T0, HOLD_T1 = sc.T_HOLD + 0.1, sc.T_REPLACE
+#: The replacement's table contact, sensed: the digits carry less than this share of
+#: the weight measured in the hold (the table carries the rest); the arm then stops.
+TABLE_SHARE = 0.5
 #: Longest wait after the schedule's end for the opened digits to leave the object (s).
 RELEASE_WAIT_S = 0.5
 
@@ -159,6 +162,7 @@ class ScriptedBaseline:
         self.was_in_contact = False
         self.dropped_at = math.nan
         self.held = False
+        self.table_sensed = False
         self.hold_load: list[float] = []
         self.max_slip = 0.0
         self.slip_events = 0
@@ -169,6 +173,9 @@ class ScriptedBaseline:
     def _command(self, t: float) -> GripCommand:
         cmd = sc.lift_command(t, None, params=self.params)  # type: ignore[arg-type]
         cmd.grip_force_n = min(max(self._grip(t, cmd.grip_force_n), 0.0), MAX_FORCE_N)
+        if self.table_sensed and cmd.arm_velocity_mps[2] < 0.0:
+            # the table carries the object: lowering further would drive it into the table
+            cmd.arm_velocity_mps = (0.0, 0.0, 0.0)
         # the arm's hold translation (goal.destination_m) over the static phase and back
         # is not part of the scripted schedule; the lift's height is the schedule's
         self.peak_gf = max(self.peak_gf, cmd.grip_force_n)
@@ -198,9 +205,15 @@ class ScriptedBaseline:
         if touching and HOLD_T0 <= t_now < HOLD_T1:
             self.held = True      # both pads on the object with the arm up: it was lifted
         wrenches = [obs.digits[d].wrench for d in DIGITS]
-        if HOLD_T0 <= t_now < HOLD_T1 and all(w is not None for w in wrenches):
+        if all(w is not None for w in wrenches):
             # the weight the digits carry: the vertical forces of the object on them
-            self.hold_load.append(abs(sum(float(w.force[2]) for w in wrenches)))
+            carried = abs(sum(float(w.force[2]) for w in wrenches))
+            if HOLD_T0 <= t_now < HOLD_T1:
+                self.hold_load.append(carried)
+            elif t_now >= sc.T_REPLACE and self.hold_load and not self.table_sensed \
+                    and carried < TABLE_SHARE * self._weight():
+                self.table_sensed = True      # the table took the weight over
+                events.append("table_contact")
         for d in DIGITS:
             s = obs.digits[d]
             self.max_slip = max(self.max_slip, float(s.slip_share))

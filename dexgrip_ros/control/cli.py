@@ -184,6 +184,8 @@ def _suite(args: argparse.Namespace) -> int:
                              unknown=obj.unknown)
             row = lift_json(res, obj.spec)
             row.pop("phases", None)
+            row["controller_report"] = row.pop("controller")
+            row.pop("object", None)                 # the spec, below
             results.append({"object": obj.name, "controller": ctl, **row,
                             "spec": obj.spec.to_dict(), "unknown": obj.unknown})
     summary = summarise(results)

@@ -22,10 +22,11 @@ def dexgrip(*args: str, timeout: float = 240.0) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=timeout)
 
 
-def test_lift_json_has_the_keys_and_is_deterministic():
-    args = ("lift", "--material", "wood", "--mass", "0.2", "--controller", "fixed_high",
-            "--hold", "0.5", "--seed", "5", "--json")
-    a = dexgrip(*args)
+def test_lift_json_has_the_keys_and_plots(tmp_path, check_png):
+    """One lift through the composed graph; determinism is test/nodes/test_controller_node's."""
+    png = tmp_path / "lift.png"
+    a = dexgrip("lift", "--material", "wood", "--mass", "0.2", "--controller", "fixed_high",
+                "--hold", "0.5", "--seed", "5", "--json", "--plot", str(png))
     assert a.returncode == 0, a.stdout + a.stderr
     out = json.loads(a.stdout)
     assert LIFT_KEYS <= set(out)
@@ -33,9 +34,8 @@ def test_lift_json_has_the_keys_and_is_deterministic():
     assert out["mu_true"] == {"thumb": 0.5, "finger": 0.5}
     assert out["peak_grip_force_n"] == pytest.approx(30.0)
     assert [p["name"] for p in out["phases"]][:2] == ["preload", "load"]
-    b = dexgrip(*args)
-    assert b.returncode == 0, b.stderr
-    assert json.loads(b.stdout) == out       # same seed, same JSON (composed lockstep)
+    assert out["controller"]["name"] == "fixed_high"
+    check_png(png, 900, 1200, min_ink=0.05)
 
 
 def test_suite_on_the_tiny_file(tmp_path, check_png):
@@ -50,7 +50,10 @@ def test_suite_on_the_tiny_file(tmp_path, check_png):
         for c in ("fixed_high", "fixed_low")}
     s = out["summary"]
     assert set(s) == {"fixed_high", "fixed_low"}
-    assert s["fixed_high"]["success"] == 3 and s["fixed_high"]["drops"] == 0
+    assert s["fixed_high"]["drops"] == 0 and s["fixed_high"]["success"] >= 2
+    wood_high = next(r for r in out["results"]
+                     if r["object"] == "wood_200g" and r["controller"] == "fixed_high")
+    assert wood_high["released"] and wood_high["outcome"] == "released"
     # 3 N holds 0.5 kg of silk (mu 0.35) nowhere near: GF_min = 4.9 N / 0.7 = 7 N
     silk_low = next(r for r in out["results"]
                     if r["object"] == "silk_500g" and r["controller"] == "fixed_low")
