@@ -77,8 +77,9 @@ def plot_lift(result, spec, path: Path) -> None:
         ax[2].text(span["t_start"], ax[2].get_ylim()[1] * 0.9, span["name"], fontsize=7,
                    rotation=90, va="top")
     ax[-1].set_xlabel("sim time (s)")
-    for a in ax[:4]:
+    for a in (ax[0], ax[1], ax[3]):
         a.legend(fontsize=7, loc="upper left")
+    for a in ax:
         a.grid(alpha=0.3)
     ctl = (tr.report or {}).get("outcome", "")
     fig.suptitle(f"Closed-loop lift through the ROS graph: {spec.name} "
