@@ -68,8 +68,14 @@ from rclpy.node import Node
 from rclpy.task import Future
 
 from dexgrip_ros import topics
-from dexgrip_ros.control.api import ABORTED, REJECTED, DigitSense, LiftReport, MemoryPrior, \
-    Observation
+from dexgrip_ros.control.api import (
+    ABORTED,
+    REJECTED,
+    DigitSense,
+    LiftReport,
+    MemoryPrior,
+    Observation,
+)
 from dexgrip_ros.control.baselines import Truth
 from dexgrip_ros.control.preload import PreloadWindow
 from dexgrip_ros.control.registry import CONTROLLERS, make_controller

@@ -1,12 +1,13 @@
-"""The lift graph: memory, sim (lockstep), afferent, estimator and controller nodes, and a
-client that sends ``Lift`` goals and scores them. ``dexgrip lift``, ``dexgrip suite``,
-``dexgrip bench loop`` and the demo use it.
+"""The lift graph: the node graph and a client that sends ``Lift`` goals and scores them.
+
+Memory, sim (lockstep), afferent, estimator and controller nodes; ``dexgrip lift``,
+``dexgrip suite``, ``dexgrip bench loop`` and the demo use it.
 
 The graph runs composed (every node in this process on one EventsExecutor, the
 default: fastest) or one process per node (``processes=True``, through
 :class:`~dexgrip_ros.compose.NodeProcesses`). The client node lives in this process.
 Per lift (:meth:`LiftGraph.lift`): the controller's parameters are set (which
-controller; the oracle's truth), the scene is reset (``sim/reset_scene``, with the
+controller; what a baseline is told), the scene is reset (``sim/reset_scene``, with the
 object and the seed), vision's new percept is awaited and sent in the goal, and the
 controller_node drives the lift. The client is the *scorer*: it reads
 ``sim/ground_truth`` (lockstep.truth_streams' topics) next to the controller's

@@ -1,5 +1,7 @@
-"""``dexgrip lift``, ``dexgrip suite`` and ``dexgrip bench loop``: the closed loop through
-the node graph (dexgrip_ros/liftgraph.py)."""
+"""``dexgrip lift``, ``dexgrip suite`` and ``dexgrip bench loop``: the closed loop.
+
+Each brings up the node graph through :mod:`dexgrip_ros.liftgraph`.
+"""
 
 from __future__ import annotations
 

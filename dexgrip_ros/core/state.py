@@ -1,6 +1,8 @@
-"""The controller's grasp state as a plain value (no ROS): what controller_node publishes
-on ``controller/state`` each tick; :mod:`dexgrip_ros.msgconv` turns it into GraspState.
-(The estimators' values are in :mod:`dexgrip_ros.core.estimates`.)
+"""The controller's grasp state as a plain value (no ROS).
+
+What controller_node publishes on ``controller/state`` each tick;
+:mod:`dexgrip_ros.msgconv` turns it into GraspState. (The estimators' values are in
+:mod:`dexgrip_ros.core.estimates`.)
 """
 
 from __future__ import annotations
