@@ -41,10 +41,11 @@ def _stats(values) -> dict[str, float]:
 
 
 def latencies(arrival: dict[str, dict[int, float]], ticks: int,
-              estimates: bool) -> dict[str, Any]:
-    """End-to-end and per-hop latencies (s) per tick from the arrival stamps."""
+              estimates: bool) -> dict[str, list[float]]:
+    """Per tick (s): end to end, per hop and tick time, from the arrival stamps."""
     cmd = arrival.get("command", {})
-    e2e, aff, est, ctl, tick = [], [], [], [], []
+    out: dict[str, list[float]] = {"e2e": [], "afferent": [], "estimator": [],
+                                   "controller": [], "tick": []}
     for k in range(ticks):
         if k + 1 not in cmd:
             continue
@@ -53,71 +54,57 @@ def latencies(arrival: dict[str, dict[int, float]], ticks: int,
         if None in tax or None in spk:
             continue
         inputs = tax + spk
-        e2e.append(cmd[k + 1] - min(tax))
-        aff.append(max(spk) - max(tax))
+        out["e2e"].append(cmd[k + 1] - min(tax))
+        out["afferent"].append(max(spk) - max(tax))
         if estimates:
             slp = [arrival.get(f"slip/{d}", {}).get(k) for d in DIGITS]
             if None not in slp:
-                est.append(max(slp) - max(spk))
+                out["estimator"].append(max(slp) - max(spk))
                 inputs += slp
-        ctl.append(cmd[k + 1] - max(inputs))
+        out["controller"].append(cmd[k + 1] - max(inputs))
         if k in cmd:
-            tick.append(cmd[k + 1] - cmd[k])
-    hops = {"afferent": _stats(aff), "controller": _stats(ctl)}
-    if estimates:
-        hops["estimator"] = _stats(est)
-    return {"latency_ms": _stats(e2e), "hops_ms": hops, "tick_ms": _stats(tick),
-            "tick_s": tick}
+            out["tick"].append(cmd[k + 1] - cmd[k])
+    return out
 
 
 def bench_loop(modes=("composed", "processes"), lifts: int = 1,
                controller: str = "phase") -> dict[str, Any]:
     """Run the benchmark; the JSON of ``dexgrip bench loop``."""
+    from dexgrip_ros.control.baselines import truth_of
     from dexgrip_ros.control.suite import object_from_dict
     from dexgrip_ros.liftgraph import GraphOptions, LiftGraph
 
     spec = object_from_dict({"name": "plastic_200g", "material": "plastic",
                              "mass_kg": 0.2}).spec
+    truth = truth_of(spec) if controller != "phase" else None
     out: dict[str, Any] = {"controller": controller, "lifts": lifts,
                            "load_average": list(os.getloadavg()), "object": spec.to_dict()}
     for mode in modes:
         opts = GraphOptions(processes=mode == "processes", timing=True, controller=controller)
+        raw: dict[str, list[float]] = {}
+        ticks = 0
+        outcomes = []
         with LiftGraph(opts) as graph:
-            graph.lift(spec, controller)            # warm-up: caches, JIT, first matches
-            per: dict[str, list] = {"latency": [], "ticks": 0, "sim_s": 0.0, "wall_s": 0.0}
+            graph.lift(spec, controller, truth=truth)   # warm-up: caches, JIT, first matches
             cpu0 = graph.cpu_s()
-            samples = {"e2e": [], "tick": [], "aff": [], "est": [], "ctl": []}
             for i in range(lifts):
-                res = graph.lift(spec, controller, seed=i + 1)
-                lat = latencies(graph.col.arrival, res.ticks, graph.require)
-                per["ticks"] += res.ticks
-                per["sim_s"] += res.ticks * graph.opts.samples_per_tick * 1e-3
-                per["wall_s"] += float(np.sum(lat["tick_s"]))
-                samples["tick"].append(lat)
+                res = graph.lift(spec, controller, seed=i + 1, truth=truth)
+                outcomes.append(res.report.outcome)
+                for k, v in latencies(graph.col.arrival, res.ticks, graph.require).items():
+                    raw.setdefault(k, []).extend(v)
+                ticks += res.ticks
             cpu1 = graph.cpu_s()
-        merged = _merge([s for s in samples["tick"]])
-        merged["real_time_factor"] = per["sim_s"] / per["wall_s"] if per["wall_s"] else 0.0
-        merged["ticks"] = per["ticks"]
-        merged["startup_s"] = graph.startup_s
-        merged["cpu_ms_per_tick"] = {k: (cpu1[k] - cpu0.get(k, 0.0)) * 1e3 / max(per["ticks"], 1)
-                                     for k in cpu1}
-        out[mode] = merged
-    return out
-
-
-def _merge(parts: list[dict[str, Any]]) -> dict[str, Any]:
-    """The stats of several lifts' latencies pooled (recomputed from the raw ticks)."""
-    # the raw per-tick values are not kept by latencies(); pool the medians conservatively
-    if len(parts) == 1:
-        p = dict(parts[0])
-        p.pop("tick_s", None)
-        return p
-    keys = ("latency_ms", "tick_ms")
-    out: dict[str, Any] = {}
-    for k in keys:
-        out[k] = {s: float(np.median([p[k][s] for p in parts])) if s != "max" else
-                  float(max(p[k][s] for p in parts)) for s in ("median", "p99", "max")}
-        out[k]["n"] = int(sum(p[k]["n"] for p in parts))
-    out["hops_ms"] = {h: {s: float(np.median([p["hops_ms"][h][s] for p in parts]))
-                          for s in ("median", "p99", "max")} for h in parts[0]["hops_ms"]}
+            tick_s = graph.opts.samples_per_tick * 1e-3
+            startup = graph.startup_s
+        wall = float(np.sum(raw.get("tick", [])))
+        hops = {h: _stats(raw.get(h, [])) for h in ("afferent", "estimator", "controller")
+                if raw.get(h)}
+        out[mode] = {"latency_ms": _stats(raw.get("e2e", [])), "hops_ms": hops,
+                     "tick_ms": _stats(raw.get("tick", [])),
+                     "real_time_factor": len(raw.get("tick", [])) * tick_s / wall
+                     if wall else 0.0,
+                     "ticks": ticks, "outcomes": outcomes, "startup_s": startup,
+                     "cpu_ms_per_tick": {k: (cpu1[k] - cpu0.get(k, 0.0)) * 1e3 / max(ticks, 1)
+                                         for k in cpu1}}
+    out["load_average_after"] = list(os.getloadavg())
     return out
