@@ -128,8 +128,18 @@ class LiftGraph:
         rclpy.init(context=self.context)
         self.composed = None
         self.procs = None
+        self.recorder = None
         self.t_start = time.monotonic()
         try:
+            if opts.record is not None:
+                # its own process either way: it spins the SingleThreadedExecutor (raw
+                # subscriptions), and it must stop last to close its bag
+                from dexgrip_ros.compose import NodeProcesses, NodeSpec
+                from dexgrip_ros.nodes import RECORDER
+
+                self.recorder = NodeProcesses([NodeSpec(RECORDER.load(),
+                                                        {"output": str(opts.record)})],
+                                              log_dir=opts.log_dir)
             specs = self._specs()
             if opts.processes:
                 from dexgrip_ros.compose import NodeProcesses
@@ -143,6 +153,8 @@ class LiftGraph:
                 self.executor = self.composed.executor
             self._client_node()
             self.wait_ready()
+            if self.recorder is not None:
+                self._wait_recording()
         except BaseException:
             self.close()
             raise
@@ -151,8 +163,6 @@ class LiftGraph:
     # -- bring-up ---------------------------------------------------------------------
     def _specs(self) -> list:
         from dexgrip_ros.compose import NodeSpec, node_classes
-        from dexgrip_ros.nodes import RECORDER
-
         o = self.opts
         classes = node_classes()
         params = {
@@ -169,8 +179,6 @@ class LiftGraph:
             if name == ESTIMATOR_NODE and not self.require:
                 continue
             specs.append(NodeSpec(cls, params.get(name, {})))
-        if o.record is not None:
-            specs.append(NodeSpec(RECORDER.load(), {"output": str(o.record)}))
         return specs
 
     def _client_node(self) -> None:
@@ -250,6 +258,23 @@ class LiftGraph:
                                 + "; ".join(missing or ["no Lift action server"]))
             self.readiness.probe()
             self.spinner.spin_until(lambda: False, 0.2)
+
+    def _wait_recording(self, timeout: float = 30.0) -> None:
+        """Until the recorder subscribes to every stream a lift publishes."""
+        names = [topics.GRIP_COMMAND, topics.GRASP_STATE, topics.OBJECT_TRUTH]
+        for d in DIGITS:
+            names += [topics.taxels(d), topics.spikes(d), topics.wrench(d), topics.taxel_truth(d)]
+            if self.require:
+                names.append(topics.slip_estimate(d))
+        full = [self.node.resolve_topic_name(n) for n in names]
+
+        def recording() -> bool:
+            return all(any(i.node_name == "recorder_node" for i in
+                           self.node.get_subscriptions_info_by_topic(t)) for t in full)
+
+        if not self.spinner.spin_until(recording, timeout):
+            self.recorder.check_alive()
+            raise UserError(f"the recorder did not subscribe to every stream in {timeout:g} s")
 
     # -- one lift ---------------------------------------------------------------------
     def set_params(self, node: str, values: dict[str, Any]) -> None:
@@ -435,6 +460,9 @@ class LiftGraph:
         if self.procs is not None:
             self.procs.close()
             self.procs = None
+        if self.recorder is not None:     # last: it records the others' last messages
+            self.recorder.close()
+            self.recorder = None
         rclpy.try_shutdown(context=self.context)
         self._tmp.cleanup()
 
