@@ -65,8 +65,8 @@ def test_launch_starts_every_node_and_sigterm_leaves_no_orphan(graph, tmp_path, 
     assert not any(_alive(p) for p in pids)
     stopped = re.findall(r"\[launch\] stopped (\w+) \(exit code (-?\d+)\)", out)
     assert [n for n, _ in stopped] == (["graph"] if composed else
-                                       ["sim_node", "afferent_node", "estimator_node",
-                                        "memory_node"]), out
+                                       ["controller_node", "sim_node", "afferent_node",
+                                        "estimator_node", "memory_node"]), out
     assert all(code == "0" for _, code in stopped), out
     assert (tmp_path / "logs" / f"{'graph' if composed else 'sim_node'}.log").read_text().strip()
 

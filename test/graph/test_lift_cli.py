@@ -1,14 +1,19 @@
-"""`dexgrip lift` and `dexgrip suite` through the composed graph: the JSON keys users rely
-on, the same seed giving the same JSON, the tiny suite's summary, bad values in one line."""
+"""`dexgrip lift` and `dexgrip suite` through the composed graph (in this process): the JSON
+keys users rely on, the tiny suite's results and summary, bad values in one line.
+
+Determinism (same seed, same score twice) and the goal cases are
+test/nodes/test_controller_node.py's; the demo's closed-loop lift (our controller) is
+test_demo.py's.
+"""
 
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+
+from dexgrip_ros.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
 TINY = ROOT / "config" / "suites" / "tiny.yaml"
@@ -17,18 +22,19 @@ LIFT_KEYS = {"lifted", "dropped", "released", "slip_events", "max_slip_fraction"
              "time_to_liftoff_s", "phases"}
 
 
-def dexgrip(*args: str, timeout: float = 240.0) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "dexgrip_ros.cli", *args],
-                          capture_output=True, text=True, timeout=timeout)
+def _png_size(path):
+    import matplotlib.image
+
+    h, w = matplotlib.image.imread(path).shape[:2]
+    return w, h
 
 
-def test_lift_json_has_the_keys_and_plots(tmp_path, check_png):
-    """One lift through the composed graph; determinism is test/nodes/test_controller_node's."""
+def test_lift_json_has_the_keys_and_plots(tmp_path, check_png, capfd):
     png = tmp_path / "lift.png"
-    a = dexgrip("lift", "--material", "wood", "--mass", "0.2", "--controller", "fixed_high",
-                "--hold", "0.5", "--seed", "5", "--json", "--plot", str(png))
-    assert a.returncode == 0, a.stdout + a.stderr
-    out = json.loads(a.stdout)
+    code = main(["lift", "--material", "wood", "--mass", "0.2", "--controller", "fixed_high",
+                 "--hold", "0.5", "--seed", "5", "--json", "--plot", str(png)])
+    out = json.loads(capfd.readouterr().out)
+    assert code == 0, out
     assert LIFT_KEYS <= set(out)
     assert out["lifted"] and out["released"] and not out["dropped"]
     assert out["mu_true"] == {"thumb": 0.5, "finger": 0.5}
@@ -38,37 +44,30 @@ def test_lift_json_has_the_keys_and_plots(tmp_path, check_png):
     check_png(png, 900, 1200, min_ink=0.05)
 
 
-def test_suite_on_the_tiny_file(tmp_path, check_png):
+def test_suite_on_the_tiny_file(tmp_path, check_png, capfd):
     png = tmp_path / "suite.png"
-    proc = dexgrip("suite", str(TINY), "--controllers", "fixed_high,fixed_low", "--hold", "0.5",
-                   "--json", "--plot", str(png))
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    out = json.loads(proc.stdout)
-    assert out["objects"] == 3 and len(out["results"]) == 6
+    code = main(["suite", str(TINY), "--controllers", "fixed_high,fixed_low", "--hold", "0.5",
+                 "--json", "--plot", str(png)])
+    out = json.loads(capfd.readouterr().out)
+    assert code == 0
+    assert out["objects"] == 2 and len(out["results"]) == 4
     assert {(r["object"], r["controller"]) for r in out["results"]} == {
-        (o, c) for o in ("wood_200g", "silk_500g", "wood_suede_faces")
-        for c in ("fixed_high", "fixed_low")}
+        (o, c) for o in ("wood_suede_faces", "silk_500g") for c in ("fixed_high", "fixed_low")}
     s = out["summary"]
     assert set(s) == {"fixed_high", "fixed_low"}
-    assert s["fixed_high"]["drops"] == 0 and s["fixed_high"]["success"] >= 2
-    wood_high = next(r for r in out["results"]
-                     if r["object"] == "wood_200g" and r["controller"] == "fixed_high")
-    assert wood_high["released"] and wood_high["outcome"] == "released"
-    # 3 N holds 0.5 kg of silk (mu 0.35) nowhere near: GF_min = 4.9 N / 0.7 = 7 N
-    silk_low = next(r for r in out["results"]
-                    if r["object"] == "silk_500g" and r["controller"] == "fixed_low")
-    assert silk_low["dropped"] or not silk_low["lifted"]
+    assert s["fixed_high"]["drops"] == 0 and s["fixed_high"]["lifts"] == 2
+
+    def row(obj, ctl):
+        return next(r for r in out["results"] if r["object"] == obj and r["controller"] == ctl)
+
+    assert row("silk_500g", "fixed_high")["released"]
+    # 3 N cannot hold 0.5 kg of silk (mu 0.35): GF_min = 4.9 N / 0.7 = 7 N
+    low = row("silk_500g", "fixed_low")
+    assert low["dropped"] or not low["lifted"]
     assert s["fixed_high"]["median_hold_safety_margin"] > 3.0
-    two = next(r for r in out["results"] if r["object"] == "wood_suede_faces")
+    two = row("wood_suede_faces", "fixed_low")
     assert two["mu_true"] == {"thumb": 0.5, "finger": 0.7} and two["unknown"]
     check_png(png, *_png_size(png))
-
-
-def _png_size(path):
-    import matplotlib.image
-
-    h, w = matplotlib.image.imread(path).shape[:2]
-    return w, h
 
 
 @pytest.mark.parametrize("args,match", [
@@ -81,8 +80,7 @@ def _png_size(path):
     (("suite", "/nonexistent/suite.yaml"), "suite /nonexistent/suite.yaml"),
     (("suite", str(TINY), "--controllers", "magic"), "--controllers: unknown magic"),
 ])
-def test_bad_values_are_one_line(args, match):
-    proc = dexgrip(*args, timeout=60)
-    assert proc.returncode == 2, proc.stdout + proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and match in lines[0], proc.stderr
+def test_bad_values_are_one_line(args, match, capfd):
+    assert main(list(args)) == 2
+    lines = capfd.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and match in lines[0], lines

@@ -108,7 +108,7 @@ def test_suite_files_load():
         by_look.setdefault(o.spec.visual_id, set()).add(o.spec.material.mu_static)
     assert any(len(v) >= 3 for v in by_look.values())   # look-alikes of different mu
     _, tiny = load_suite(ROOT / "config" / "suites" / "tiny.yaml")
-    assert 2 <= len(tiny) <= 3
+    assert 2 <= len(tiny) <= 3 and any(o.spec.material_finger for o in tiny)
 
 
 @pytest.mark.parametrize("text,match", [
