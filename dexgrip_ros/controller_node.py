@@ -112,6 +112,9 @@ from dexgrip_ros.nodeutil import (
 
 ESTIMATOR_NODE = "estimator_node"
 NEXT_GOAL = "applies from the next goal"
+#: The action's feedback every this many ticks (50 ms) and at every phase change; the
+#: full per-tick state is on controller/state.
+FEEDBACK_EVERY = 5
 
 
 def controller_hops(require_estimates: bool) -> list[Hop]:
@@ -151,6 +154,7 @@ class _Run:
     report: LiftReport | None = None
     status: str = "succeed"       # how the goal handle ends: succeed, abort, canceled
     max_slip: float = 0.0
+    last_phase: str = ""
 
     def __post_init__(self) -> None:
         for d in DIGITS:
@@ -332,7 +336,9 @@ class ControllerNode(Node):
                                force_ratio=out.force_ratio,
                                estimated_weight_n=out.estimated_weight_n, events=out.events)
             self._state.publish(grasp_state_to_msg(state))
-            self._feedback(out.phase, cmd, slip)
+            if k % FEEDBACK_EVERY == 0 or out.phase != run.last_phase:
+                self._feedback(out.phase, cmd, slip)
+            run.last_phase = out.phase
             if run.controller.done:
                 run.report = run.controller.report()
                 run.done.set_result(True)
