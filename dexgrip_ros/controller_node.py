@@ -31,9 +31,10 @@ The tick protocol (sim_node in lockstep):
    what the lift measured, ``memory/set_last_object``) and the result sent.
 
 Fail-safe: if a tick's messages do not all arrive within ``stall_timeout_s`` (wall
-time), the controller's ``abort`` gives a safe grip (it never opens the hand; the arm
-stops), that command is sent as the next tick when the simulator has run the stalled
-one, and the goal aborts with the reason naming the missing streams. A cancel does
+time; tick 0 at least ``FIRST_TICK_S``, for the nodes' first-message set-up), the
+controller's ``abort`` gives a safe grip (it never opens the hand; the arm stops),
+that command is sent as the next tick when the simulator has run the stalled one, and
+the goal aborts with the reason naming the missing streams. A cancel does
 the same. The lockstep simulator does not step without a command, so the grip stays.
 
 This node never reads ``sim/ground_truth`` (test/nodes/test_ground_truth_isolation.py):
@@ -112,6 +113,9 @@ from dexgrip_ros.nodeutil import (
 
 ESTIMATOR_NODE = "estimator_node"
 NEXT_GOAL = "applies from the next goal"
+#: Shortest stall bound of tick 0 (s): its messages wait for every node's first-message
+#: set-up (afferent populations, estimator state), seconds on a loaded machine.
+FIRST_TICK_S = 30.0
 #: The action's feedback every this many ticks (50 ms) and at every phase change; the
 #: full per-tick state is on controller/state.
 FEEDBACK_EVERY = 5
@@ -390,6 +394,8 @@ class ControllerNode(Node):
             self._stop(run, "canceled", status="canceled")
             return
         limit = float(self.get_parameter("stall_timeout_s").value)
+        if run.tick == 0:      # the first tick also builds the afferent populations and
+            limit = max(limit, FIRST_TICK_S)   # the estimators' state in every node
         waited = time.monotonic() - run.last_progress
         if waited > limit:
             missing = self._missing(run, run.tick)
