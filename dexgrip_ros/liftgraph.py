@@ -223,6 +223,12 @@ class LiftGraph:
 
         ticked("command", GripCommand, topics.GRIP_COMMAND, CONTROLLER_NODE)
         ticked("state", GraspState, topics.GRASP_STATE, CONTROLLER_NODE)
+        self._on_tick: Callable[[int], None] | None = None
+
+        def state_tick(m) -> None:
+            if self._on_tick is not None:
+                self._on_tick(int(m.tick))
+        self.node.create_subscription(GraspState, topics.GRASP_STATE, state_tick, q)
         ticked("object_truth", ObjectGroundTruth, topics.OBJECT_TRUTH, SIM_NODE)
         for d in DIGITS:
             ticked(f"truth/{d}", TaxelGroundTruth, topics.taxel_truth(d), SIM_NODE)
@@ -327,7 +333,8 @@ class LiftGraph:
              ) -> LiftResult:
         """Reset the scene to ``spec``, lift it with ``controller``, score the lift.
 
-        ``unknown``: vision does not name the material; ``truth``: the oracle's.
+        ``unknown``: vision does not name the material; ``truth``: what a baseline is
+        told; ``on_tick``: called with the tick of each GraspState as it arrives.
         """
         from dexgrip_interfaces.action import Lift
 
@@ -344,8 +351,8 @@ class LiftGraph:
                         hold_duration_s=goal.hold_duration_s, percept=percept_msg)
         msg.destination_m.x, msg.destination_m.y = goal.destination_m
         t0 = time.monotonic()
-        fb = (lambda m: on_tick(len(self.col.by_tick.get("state", {})))) if on_tick else None
-        send = self.action.send_goal_async(msg, feedback_callback=fb)
+        self._on_tick = on_tick          # called with each GraspState's tick
+        send = self.action.send_goal_async(msg)
         if not self.spinner.spin_until(send.done, 30.0):
             raise UserError("controller_node did not answer the goal")
         handle = send.result()
@@ -360,6 +367,7 @@ class LiftGraph:
                 self.procs.check_alive()
             self.executor.spin_once(timeout_sec=0.05)
         wall = time.monotonic() - t0
+        self._on_tick = None
         report = lift_result_from_msg(res_f.result().result)
         ticks = int(report.metrics.get("ticks", 0))
         # the streams of the last tick may still be on their way to this node

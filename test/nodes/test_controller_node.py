@@ -119,8 +119,8 @@ def test_stalled_afferent_stream_keeps_the_grip_and_aborts(graph):
         def publish(self, msg):   # the stream stops; the node lives on
             pass
 
-    def on_tick(n):
-        if n == 110:              # t = 1.1 s: the hold (scripted T_HOLD 0.95 .. T_REPLACE 1.55)
+    def on_tick(k):
+        if k == 110:              # t = 1.1 s: the hold (scripted T_HOLD 0.95 .. T_REPLACE 1.55)
             for d in DIGITS:
                 afferent.publishers_[d] = Muted()
 
