@@ -26,8 +26,9 @@ Parameters
   ``friction_model`` (str, at start): in-grasp friction model; '' = the committed
   ``models/friction-grasp.pt`` (no friction estimates if it is not installed),
   ``none`` = no friction estimates.
-  ``onset_threshold`` (float): the share whose rising crossing is an onset; 0 = the
-  threshold stored with the slip model (chosen on its training lifts).
+  ``onset_threshold`` (float): the slip alarm's threshold (an onset is the share
+  reaching it after a rise, estimation/loop.py ``alarm_series``); 0 = the threshold
+  stored with the slip model (chosen on its training lifts).
 
 """
 
@@ -121,7 +122,7 @@ class EstimatorNode(Node):
         return v if v > 0.0 else None
 
     def _apply_threshold(self) -> None:
-        self.core._threshold = self._threshold()
+        self.core.set_threshold(self._threshold())
 
     # -- streams -------------------------------------------------------------------
     def _drop(self, digit: str, what: str, exc: Exception) -> None:

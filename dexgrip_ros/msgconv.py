@@ -72,7 +72,7 @@ from dexgrip_ros.core.sensing import (
 )
 from dexgrip_ros.core.state import GraspState
 from dexgrip_ros.core.truth import ObjectTruth, TaxelTruth
-from dexgrip_ros.errors import UserError
+from dexgrip_ros.errors import UserError, echo
 from dexgrip_ros.memory import LastObject, MaterialRecord
 
 _TYPECODES = {np.dtype(np.float32): "f", np.dtype(np.float64): "d",
@@ -344,7 +344,7 @@ def _face_material(name: str, mu_override: float, materials: Mapping[str, Materi
     """A catalogue material, with its friction overridden when ``mu_override`` != 0."""
     if name not in materials:
         known = ", ".join(sorted(materials))
-        raise UserError(f"unknown material '{name}' (known: {known})")
+        raise UserError(f"unknown material {echo(name)} (known: {known})")
     material = materials[name]
     if mu_override != 0.0:
         # Looks like the catalogue material (same name for vision) but has another friction.

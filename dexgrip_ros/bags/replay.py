@@ -135,7 +135,9 @@ def replay(bag_path: str | Path, rate: float = 1.0, clock: bool = False,
                     wait = at - now
                     if wait <= 0:
                         break
-                    time.sleep(min(wait, next_clock - now) if clock_pub is not None else wait)
+                    # the clock's next tick may already be due (a slow publish): no sleep
+                    time.sleep(max(0.0, min(wait, next_clock - now)) if clock_pub is not None
+                               else wait)
                 pubs[topic].publish(data)
                 counts[topic] += 1
             if not loop:

@@ -92,7 +92,10 @@ DEFAULTS = {("friction", "thesis"): FRICTION_THESIS,
             ("slip", "thesis-forces"): SLIP_THESIS_FORCES}
 
 # Sources whose change changes the data (the code version of a cache).
-_SOURCES = ("sim", "afferents", "control", "core", "estimation/datasets.py")
+#: What generates the data: a cache made by other sources is regenerated. Of control/,
+#: only the profiles the trials run (not the controllers, which no dataset uses).
+_SOURCES = ("sim", "afferents", "control/scripted.py", "control/events.py",
+            "control/preload.py", "core", "estimation/datasets.py")
 
 
 def default_params(task: str, protocol: str = "thesis") -> dict[str, Any]:

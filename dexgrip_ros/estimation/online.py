@@ -10,8 +10,9 @@ Per digit and control tick (the sensing of tick k):
 * **slip** (:class:`~dexgrip_ros.estimation.loop.LoopSlipEstimator`, the in-loop
   protocol): the slipping share from the trailing window of spikes and the tick's
   last taxel sample; 0 when no taxel is in contact (the network was trained on
-  contact ticks only); ``onset`` when the share rises through the model's
-  threshold.
+  contact ticks only); ``onset`` when the slip alarm starts
+  (:func:`~dexgrip_ros.estimation.loop.alarm_series`'s rule: the share reaches the
+  model's threshold after rising by ``RISE`` within ``RISE_TICKS`` ticks).
 * **friction**, once per grasp (:class:`~dexgrip_ros.estimation.grasp.GraspFrictionEstimator`,
   the in-grasp protocol): at the tick that ends the preload's friction window,
   timed from the taxels alone by :class:`~dexgrip_ros.control.preload.PreloadWindow`
@@ -93,6 +94,16 @@ def _friction_model_path(path: str | Path | None) -> Path | None:
     return path
 
 
+@dataclass(frozen=True)
+class _Callable:
+    """A friction function in the estimator's place (``estimate(blocks) -> mu``)."""
+
+    fn: Any
+
+    def estimate(self, blocks) -> float:
+        return float(self.fn(blocks))
+
+
 def _stamp_key(t: float) -> int:
     """A block's start time in integer nanoseconds (a message's resolution): the pairing key.
 
@@ -112,9 +123,11 @@ class OnlineEstimators:
 
     ``slip_model``: a loop slip model file (None: the committed one).
     ``friction_model``: an in-grasp friction model file (None: the committed one;
-    False: no friction estimates). ``threshold``: the onset threshold (None: the
-    slip model's stored one). Models are loaded, checked and kept at construction
-    (a bad file is a one-line UserError here, before any message); the estimators
+    False: no friction estimates; a callable ``(digit, window blocks) -> mu``: that
+    instead of the network, e.g. a known-error test double for tuning). ``threshold``:
+    the onset threshold (None: the slip model's stored one). Models are loaded, checked
+    and kept at construction (a bad file is a one-line UserError here, before any
+    message); the estimators
     for a digit are built from its first unit table, and rebuilt only on a reset.
     """
 
@@ -128,7 +141,8 @@ class OnlineEstimators:
         self._slip_file = load_model(slip_model or model_paths()["trial"])
         check_meta(self._slip_file[1])
         self._friction_path: Path | None = None
-        if friction_model is not False:
+        self._friction_fn = friction_model if callable(friction_model) else None
+        if friction_model is not False and self._friction_fn is None:
             self._friction_path = _friction_model_path(friction_model)
         self.preload = (preload or PreloadParams()).validate()
         self._threshold = threshold
@@ -137,9 +151,17 @@ class OnlineEstimators:
         self.lost = 0
         self.reset()
 
+    def set_threshold(self, threshold: float | None) -> None:
+        """The slip alarm's threshold from now on (None: the model's own)."""
+        if threshold is not None and not 0.0 < float(threshold) < 1.0:
+            raise UserError(f"onset threshold must be in (0, 1), got {threshold!r}")
+        self._threshold = threshold
+        for est in self._slip.values():
+            est.threshold = self._model_threshold if threshold is None else float(threshold)
+
     @property
     def friction_enabled(self) -> bool:
-        return self._friction_path is not None
+        return self._friction_path is not None or self._friction_fn is not None
 
     def reset(self) -> None:
         """Forget the scene: estimators, windows, pending ticks (``sim/scene_reset``)."""
@@ -155,7 +177,6 @@ class OnlineEstimators:
         self._next: dict[str, int] = dict.fromkeys(DIGITS, -1)   # last processed tick
         self._observed = -1                                      # last tick seen by the window
         self._friction_due: int | None = None
-        self._prev_share: dict[str, float] = dict.fromkeys(DIGITS, 0.0)
 
     # -- input ---------------------------------------------------------------------
     def add_taxels(self, block: TaxelBlock) -> list[Estimate]:
@@ -199,7 +220,13 @@ class OnlineEstimators:
         if est is None:
             model, meta = self._slip_file
             est = LoopSlipEstimator(model, meta, units, dt)   # UserError: units don't fit
-            if self._friction_path is not None:
+            self._model_threshold = est.threshold
+            if self._threshold is not None:
+                est.threshold = float(self._threshold)
+            if self._friction_fn is not None:
+                fn = self._friction_fn
+                self._friction[digit] = _Callable(lambda blocks, d=digit: fn(d, blocks))
+            elif self._friction_path is not None:
                 from dexgrip_ros.estimation.grasp import GraspFrictionEstimator
 
                 self._friction[digit] = GraspFrictionEstimator.from_file(
@@ -243,9 +270,9 @@ class OnlineEstimators:
         contact = int(np.count_nonzero(last > est.params["contact_n"]))
         if contact == 0:
             share = 0.0
-        threshold = est.threshold if self._threshold is None else float(self._threshold)
-        onset = share >= threshold > self._prev_share[d]
-        self._prev_share[d] = share
+        # the slip alarm's onset rule is the estimator's own (loop.alarm_series: the
+        # threshold reached after a rise, so a plateau near it does not dither)
+        onset = est.onset and contact > 0
         stamp = taxels.stamp + (taxels.samples - 1) * taxels.sample_period_s
         out: list[Estimate] = []
         self._blocks[d].append((tick, block))

@@ -156,3 +156,4 @@ def test_the_onset_threshold_is_validated(ros, graph):
     assert not ok.successful and "[0, 1)" in ok.reason or "range" in ok.reason
     assert node.set_parameters([Parameter("onset_threshold", value=0.3)])[0].successful
     assert node.core._threshold == 0.3
+    assert all(e.threshold == 0.3 for e in node.core._slip.values())

@@ -8,6 +8,7 @@ from dexgrip_ros.core.constants import DIGITS
 from dexgrip_ros.core.estimates import FrictionEstimate, SlipEstimate
 from dexgrip_ros.core.sensing import TaxelBlock, UnitTable
 from dexgrip_ros.errors import UserError
+from dexgrip_ros.estimation import loop
 from dexgrip_ros.estimation import loopdata as LD
 from dexgrip_ros.estimation.loop import LoopSlipEstimator
 from dexgrip_ros.estimation.online import OnlineEstimators
@@ -57,19 +58,19 @@ def test_slip_every_tick_and_digit_equals_the_loop_estimator(lift):
         mine = [e for e in got if e.digit == d]
         assert [e.tick for e in mine] == list(range(ticks))
         est = LoopSlipEstimator.from_file(None, data[d][0][1])
-        want = []
+        want, onsets = [], []
         for taxels, _units, spikes in data[d]:
             share = est.update(spikes, taxels)
             contact = int(np.count_nonzero(taxels.normal_n[-1] > est.params["contact_n"]))
             want.append(share if contact else 0.0)
+            onsets.append(bool(est.onset and contact))
         np.testing.assert_allclose([e.share for e in mine], want, atol=1e-12)
         assert mine[-1].stamp == pytest.approx((ticks * N - 1) * 1e-3)
         assert max(want) > 0.3 and min(want) == 0.0        # the gross slip and the approach
-        # onset: the share rises through the model's threshold
-        th = est.threshold
-        prev = np.r_[0.0, want[:-1]]
-        onsets = [(w >= th > p) for w, p in zip(want, prev, strict=True)]
+        # onset: the slip alarm's start by the estimator's own rule (loop.alarm_series)
         assert [e.onset for e in mine] == onsets and any(onsets)
+        alarm = loop.alarm_series(np.asarray(want), est.threshold)
+        assert any(onsets) == bool(alarm.any())
 
 
 def test_any_arrival_order_gives_the_same_estimates(lift):
@@ -135,3 +136,50 @@ def test_estimates_validate_their_values():
         FrictionEstimate("finger", 3, 0.1, -0.2)
     with pytest.raises(UserError, match="digit"):
         FrictionEstimate("toe", 3, 0.1, 0.5)
+
+
+def test_friction_once_per_grasp_at_the_windows_end_as_the_grasp_estimator_reads_it():
+    """A preload in the world (control/preload.py) through the core: one mu per digit."""
+    from dexgrip_ros.control.preload import Preload
+    from dexgrip_ros.core.command import GripCommand
+    from dexgrip_ros.estimation import graspdata as GD
+    from dexgrip_ros.estimation.grasp import GraspFrictionEstimator
+    from dexgrip_ros.sim.world import GripperWorld
+
+    params = GD.default_params()
+    cond = {"k": 0, "mu_thumb": 0.35, "mu_finger": 0.95, "mass_kg": 0.3, "size": 0,
+            "angle_deg": 0.0, "seed": 123457}
+    core = OnlineEstimators()
+    assert core.friction_enabled
+    pre = Preload()
+    pops, got, window = {}, [], {d: [] for d in DIGITS}
+    with GripperWorld(seed=1) as world:
+        world.reset(GD.spec_of(cond, params))
+        cfg = world.skin_cfg
+        pops = {d: AfferentPopulation(cfg.rows, cfg.cols, pitch_m=cfg.pitch_m, dt=world.dt,
+                                      seed=7 + j) for j, d in enumerate(DIGITS)}
+        units = {d: UnitTable.from_units(p.units) for d, p in pops.items()}
+        grip = pre.first_command()
+        for k in range(60):
+            first = world.t + world.dt
+            steps = [world.step(GripCommand(grip_force_n=grip)).taxel_forces for _ in range(N)]
+            f = np.stack(steps)
+            blocks = {d: TaxelBlock(d, k, first, cfg.pitch_m, world.dt,
+                                    *(f[:, c, j].reshape(N, cfg.rows, cfg.cols)
+                                      for c in range(3))) for j, d in enumerate(DIGITS)}
+            for d in DIGITS:
+                spikes = pops[d].process(blocks[d].normal_n, blocks[d].shear_x_n,
+                                         blocks[d].shear_y_n, t0=first)
+                if pre.window and pre.window[0] <= k <= pre.window[1]:
+                    window[d].append(spikes)
+                got += core.add_taxels(blocks[d]) + core.add_spikes(d, units[d], spikes)
+            if not pre.finished:
+                grip = pre.update(k, blocks)
+    fric = [e for e in got if isinstance(e, FrictionEstimate)]
+    assert [(e.digit, e.tick) for e in fric] == [(d, pre.window[1]) for d in DIGITS]
+    for e in fric:
+        est = GraspFrictionEstimator.from_file(None, units[e.digit])
+        assert e.mu == pytest.approx(est.estimate(window[e.digit]), abs=1e-12)
+        assert e.mu == pytest.approx(cond[f"mu_{e.digit}"], abs=0.15)
+    slips = [e for e in got if isinstance(e, SlipEstimate)]
+    assert len(slips) == 2 * 60
