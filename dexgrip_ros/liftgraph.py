@@ -66,6 +66,9 @@ class GraphOptions:
     timing: bool = False                # stamp arrivals (bench loop)
     log_dir: Path | None = None
     stall_timeout_s: float = 5.0
+    #: taxel sensor noise (N): the 0.2 mN sensor the slip and friction models were
+    #: trained on (as control/closedloop.LoopConfig), not sim_node's 10 nN default
+    sensor_noise_n: float = 2e-4
     controller: str = "phase"
 
 
@@ -168,7 +171,7 @@ class LiftGraph:
         params = {
             "memory_node": {"database": str(self.memory)},
             "sim_node": {"lockstep": True, "samples_per_tick": o.samples_per_tick,
-                         "seed": o.seed},
+                         "seed": o.seed, "sensor_noise_n": o.sensor_noise_n},
             "afferent_node": {"seed": o.seed},
             CONTROLLER_NODE: {"controller": o.controller, "require_estimates": self.require,
                               "require_friction": friction_model_installed(),
