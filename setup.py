@@ -19,6 +19,7 @@ NODES = {
     "sim_node": "dexgrip_ros.sim_node",
     "afferent_node": "dexgrip_ros.afferent_node",
     "estimator_node": "dexgrip_ros.estimator_node",
+    "controller_node": "dexgrip_ros.controller_node",
     "recorder_node": "dexgrip_ros.recorder_node",
 }
 

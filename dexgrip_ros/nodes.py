@@ -33,6 +33,7 @@ GRAPH: tuple[NodeEntry, ...] = (
     NodeEntry("sim_node", "dexgrip_ros.sim_node", "SimNode"),
     NodeEntry("afferent_node", "dexgrip_ros.afferent_node", "AfferentNode"),
     NodeEntry("estimator_node", "dexgrip_ros.estimator_node", "EstimatorNode"),
+    NodeEntry("controller_node", "dexgrip_ros.controller_node", "ControllerNode"),
 )
 RECORDER = NodeEntry("recorder_node", "dexgrip_ros.recorder_node", "RecorderNode")
 
