@@ -8,9 +8,10 @@ physics steps with one held :class:`~dexgrip_ros.core.command.GripCommand` whose
 is :meth:`Preload.update`'s answer to the previous tick's taxels (load force 0, arm
 still). The skin is sim_node's with the graph's 0.2 mN tactile sensor
 (``sensor_noise_n``, seeded per trial), the spikes are
-:meth:`AfferentPopulation.process` of each tick's taxel block per digit, as afferent_node computes them (one population per digit,
-seeded per trial). Trials vary the face materials (thumb and finger on different mu in
-part of them), the mass, the box size and the faces' taper.
+:meth:`AfferentPopulation.process` of each tick's taxel block per digit, as
+afferent_node computes them (one population per digit, seeded per trial). Trials
+vary the face materials (thumb and finger on different mu in part of them), the
+mass, the box size and the faces' taper.
 
 Patterns: one per digit and trial, from the window's ticks c+1 .. c+W. Raw features
 per tick of the window and radius ring from the pad's apex (ring k: k - 1/2 <= r /
