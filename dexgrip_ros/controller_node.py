@@ -153,8 +153,11 @@ class _Run:
     taxels: dict[str, dict[int, Any]] = field(default_factory=dict)
     slip: dict[str, dict[int, Any]] = field(default_factory=dict)
     friction: dict[str, dict[int, Any]] = field(default_factory=dict)
-    spikes: dict[str, list] = field(default_factory=dict)
-    wrench: dict[str, list] = field(default_factory=dict)
+    # spikes and wrenches carry no tick: the n-th message of a digit is tick n's
+    spikes: dict[str, dict[int, Any]] = field(default_factory=dict)
+    wrench: dict[str, dict[int, Any]] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)    # "spikes/<d>", "wrench/<d>"
+    decoded: dict[tuple[str, int], Any] = field(default_factory=dict)   # (digit, tick)
     report: LiftReport | None = None
     status: str = "succeed"       # how the goal handle ends: succeed, abort, canceled
     max_slip: float = 0.0
@@ -163,7 +166,8 @@ class _Run:
     def __post_init__(self) -> None:
         for d in DIGITS:
             self.taxels[d], self.slip[d], self.friction[d] = {}, {}, {}
-            self.spikes[d], self.wrench[d] = [], []
+            self.spikes[d], self.wrench[d] = {}, {}
+            self.counts[f"spikes/{d}"] = self.counts[f"wrench/{d}"] = 0
 
 
 class ControllerNode(Node):
@@ -257,7 +261,9 @@ class ControllerNode(Node):
         run = self._run
         if run is None:
             return
-        getattr(run, kind)[digit].append(msg)
+        key = f"{kind}/{digit}"
+        getattr(run, kind)[digit][run.counts[key]] = msg
+        run.counts[key] += 1
         self._advance()
 
     def _on_estimate(self, kind: str, digit: str, msg) -> None:
@@ -275,9 +281,17 @@ class ControllerNode(Node):
     def _friction_due(self, run: _Run, k: int) -> bool:
         """Whether tick k ends the friction window (taxels of ticks <= k seen in order)."""
         if k not in run.due:
-            blocks = {d: taxels_from_msg(run.taxels[d][k]) for d in DIGITS}
+            blocks = {d: self._taxels(run, d, k) for d in DIGITS}
             run.due[k] = run.window.observe(k, blocks)
         return run.due[k]
+
+    @staticmethod
+    def _taxels(run: _Run, d: str, k: int):
+        """Tick k's taxel block of digit d, decoded once (the window and the observation)."""
+        block = run.decoded.get((d, k))
+        if block is None:
+            block = run.decoded[(d, k)] = taxels_from_msg(run.taxels[d][k])
+        return block
 
     def _missing(self, run: _Run, k: int) -> list[str]:
         """The streams whose message of tick k has not arrived (empty: tick k complete)."""
@@ -285,9 +299,9 @@ class ControllerNode(Node):
         for d in DIGITS:
             if k not in run.taxels[d]:
                 out.append(f"{SIM_NODE} ({topics.taxels(d)})")
-            if len(run.wrench[d]) <= k:
+            if k not in run.wrench[d]:
                 out.append(f"{SIM_NODE} ({topics.wrench(d)})")
-            if len(run.spikes[d]) <= k:
+            if k not in run.spikes[d]:
                 out.append(f"{AFFERENT_NODE} ({topics.spikes(d)})")
             if run.require_estimates and k not in run.slip[d]:
                 out.append(f"{ESTIMATOR_NODE} ({topics.slip_estimate(d)})")
@@ -309,7 +323,7 @@ class ControllerNode(Node):
             _, units, block = spikes_from_msg(run.spikes[d][k])
             slip = run.slip[d].get(k)
             est = slip_from_msg(slip) if slip is not None else None
-            digits[d] = DigitSense(taxels=taxels_from_msg(run.taxels[d][k]), units=units,
+            digits[d] = DigitSense(taxels=self._taxels(run, d, k), units=units,
                                    spikes=block, wrench=wrench_from_msg(run.wrench[d][k]),
                                    slip_share=est.share if est else 0.0,
                                    slip_onset=est.onset if est else False)
@@ -348,9 +362,12 @@ class ControllerNode(Node):
                 run.done.set_result(True)
                 return
             self._publish_command(run, cmd, k + 1)
-            for store in (run.taxels, run.slip, run.friction):   # keep memory flat
-                for d in DIGITS:
+            for store in (run.taxels, run.slip, run.friction, run.spikes, run.wrench):
+                for d in DIGITS:                                   # keep memory flat
                     store[d].pop(k - 1, None)
+            for d in DIGITS:
+                run.decoded.pop((d, k - 1), None)
+            run.due.pop(k - 1, None)
 
     def _publish_command(self, run: _Run, cmd, tick: int) -> None:
         try:
