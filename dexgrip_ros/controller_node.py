@@ -231,8 +231,11 @@ class ControllerNode(Node):
         self.readiness = ReadinessProbe(self, controller_hops(True))
         self._steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(0.05, self._watchdog, clock=self._steady)
+        #: results of lifts that have ended, by goal, until the goal's execute returns them
+        self._results: dict[int, tuple[Lift.Result, str]] = {}
         self._action = ActionServer(self, Lift, topics.LIFT_ACTION,
                                     execute_callback=self._execute,
+                                    handle_accepted_callback=self._accepted,
                                     goal_callback=lambda _: GoalResponse.ACCEPT,
                                     cancel_callback=lambda _: CancelResponse.ACCEPT)
         EndpointReporter(self)
@@ -421,7 +424,17 @@ class ControllerNode(Node):
                             f"{limit:g} s from {'; '.join(missing) or 'nobody'}{hint}")
 
     # -- goals -----------------------------------------------------------------------
-    async def _execute(self, handle) -> Lift.Result:
+    # A goal runs in two steps, and no coroutine awaits the lift in between: rclpy's
+    # EventsExecutor re-queues a task that awaits an unfinished future at once, so an
+    # execute callback awaiting the lift's end spun a core at 100 % for the whole lift
+    # (2.9 CPU s in 3 s; measured, docs/BENCHMARKS.md). _accepted starts the lift (its
+    # awaits are short: the graph check, the memory lookup); when the lift ends,
+    # _conclude stores the result and calls the goal's execute, which returns it.
+    # The goal's status is "accepted" while the lift runs, "executing" only briefly.
+    def _accepted(self, handle) -> None:
+        self.executor.create_task(self._begin(handle))
+
+    async def _begin(self, handle) -> None:
         started = time.monotonic()
         try:
             goal, percept = lift_goal_from_msg(handle.request)
@@ -432,7 +445,8 @@ class ControllerNode(Node):
                 raise UserError(f"no percept: none in the goal and none on {topics.PERCEPT}")
             controller = self._make_controller()
         except UserError as exc:
-            return self._rejected(handle, str(exc))
+            self._finish(handle, self._rejected(handle, str(exc)), "abort")
+            return
         require = bool(self.get_parameter("require_estimates").value)
         run = _Run(controller=controller, done=Future(), require_estimates=require,
                    require_friction=bool(self.get_parameter("require_friction").value))
@@ -440,39 +454,56 @@ class ControllerNode(Node):
         try:
             problem = await self._graph_ready(require)
             if problem:
-                return self._rejected(handle, problem)
+                raise UserError(problem)
             prior = await self._prior(percept)
-            try:
-                cmd = controller.start(goal, percept, prior)
-            except UserError as exc:
-                return self._rejected(handle, str(exc))
-            self._handle = handle
-            run.started = True
-            self._publish_command(run, cmd, 0)
-            await run.done
+            cmd = controller.start(goal, percept, prior)
+        except UserError as exc:
+            self._run = None
+            self._finish(handle, self._rejected(handle, str(exc)), "abort")
+            return
+        self._handle = handle
+        run.started = True
+        run.done.add_done_callback(
+            lambda _: self.executor.create_task(self._conclude(handle, run, started)))
+        self._publish_command(run, cmd, 0)
+
+    async def _conclude(self, handle, run: _Run, started: float) -> None:
+        try:
             report = run.report or LiftReport(outcome=ABORTED, reason="no report")
-            report.metrics.setdefault("controller", controller.name)
+            report.metrics.setdefault("controller", run.controller.name)
             report.metrics["ticks"] = run.tick + 1
             report.metrics["wall_s"] = time.monotonic() - started
             if run.status == "succeed" and report.outcome != ABORTED:
                 await self._remember(report)
-            result = lift_result_to_msg(report)
-            if run.status == "canceled":
-                handle.canceled()
-            elif report.success:
-                handle.succeed()
-            else:
-                handle.abort()
+            status = run.status if run.status == "canceled" else \
+                "succeed" if report.success else "abort"
             self.get_logger().info(f"lift done: {report.outcome}"
                                    + (f" ({report.reason})" if report.reason else ""))
-            return result
+            result = lift_result_to_msg(report)
         finally:
             self._run = None
             self._handle = None
+        self._finish(handle, result, status)
+
+    def _finish(self, handle, result: Lift.Result, status: str) -> None:
+        """Hand the goal its result: its execute callback returns it at once."""
+        self._results[id(handle)] = (result, status)
+        handle.execute()
+
+    def _execute(self, handle) -> Lift.Result:
+        result, status = self._results.pop(id(handle), (None, "abort"))
+        if result is None:     # executed without _finish (not by us): nothing to report
+            result = lift_result_to_msg(LiftReport(outcome=ABORTED, reason="no lift ran"))
+        if status == "canceled":
+            handle.canceled()
+        elif status == "succeed":
+            handle.succeed()
+        else:
+            handle.abort()
+        return result
 
     def _rejected(self, handle, reason: str) -> Lift.Result:
         self.get_logger().warning(f"goal rejected: {reason}")
-        handle.abort()
         return lift_result_to_msg(LiftReport(outcome=REJECTED, reason=reason))
 
     def _make_controller(self):
