@@ -1,4 +1,4 @@
-"""``dexgrip bag info|repair``, ``dexgrip replay`` and ``dexgrip plot``: tools on bags.
+"""``dexgrip bag info|repair|filter``, ``dexgrip replay`` and ``dexgrip plot``: tools on bags.
 
 Registered as top-level commands through :func:`register_commands` (see
 ``dexgrip_ros/cli.py``). Bad input (a missing, truncated or non-MCAP bag, an
@@ -31,6 +31,16 @@ def _bag_repair(args: argparse.Namespace) -> int:
     emit(args, result, f"{args.bag}: {state}: {result['message_count']} messages on "
                        f"{len(result['topics'])} topics; summary, index and metadata.yaml "
                        f"rewritten")
+    return 0
+
+
+def _bag_filter(args: argparse.Namespace) -> int:
+    from dexgrip_ros.bags.convert import filter_bag
+
+    result = filter_bag(args.bag, args.output, args.topics, args.exclude, args.compression)
+    result.pop("metadata", None)
+    emit(args, result, f"{args.output}: {result['message_count']} messages on "
+                       f"{len(result['topics'])} topics from {args.bag}")
     return 0
 
 
@@ -125,6 +135,18 @@ def register_commands(sub: argparse._SubParsersAction) -> None:
                    help="chunk compression of the rewritten file (default zstd)")
     add_output_args(p, plot=False)
     p.set_defaults(func=_bag_repair)
+    p = bags.add_parser("filter", help="a new bag with some of a bag's topics (types, schemas, "
+                                       "QoS and timing kept)")
+    p.add_argument("bag", type=Path, help="bag directory or .mcap file to read")
+    p.add_argument("output", type=Path, help="bag directory to create (must not exist)")
+    p.add_argument("--topics", nargs="+", metavar="TOPIC", default=(),
+                   help="topic names or shell patterns to keep (default: every topic)")
+    p.add_argument("--exclude", nargs="+", metavar="TOPIC", default=(),
+                   help="topic names or shell patterns to leave out")
+    p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
+                   help="chunk compression of the new bag (default zstd)")
+    add_output_args(p, plot=False)
+    p.set_defaults(func=_bag_filter)
 
     p = sub.add_parser("record", help="record every topic (or --topics) into an MCAP bag "
                                       "until Ctrl-C: recorder_node in this process")
