@@ -7,7 +7,8 @@ taxel heat maps (normal force per taxel) of each digit at chosen instants. The
 streams are found by type, not by name: every ``TaxelArray`` and
 ``AfferentSpikes`` topic (the digit from the message), and the object's pose
 from the simulator's ``ObjectGroundTruth`` (or, for bags of other graphs, a
-``PoseStamped`` topic with "object" in its name). Messages
+``PoseStamped`` topic with "object" in its name); the controller's phases, as bands
+behind every panel, from its ``GraspState`` (a closed-loop lift). Messages
 are decoded from the bag's own schemas, so any bag of the graph plots
 without our packages installed.
 """
@@ -27,6 +28,7 @@ TAXEL_TYPE = "dexgrip_interfaces/msg/TaxelArray"
 SPIKE_TYPE = "dexgrip_interfaces/msg/AfferentSpikes"
 OBJECT_TRUTH_TYPE = "dexgrip_interfaces/msg/ObjectGroundTruth"
 POSE_TYPE = "geometry_msgs/msg/PoseStamped"
+GRASP_STATE_TYPE = "dexgrip_interfaces/msg/GraspState"
 CLASS_NAMES = ("FA-I", "SA-I", "FA-II", "SA-II")   # AfferentSpikes.FA_I .. SA_II
 CLASS_COLORS = ("tab:red", "tab:blue", "tab:orange", "tab:green")
 LOAD_FLOOR_N = 0.05  # the ratio is drawn only where the load exceeds this
@@ -45,13 +47,18 @@ def lift_series(bag_path: str | Path) -> dict[str, Any]:
         poses = [t for t, ty in types.items() if ty == POSE_TYPE]
         pose_topics = ([t for t, ty in types.items() if ty == OBJECT_TRUTH_TYPE]
                        or [t for t in poses if "object" in t] or poses[:1])
+        state_topics = [t for t, ty in types.items() if ty == GRASP_STATE_TYPE][:1]
         if not taxel_topics:
             raise UserError(f"'{bag_path}' has no {TAXEL_TYPE} topic to plot")
+        states: list[tuple[float, str]] = []
         forces: dict[str, dict[str, list]] = {}
         spikes: dict[str, dict[str, list]] = {}
         height: list[tuple[float, float]] = []
-        for topic, _log, msg in bag.decoded(taxel_topics + spike_topics + pose_topics):
-            if topic in pose_topics:
+        for topic, _log, msg in bag.decoded(taxel_topics + spike_topics + pose_topics
+                                            + state_topics):
+            if topic in state_topics:
+                states.append((_stamp(msg), str(msg.phase)))
+            elif topic in pose_topics:
                 height.append((_stamp(msg), msg.pose.position.z))
             elif topic in taxel_topics:
                 n, size = int(msg.num_samples), int(msg.rows) * int(msg.cols)
@@ -77,7 +84,21 @@ def lift_series(bag_path: str | Path) -> dict[str, Any]:
         s["t"] = np.concatenate(s["t"]) if s["t"] else np.zeros(0)
         s["unit"] = np.concatenate(s["unit"]) if s["unit"] else np.zeros(0, np.int64)
     h = np.asarray(height, np.float64).reshape(-1, 2)
-    return {"forces": forces, "spikes": spikes, "height_t": h[:, 0], "height_m": h[:, 1]}
+    return {"forces": forces, "spikes": spikes, "height_t": h[:, 0], "height_m": h[:, 1],
+            "phases": phase_spans(sorted(states))}
+
+
+def phase_spans(states: list[tuple[float, str]]) -> list[tuple[str, float, float]]:
+    """(phase, start, end) runs of the controller's GraspState phases (sim time, s)."""
+    out: list[tuple[str, float, float]] = []
+    for t, phase in states:
+        if out and out[-1][0] == phase:
+            out[-1] = (phase, out[-1][1], t)
+        else:
+            if out:
+                out[-1] = (out[-1][0], out[-1][1], t)
+            out.append((phase, t, t))
+    return out
 
 
 def frame_at(series: dict[str, Any], digit: str, t_s: float) -> np.ndarray:
@@ -132,6 +153,12 @@ def draw(series: dict[str, Any], out: Path, at_s: list[float] = ()) -> None:
         ax[4].set_ylabel(f"{raster_digit} afferent units")
         ax[4].legend(loc="upper right", fontsize=8, markerscale=5)
     ax[-1].set_xlabel("time (s)")
+    palette = plt.get_cmap("tab10")
+    for i, (phase, a0, a1) in enumerate(series.get("phases", [])):
+        for a in ax[:4]:
+            a.axvspan(a0 - t0, a1 - t0, color=palette(i % 10), alpha=0.08, lw=0)
+        ax[3].text((a0 + a1) / 2 - t0, 1.0, phase, transform=ax[3].get_xaxis_transform(),
+                   ha="center", va="bottom", fontsize=6, rotation=90)
     for t in at_s:
         ax[0].axvline(t, color="0.5", lw=0.8, ls=":")
     if bottom is not None:
@@ -181,4 +208,5 @@ def plot_bag(bag_path: str | Path, out: str | Path, at_s: list[float] = ()) -> d
             "peak_grip_n": {d: float(f["grip"].max()) for d, f in forces.items()},
             "peak_load_n": {d: float(f["load"].max()) for d, f in forces.items()},
             "lift_height_m": float(z.max() - z[0]) if z.size else None,
-            "spikes": {d: int(s["unit"].size) for d, s in series["spikes"].items()}}
+            "spikes": {d: int(s["unit"].size) for d, s in series["spikes"].items()},
+            "phases": [{"name": n, "t_start": a, "t_end": b} for n, a, b in series["phases"]]}

@@ -40,3 +40,13 @@ def test_filter_refuses_an_empty_selection_and_an_existing_output(tmp_path, caps
     (tmp_path / "there" / "keep.txt").write_text("mine")
     assert dexgrip(["bag", "filter", str(SAMPLE), str(tmp_path / "there")]) == 2
     assert "exists" in capsys.readouterr().err
+
+
+def test_the_grip_lift_figure_bands_the_controllers_phases():
+    from dexgrip_ros.bags.plot import phase_spans
+
+    states = [(0.0, "approach"), (0.01, "approach"), (0.02, "preload"), (0.03, "preload"),
+              (0.04, "load"), (0.05, "done")]
+    assert phase_spans(states) == [("approach", 0.0, 0.02), ("preload", 0.02, 0.04),
+                                   ("load", 0.04, 0.05), ("done", 0.05, 0.05)]
+    assert phase_spans([]) == []
