@@ -84,3 +84,34 @@ def test_bad_values_are_one_line(args, match, capfd):
     assert main(list(args)) == 2
     lines = capfd.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and match in lines[0], lines
+
+
+def test_a_second_lift_in_a_new_process_learns_from_the_persisted_memory(tmp_path):
+    """Issue 10's learning: two `dexgrip lift` processes, one SQLite memory between them.
+
+    The first lift knows nothing of suede (vision names it, memory has no record): it
+    probes the weight with load bursts. The second starts from the remembered density
+    and force ratio: no more slip events and an earlier lift-off.
+    """
+    import os
+    import subprocess
+    import sys
+
+    db = tmp_path / "memory.sqlite3"
+    runs = []
+    for seed in (1, 2):
+        proc = subprocess.run(
+            [sys.executable, "-m", "dexgrip_ros.cli", "lift", "--material", "suede", "--mass",
+             "0.3", "--hold", "0.3", "--seed", str(seed), "--memory", str(db), "--json"],
+            capture_output=True, text=True, timeout=240, env=os.environ)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        runs.append(json.loads(proc.stdout))
+    first, second = runs
+    assert first["released"] and second["released"]
+    assert not first["dropped"] and not second["dropped"]
+    assert second["slip_events"] <= first["slip_events"]
+    assert second["time_to_liftoff_s"] < first["time_to_liftoff_s"] - 0.2, (first, second)
+    from dexgrip_ros.memory.store import MemoryStore
+
+    with MemoryStore(db, readonly=True) as store:
+        assert store.lookup("suede").lift_count == 2
