@@ -159,12 +159,18 @@ def run_nodes(factories: Sequence[NodeFactory], args: Sequence[str] | None = Non
         spin_interruptibly(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (UserError, RuntimeError, ParameterException, NameValidationException) as exc:
-        if isinstance(exc, RuntimeError) and not rclpy.ok():
-            pass  # a callback raced the shutdown (SIGINT/SIGTERM): a clean stop
-        else:
+    except Exception as exc:
+        if not rclpy.ok():
+            # SIGINT/SIGTERM shut the context down while a node was being built or a
+            # callback ran (rclpy then raises RuntimeError, or ValueError "context is
+            # invalid" from a constructor): a clean stop, not an error
+            pass
+        elif isinstance(exc, (UserError, RuntimeError, ParameterException,
+                              NameValidationException)):
             print(f"error: {rcl_error_line(exc)}", file=sys.stderr)
             code = 1
+        else:
+            raise
     finally:
         for node in reversed(nodes):
             if executor is not None:
