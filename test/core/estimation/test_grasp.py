@@ -171,3 +171,17 @@ def test_cli_refusals(argv, msg):
     args = parser.parse_args(argv)
     with pytest.raises(UserError, match=msg):
         args.func(args)
+
+
+def test_committed_grasp_test_set_is_what_the_code_generates():
+    """A committed test pattern, re-simulated from its trial id, is the same bit for bit."""
+    params = GD.default_params()
+    with np.load(model_paths("friction", "grasp")["testset"]) as z:
+        X, y, trial, digit = z["X_trial"], z["y_trial"], z["trial_trial"], z["digit_trial"]
+    i = 0
+    cond = GD.trial_conditions(params)[int(trial[i])]
+    res = GD.grasp_trial(params, cond)
+    j = int(digit[i])
+    assert res["y"][j] == y[i]
+    x = GD.select(res["X"][j:j + 1], grasp.INPUTS, params["rings"], PreloadParams().window_ticks)
+    np.testing.assert_array_equal(x[0], X[i])
