@@ -162,6 +162,10 @@ def _per_mu(ds: datasets.Dataset, out: np.ndarray) -> list[dict[str, float]]:
 def check_committed(task: str, protocol: str = "thesis", directory: Path | None = None
                     ) -> dict[str, dict[str, float]]:
     """Recompute the committed test metrics from the committed models and test sets."""
+    if (task, protocol) == ("friction", "grasp"):
+        from dexgrip_ros.estimation import grasp
+
+        return grasp.check_committed(directory)
     paths = model_paths(task, protocol, directory)
     if not paths["metrics"].is_file():
         raise UserError(f"{paths['metrics']}: not found (run dexgrip train {task})")

@@ -115,6 +115,10 @@ def test_estimator_refuses_bad_models_and_blocks(tmp_path, small):
         grasp.GraspFrictionEstimator.from_file(bad, units)
     with pytest.raises(ModelFileError, match="not found"):
         grasp.GraspFrictionEstimator.from_file(tmp_path / "missing.pt", units)
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(path.read_bytes()[:300])
+    with pytest.raises(ModelFileError, match="unreadable or corrupt"):
+        grasp.GraspFrictionEstimator.from_file(junk, units)
     est = grasp.GraspFrictionEstimator.from_file(path, units)
     with pytest.raises(UserError, match="expected 12"):
         est.estimate(spikes["thumb"][:-1])

@@ -27,6 +27,7 @@ def run(argv, capsys):
 
 @pytest.mark.parametrize("task,protocol", [("friction", "thesis"),
                                            ("friction", "thesis-rings"),
+                                           ("friction", "grasp"),
                                            ("slip", "thesis"),
                                            ("slip", "thesis-forces")])
 def test_committed_models_reproduce_committed_metrics(task, protocol):
