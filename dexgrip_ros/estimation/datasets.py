@@ -356,6 +356,26 @@ def feature_names(params: dict[str, Any]) -> list[str]:
     return [f"{c}[x{t - 9:+d}]" for c in kinds for t in range(19)]
 
 
+def run_trials(fn, work: list, jobs: int, desc: str, chunksize: int = 1) -> list:
+    """Every trial of ``work`` in ``jobs`` spawned processes, with a progress bar.
+
+    ``fn(job)`` returns ``(k, result)``; the results come back in trial order k. Every
+    protocol's generator runs its trials through this.
+    """
+    out: list[Any] = [None] * len(work)
+    if jobs == 1:
+        for k, res in progress(map(fn, work), total=len(work), desc=desc):
+            out[k] = res
+    else:
+        import multiprocessing as mp
+
+        with mp.get_context("spawn").Pool(jobs) as pool:
+            for k, res in progress(pool.imap_unordered(fn, work, chunksize=chunksize),
+                                   total=len(work), desc=desc):
+                out[k] = res
+    return [o for o in out if o is not None]
+
+
 def _run_trial(job: tuple[dict[str, Any], int, float, int]):
     params, k, mu, seed = job
     return k, _TRIAL_FN[params["task"]](params, mu, seed)
@@ -369,19 +389,7 @@ def generate(params: dict[str, Any], jobs: int | None = None, desc: str = "") ->
     grid = [(float(m), s) for m in mus for s in seeds]
     work = [(params, k, m, s) for k, (m, s) in enumerate(grid)]
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(work)))
-    out: list[dict[str, np.ndarray] | None] = [None] * len(work)
-    desc = desc or f"{task} dataset"
-    if jobs == 1:
-        for k, res in progress(map(_run_trial, work), total=len(work), desc=desc):
-            out[k] = res
-    else:
-        import multiprocessing as mp
-
-        with mp.get_context("spawn").Pool(jobs) as pool:
-            for k, res in progress(pool.imap_unordered(_run_trial, work, chunksize=1),
-                                   total=len(work), desc=desc):
-                out[k] = res
-    parts = [o for o in out if o is not None]
+    parts = run_trials(_run_trial, work, jobs, desc or f"{task} dataset")
     trial = np.concatenate([np.full(len(o["y"]), k, np.int32) for k, o in enumerate(parts)])
     extra = {key: np.concatenate([o[key] for o in parts]) for key in parts[0]
              if key not in ("X", "y")}

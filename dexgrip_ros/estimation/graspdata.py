@@ -32,7 +32,6 @@ from typing import Any
 
 import numpy as np
 
-from dexgrip_ros.cliutil import progress
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.estimation import datasets
 
@@ -299,18 +298,7 @@ def generate(params: dict[str, Any], jobs: int | None = None) -> datasets.Datase
     work = [(params, c) for c in conds]
     n = len(work)
     jobs = max(1, min(jobs or 2, 2, n))
-    out: list[dict[str, Any] | None] = [None] * n
-    if jobs == 1:
-        for k, res in progress(map(_run, work), total=n, desc="friction grasp dataset"):
-            out[k] = res
-    else:
-        import multiprocessing as mp
-
-        with mp.get_context("spawn").Pool(jobs) as pool:
-            for k, res in progress(pool.imap_unordered(_run, work, chunksize=2), total=n,
-                                   desc="friction grasp dataset"):
-                out[k] = res
-    parts = [o for o in out if o is not None]
+    parts = datasets.run_trials(_run, work, jobs, "friction grasp dataset", chunksize=2)
     W = preload_params(params).window_ticks
     trial = np.repeat(np.arange(n, dtype=np.int32), 2)
     trials = {"mu": np.array([c["mu_thumb"] for c in conds]),

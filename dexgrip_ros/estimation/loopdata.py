@@ -38,7 +38,6 @@ from typing import Any
 
 import numpy as np
 
-from dexgrip_ros.cliutil import progress
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.estimation import datasets
 
@@ -311,19 +310,7 @@ def generate(params: dict[str, Any], jobs: int | None = None) -> datasets.Datase
     n = int(params["n_trials"])
     work = [(params, k) for k in range(n)]
     jobs = max(1, min(jobs or os.cpu_count() or 1, n))
-    out: list[dict[str, Any] | None] = [None] * n
-    if jobs == 1:
-        it = map(_run, work)
-        for k, res in progress(it, total=n, desc="slip loop dataset"):
-            out[k] = res
-    else:
-        import multiprocessing as mp
-
-        with mp.get_context("spawn").Pool(jobs) as pool:
-            for k, res in progress(pool.imap_unordered(_run, work, chunksize=1), total=n,
-                                   desc="slip loop dataset"):
-                out[k] = res
-    parts = [o for o in out if o is not None]
+    parts = datasets.run_trials(_run, work, jobs, "slip loop dataset")
     trial = np.concatenate([np.full(o["y"].size, k, np.int32) for k, o in enumerate(parts)])
     conds = [o["cond"] for o in parts]
     trials = {"mu": np.array([c["mu"] for c in conds]),
