@@ -209,6 +209,37 @@ def test_sigkilled_recording_readable_after_repair(lift, capsys):
     assert types["/tactile/thumb/taxels"] == "dexgrip_interfaces/msg/TaxelArray"
 
 
+def _replay_into(lift, streams: list[str], ns: str, got: dict) -> None:
+    """``dexgrip replay`` of the recorded lift's ``streams``, remapped under ``ns``, until
+    every digit's list in ``got`` holds TICKS messages (or the player ends)."""
+    from dexgrip_ros.bags.reader import open_bag
+
+    g = lift["graph"]
+    with open_bag(lift["dir"]) as bag:  # skip the recorder's idle start (--start, in ms)
+        first = next(bag.messages(["/tactile/thumb/taxels"]))[1]
+        skip_s = (first - bag.start_ns) // 1_000_000 / 1000
+    # at half the recorded pace, which the nodes kept up with while recording (a replay
+    # has no flow control: a subscriber stalled for 100 messages loses the oldest);
+    # --delay: the subscriber's side of the match settles too (0.5 s lost the first
+    # message once under load)
+    player = subprocess.Popen([*DEXGRIP, "replay", str(lift["dir"]), "--start", f"{skip_s}",
+                               "--rate", "0.5", "--delay", "2.0", "--topics", *streams,
+                               "--remap", *(f"{t}:={ns}{t}" for t in streams),
+                               "--wait-for-subscribers", "30"],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                              env=os.environ)
+    try:
+        g.spin_until(lambda: all(len(got[d]) >= TICKS for d in topics.DIGITS)
+                     or player.poll() is not None, timeout=90)
+        g.spin_until(lambda: all(len(got[d]) >= TICKS for d in topics.DIGITS), timeout=5)
+        _out, err = player.communicate(timeout=30)
+    finally:
+        if player.poll() is None:  # never leave it publishing into the next tests' graph
+            player.kill()
+            player.wait()
+    assert player.returncode == 0, err
+
+
 def test_replayed_taxels_reproduce_the_recorded_spikes(lift):
     from dexgrip_ros.bags.reader import open_bag
 
@@ -225,31 +256,7 @@ def test_replayed_taxels_reproduce_the_recorded_spikes(lift):
     assert g.spin_until(lambda: all(sub.get_publisher_count() > 0 for sub in subs),
                         timeout=60), aff.output()
     g.spin_until(lambda: False, timeout=1.0)
-    with open_bag(lift["dir"]) as bag:  # skip the recorder's idle start (--start, in ms)
-        first = next(bag.messages(["/tactile/thumb/taxels"]))[1]
-        skip_s = (first - bag.start_ns) // 1_000_000 / 1000
-    # at half the recorded pace, which the afferent node kept up with while recording (a
-    # replay has no flow control: a subscriber stalled for 100 messages loses the oldest);
-    # --delay: the subscriber's side of the match settles too (0.5 s lost the first
-    # message once under load)
-    player = subprocess.Popen([*DEXGRIP, "replay", str(lift["dir"]), "--start", f"{skip_s}",
-                               "--rate", "0.5", "--delay", "2.0",
-                               "--topics", "/tactile/thumb/taxels", "/tactile/finger/taxels",
-                               "--remap", *(f"/tactile/{d}/taxels:=/replayed/tactile/{d}/taxels"
-                                            for d in topics.DIGITS),
-                               "--wait-for-subscribers", "30"],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                              env=os.environ)
-    try:
-        g.spin_until(lambda: all(len(got[d]) >= TICKS for d in topics.DIGITS)
-                     or player.poll() is not None, timeout=90)
-        g.spin_until(lambda: all(len(got[d]) >= TICKS for d in topics.DIGITS), timeout=5)
-        _out, err = player.communicate(timeout=30)
-    finally:
-        if player.poll() is None:  # never leave it publishing into the next tests' graph
-            player.kill()
-            player.wait()
-    assert player.returncode == 0, err
+    _replay_into(lift, [f"/tactile/{d}/taxels" for d in topics.DIGITS], "/replayed", got)
     aff.stop()
     with open_bag(lift["dir"]) as bag:
         recorded = {d: [m for _t, _l, m in bag.decoded([f"/tactile/{d}/spikes"])]
@@ -270,7 +277,6 @@ def test_a_recorded_lift_replayed_into_a_fresh_estimator_node_gives_the_same_est
     """Issue 11: rerun the estimators on a recording; the core on the live streams agrees."""
     from dexgrip_interfaces.msg import SlipEstimate
 
-    from dexgrip_ros.bags.reader import open_bag
     from dexgrip_ros.estimation.online import OnlineEstimators
     from dexgrip_ros.msgconv import slip_from_msg, slip_to_msg, spikes_from_msg, taxels_from_msg
 
@@ -283,26 +289,8 @@ def test_a_recorded_lift_replayed_into_a_fresh_estimator_node_gives_the_same_est
     assert g.spin_until(lambda: all(sub.get_publisher_count() > 0 for sub in subs),
                         timeout=60), est.output()
     g.spin_until(lambda: False, timeout=1.0)
-    streams = [f"/tactile/{d}/{kind}" for d in topics.DIGITS for kind in ("taxels", "spikes")]
-    with open_bag(lift["dir"]) as bag:
-        first = next(bag.messages(["/tactile/thumb/taxels"]))[1]
-        skip_s = (first - bag.start_ns) // 1_000_000 / 1000
-    player = subprocess.Popen([*DEXGRIP, "replay", str(lift["dir"]), "--start", f"{skip_s}",
-                               "--rate", "0.5", "--delay", "2.0", "--topics", *streams,
-                               "--remap", *(f"{t}:={ns}{t}" for t in streams),
-                               "--wait-for-subscribers", "30"],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                              env=os.environ)
-    try:
-        g.spin_until(lambda: all(len(got[d]) >= TICKS for d in topics.DIGITS)
-                     or player.poll() is not None, timeout=90)
-        g.spin_until(lambda: all(len(got[d]) >= TICKS for d in topics.DIGITS), timeout=5)
-        _out, err = player.communicate(timeout=30)
-    finally:
-        if player.poll() is None:
-            player.kill()
-            player.wait()
-    assert player.returncode == 0, err
+    _replay_into(lift, [f"/tactile/{d}/{kind}" for d in topics.DIGITS
+                        for kind in ("taxels", "spikes")], ns, got)
     est.stop()
     core = OnlineEstimators()
     want = []
