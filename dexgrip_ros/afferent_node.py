@@ -17,6 +17,9 @@ Parameters (validated on start and on every change):
   ``<CLASS>.gain``, ``<CLASS>.threshold``, ``<CLASS>.refractory_s`` for
   CLASS in FA_I, SA_I, FA_II, SA_II: model parameters (defaults in
   docs/AFFERENTS.md). Changing one rebuilds the populations at the next reset.
+  ``fault.silence``, ``fault.noise_scale``, ``fault.sensor_noise_n``,
+  ``fault.spike_latency_ticks``: fault injection (``dexgrip_ros/faults.py``: silenced
+  classes, scaled noise, a late spike stream), from the next reset.
 """
 
 from __future__ import annotations
@@ -33,14 +36,17 @@ from dexgrip_ros.afferents.model import AfferentPopulation
 from dexgrip_ros.afferents.params import CLASS_NAMES, AfferentParams
 from dexgrip_ros.core.sensing import TaxelBlock, UnitTable
 from dexgrip_ros.errors import UserError
+from dexgrip_ros.faults import MAX_LATENCY_TICKS, MAX_NOISE_SCALE, SpikeChannel, parse_silence
 from dexgrip_ros.msgconv import seconds, spikes_to_msg, taxels_from_msg
 from dexgrip_ros.nodeutil import (
     EndpointReporter,
     ParameterValidator,
     float_param,
     int_param,
+    plain_param,
     run_node,
 )
+from dexgrip_ros.sim.skin import SENSOR_NOISE_N
 
 _CLASS_FIELDS = ("gain", "threshold", "refractory_s")
 # The populations keep their state (filters, integrators) within a scene; a new
@@ -68,12 +74,28 @@ class AfferentNode(Node):
             self.declare_parameter(f"{name}.refractory_s", cp.refractory_s, float_param(
                 f"{name} absolute refractory period (0 = off, as the original model); "
                 f"{NEXT_RESET}", 0.0, 0.1, unit="s"))
+        self.declare_parameter("fault.silence", "", plain_param(
+            "fault injection: comma-separated afferent classes that fire no spike (e.g. "
+            f"FA_I; dexgrip_ros/faults.py); {NEXT_RESET}"))
+        self.declare_parameter("fault.noise_scale", 1.0, float_param(
+            "fault injection: the noise the afferents encode is this many times the taxel "
+            "sensor's (seeded white noise of sd fault.sensor_noise_n x sqrt(scale^2 - 1) added "
+            f"to every force sample before encoding); {NEXT_RESET}", 1.0, MAX_NOISE_SCALE))
+        self.declare_parameter("fault.sensor_noise_n", SENSOR_NOISE_N, float_param(
+            f"the taxel sensor's noise that fault.noise_scale scales; {NEXT_RESET}", 0.0, 0.01,
+            unit="N"))
+        self.declare_parameter("fault.spike_latency_ticks", 0, int_param(
+            "fault injection: the spike stream is this many messages late (each digit's "
+            "message k carries the spikes of message k - n, restamped; none in the first n); "
+            f"{NEXT_RESET}", 0, MAX_LATENCY_TICKS))
         checks = {f"{n}.{f}": self._check_class_value(n, f)
                   for n in CLASS_NAMES.values() for f in _CLASS_FIELDS}
+        checks["fault.silence"] = self._check_silence
         ParameterValidator(self, checks)
         self.params: AfferentParams = self._params_from_node()
         self.add_post_set_parameters_callback(lambda _: self._reload_params())
         self.populations: dict[str, AfferentPopulation] = {}
+        self._channels: dict[str, SpikeChannel] = {}
         self._units: dict[str, UnitTable] = {}
         self._warm_up()
         self.publishers_: dict[str, object] = {}
@@ -114,6 +136,23 @@ class AfferentNode(Node):
             return None
         return check
 
+    @staticmethod
+    def _check_silence(value) -> str | None:
+        try:
+            parse_silence(value)
+        except UserError as exc:
+            return str(exc)
+        return None
+
+    def _channel(self, index: int) -> SpikeChannel:
+        """A digit's fault channel for a new population (the fault.* parameters now)."""
+        gp = self.get_parameter
+        return SpikeChannel(parse_silence(gp("fault.silence").value),
+                            float(gp("fault.noise_scale").value),
+                            float(gp("fault.sensor_noise_n").value),
+                            int(gp("fault.spike_latency_ticks").value),
+                            int(gp("seed").value), index)
+
     def _params_from_node(self) -> AfferentParams:
         params = AfferentParams()
         for name in CLASS_NAMES.values():
@@ -147,8 +186,9 @@ class AfferentNode(Node):
                 raise UserError(f"message for digit '{msg.digit}' on the {digit} topic")
             taxels = taxels_from_msg(msg)
             pop, new = self._population(index, taxels)
-            block = pop.process(taxels.normal_n, taxels.shear_x_n, taxels.shear_y_n,
-                                t0=taxels.stamp)
+            channel = self._channel(index) if new else self._channels[digit]
+            block = channel.encode(pop, taxels.normal_n, taxels.shear_x_n, taxels.shear_y_n,
+                                   t0=taxels.stamp)
         except UserError as exc:
             self.rejected += 1
             self._last_tick[digit] = int(msg.tick)   # it came: dropped, not lost
@@ -157,6 +197,7 @@ class AfferentNode(Node):
             return
         if new:   # a population is defined by a message whose block passed, not by any first one
             self.populations[digit] = pop
+            self._channels[digit] = channel
             self._units[digit] = UnitTable.from_units(pop.units)  # constant per population
             self.get_logger().info(
                 f"{digit}: {pop.n_units} afferent units on a {taxels.rows}x{taxels.cols} grid, "

@@ -46,7 +46,9 @@ Parameters: ``controller``, ``baseline.mass_kg``, ``baseline.mu_static``,
 ``memory_timeout_s``, ``require_estimates`` (false: run without estimator_node, the
 estimates then read 0 slip and no friction; for baselines and tests of the graph
 without estimators), ``require_friction`` (false: do not wait for a FrictionEstimate,
-for an estimator without a friction model). All apply from the next goal.
+for an estimator without a friction model), ``phase.<constant>`` (every numeric field of
+the phase controller's PhaseParams, e.g. ``phase.k_ann``; validated by PhaseParams). All
+apply from the next goal.
 """
 
 from __future__ import annotations
@@ -107,6 +109,7 @@ from dexgrip_ros.nodeutil import (
     EndpointReporter,
     ParameterValidator,
     float_param,
+    int_param,
     plain_param,
     run_node,
 )
@@ -203,8 +206,10 @@ class ControllerNode(Node):
             "also wait for its FrictionEstimate at the tick ending the preload's friction "
             "window (false when the estimator has no friction model: the controller then "
             f"grasps from its prior); {NEXT_GOAL}"))
-        ParameterValidator(self, {"controller": lambda v: None if v in CONTROLLERS else
-                                  f"must be one of {', '.join(CONTROLLERS)}, got {v!r}"})
+        checks = {"controller": lambda v: None if v in CONTROLLERS else
+                  f"must be one of {', '.join(CONTROLLERS)}, got {v!r}"}
+        checks.update(self._declare_phase_params())
+        ParameterValidator(self, checks)
         self._run: _Run | None = None
         self._percept: ObjectPercept | None = None
         q = topics.STREAM_QOS
@@ -241,6 +246,37 @@ class ControllerNode(Node):
         EndpointReporter(self)
         self.get_logger().info(f"serving {topics.LIFT_ACTION} "
                                f"(controller {self.get_parameter('controller').value})")
+
+    def _declare_phase_params(self) -> dict:
+        """``phase.<field>`` for every numeric PhaseParams field (generic: renames follow)."""
+        from dexgrip_ros.control.phase import PhaseParams
+        from dexgrip_ros.faults import phase_fields, phase_value
+
+        default = PhaseParams()
+        checks = {}
+        for name, kind in phase_fields().items():
+            v = getattr(default, name)
+            what = (f"phase controller constant {name} (PhaseParams, docs/CONTROL.md; default "
+                    f"{v:g}); {NEXT_GOAL}")
+            self.declare_parameter(f"phase.{name}", v, int_param(what, 0, 10**6) if kind is int
+                                   else float_param(what))
+
+            def check(value, name=name) -> str | None:
+                try:
+                    phase_value(name, value)
+                except UserError as exc:
+                    return str(exc)
+                return None
+            checks[f"phase.{name}"] = check
+        self._phase_names = list(checks)
+        return checks
+
+    def _phase_params(self):
+        """PhaseParams from the ``phase.*`` parameters (for the next goal)."""
+        from dexgrip_ros.control.phase import PhaseParams
+
+        return PhaseParams(**{n.split(".", 1)[1]: self.get_parameter(n).value
+                              for n in self._phase_names}).validate()
 
     # -- streams ---------------------------------------------------------------------
     def _on_percept(self, msg: ObjectPerceptMsg) -> None:
@@ -516,7 +552,8 @@ class ControllerNode(Node):
             if vals[0] > 0 and (name != "oracle" or all(v > 0 for v in vals)):
                 truth = Truth(vals[0], vals[1] or 1.0, vals[2] or 1.0)
         try:
-            return make_controller(name, truth)
+            return make_controller(name, truth,
+                                   self._phase_params() if name == "phase" else None)
         except ImportError as exc:
             raise UserError(f"controller '{name}' is not available: {exc}") from None
 

@@ -70,6 +70,9 @@ class GraphOptions:
     #: trained on (as control/closedloop.LoopConfig), not sim_node's 10 nN default
     sensor_noise_n: float = 2e-4
     controller: str = "phase"
+    #: a fault condition (dexgrip_ros/faults.py) applied through the nodes' fault.* and
+    #: phase.* parameters, and its stale memory pre-seeded into the database
+    faults: Any = None
 
 
 @dataclass
@@ -127,6 +130,11 @@ class LiftGraph:
         private_domain()
         self._tmp = tempfile.TemporaryDirectory(prefix="dexgrip-lift-")
         self.memory = Path(opts.memory) if opts.memory else Path(self._tmp.name) / "memory.sqlite3"
+        if opts.faults is not None and opts.faults.stale_memory is not None:
+            from dexgrip_ros.memory import MemoryStore
+
+            with MemoryStore(self.memory) as store:
+                opts.faults.seed_memory(store)
         self.context = Context()
         rclpy.init(context=self.context)
         self.composed = None
@@ -177,6 +185,9 @@ class LiftGraph:
                               "require_friction": friction_model_installed(),
                               "stall_timeout_s": o.stall_timeout_s, "graph_timeout_s": 30.0},
         }
+        if o.faults is not None:
+            for node, values in o.faults.node_params(o.sensor_noise_n).items():
+                params.setdefault(node, {}).update(values)
         specs = []
         for name, cls in classes.items():
             if name == ESTIMATOR_NODE and not self.require:

@@ -29,7 +29,9 @@ running with its previous state.
 Parameters: the grid, the pad, the rate and the first object's ``object.*`` and
 ``seed`` apply at start only (read-only; later scenes and seeds come from
 ``sim/reset_scene``); ``percept.*`` apply from the next scene reset;
-``real_time_factor`` is refused in lockstep mode. The node's timers run on the
+``real_time_factor`` is refused in lockstep mode. ``fault.*`` (fault injection,
+``dexgrip_ros/faults.py``: dead taxels, a wrong or missing vision material) apply from
+the next scene reset. The node's timers run on the
 steady clock, so ``use_sim_time:=true`` (set for a whole graph) cannot stall it
 on the ``/clock`` it publishes itself.
 """
@@ -59,7 +61,8 @@ from dexgrip_ros.core.objects import DEFAULT_MASS_KG, DEFAULT_SIZE_M, ObjectSpec
 from dexgrip_ros.core.sensing import ObjectPercept as Percept
 from dexgrip_ros.core.sensing import Pose
 from dexgrip_ros.core.truth import ObjectTruth
-from dexgrip_ros.errors import UserError
+from dexgrip_ros.errors import UserError, echo
+from dexgrip_ros.faults import FaultSpec, TaxelFaults
 from dexgrip_ros.msgconv import (
     command_from_msg,
     object_truth_to_msg,
@@ -72,6 +75,7 @@ from dexgrip_ros.msgconv import (
 )
 from dexgrip_ros.nodeutil import (
     EndpointReporter,
+    ParameterValidator,
     float_param,
     int_param,
     plain_param,
@@ -82,6 +86,7 @@ from dexgrip_ros.sim.ticks import TickSamples
 from dexgrip_ros.sim.world import GripperWorld, StepResult, warm_up
 
 AT_START = "applies at start only; change the scene with sim/reset_scene"
+NEXT_SCENE = "applies from the next scene reset"
 
 
 class SimNode(Node):
@@ -136,6 +141,14 @@ class SimNode(Node):
         p("percept.recognize_material", True, plain_param(
             "vision names the material (false: it reports 'unknown'); applies from the next "
             "scene reset"))
+        p("fault.dead_taxels", 0.0, float_param(
+            f"fault injection: share of each pad's taxels that read 0 force (chosen with "
+            f"fault.dead_taxel_seed; dexgrip_ros/faults.py); {NEXT_SCENE}", 0.0, 1.0))
+        p("fault.dead_taxel_seed", 0, int_param(
+            f"fault injection: seed of the dead taxels' choice; {NEXT_SCENE}", 0, 2**31 - 1))
+        p("fault.percept_material", "", plain_param(
+            "fault injection: vision names this material instead of the true one ('unknown': "
+            f"none; '' = no fault); {NEXT_SCENE}"))
         gp = self.get_parameter
         try:
             skin = SkinConfig(rows=gp("rows").value, cols=gp("cols").value,
@@ -146,6 +159,7 @@ class SimNode(Node):
             self.materials = load_materials(gp("materials_file").value or None)
         except (UserError, ValueError) as exc:
             raise UserError(str(exc)) from None
+        ParameterValidator(self, {"fault.percept_material": self._check_percept_material})
         self.dt = 1.0 / gp("step_hz").value
         self.n = int(gp("samples_per_tick").value)
         self.lockstep = bool(gp("lockstep").value)
@@ -159,6 +173,7 @@ class SimNode(Node):
         self.samples = TickSamples(self.world, self.n)
         self.command = GripCommand()
         self.tick = 0
+        self.dead_taxels = TaxelFaults()
         self.rejected_commands = 0
         self._last_answer: float | None = None
 
@@ -209,6 +224,9 @@ class SimNode(Node):
 
     def _reset(self, spec: ObjectSpec) -> None:
         state = self.world.reset(spec)
+        gp = self.get_parameter
+        self.dead_taxels = TaxelFaults(gp("fault.dead_taxels").value,
+                                       gp("fault.dead_taxel_seed").value)
         self.tick = 0
         self.command = GripCommand()
         self._last_answer = None  # no controller engaged yet in this scene
@@ -225,7 +243,14 @@ class SimNode(Node):
                           size_m=tuple(float(s) for s in size),
                           surface_angle_rad=math.radians(spec.surface_angle_deg),
                           position_m=tuple(float(c) for c in state.object_position))
-        return percept_to_msg(percept, stamp)
+        fault = FaultSpec(percept_material=self.get_parameter("fault.percept_material").value)
+        return percept_to_msg(fault.percept(percept), stamp)
+
+    def _check_percept_material(self, value) -> str | None:
+        if value in ("", "unknown") or value in self.materials:
+            return None
+        return (f"unknown material {echo(value)} (known: {', '.join(sorted(self.materials))}, "
+                "or 'unknown', or '' for no fault)")
 
     def _on_reset_scene(self, req: ResetScene.Request,
                         res: ResetScene.Response) -> ResetScene.Response:
@@ -300,7 +325,7 @@ class SimNode(Node):
         """The tick's sensing, then its ground truth, then the clock."""
         last = state.t
         for d, block in self.samples.taxel_blocks(self.tick).items():
-            self.pub_taxels[d].publish(taxels_to_msg(block))
+            self.pub_taxels[d].publish(taxels_to_msg(self.dead_taxels.apply(block)))
             self.pub_wrench[d].publish(wrench_to_msg(state.wrench[d], last))
         # Ground truth costs about 0.1 ms a tick to build; the streams are volatile, so
         # with no reader matched nothing is lost by not building it.

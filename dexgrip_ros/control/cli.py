@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+import time
 from pathlib import Path
 
 from dexgrip_ros.cliutil import add_output_args, emit, plot_path
@@ -165,7 +167,12 @@ def _suite(args: argparse.Namespace) -> int:
     from dexgrip_ros.liftgraph import LiftGraph
 
     name, objects = load_suite(args.file)
-    controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    if args.faults is not None:
+        return _suite_faults(args, name, objects)
+    if args.in_process:
+        raise UserError("--in-process runs a fault study: it needs --faults FILE")
+    controllers = [c.strip() for c in (args.controllers or ",".join(CONTROLLERS)).split(",")
+                   if c.strip()]
     bad = [c for c in controllers if c not in CONTROLLERS]
     if bad or not controllers:
         raise UserError(f"--controllers: unknown {', '.join(bad) or '(none)'} "
@@ -202,6 +209,69 @@ def _suite(args: argparse.Namespace) -> int:
     drops = [f"{r['object']} ({r['controller']})" for r in results if r["dropped"]]
     if drops:
         text += "\ndropped: " + ", ".join(drops)
+    if path:
+        text += f"\nfigure: {path}"
+    emit(args, out, text)
+    return 0
+
+
+def _suite_faults(args: argparse.Namespace, name: str, objects) -> int:
+    """``dexgrip suite --faults``: the suite once per fault condition (phase controller)."""
+    from dexgrip_ros.control import faultstudy as fs
+    from dexgrip_ros.faults import load_faults
+
+    if args.controllers not in (None, "phase"):
+        raise UserError("--faults runs the phase controller only (--controllers phase)")
+    if args.memory is not None:
+        raise UserError("--faults starts every condition from its own memory (no --memory)")
+    conditions = load_faults(args.faults)
+    fs.check_conditions(conditions)
+    if args.limit is not None and args.limit < 1:
+        raise UserError(f"--limit must be >= 1, got {args.limit}")
+    if not 1 <= args.jobs <= 64:
+        raise UserError(f"--jobs must be in [1, 64], got {args.jobs}")
+    if not 0 <= args.seed < 2**31:
+        raise UserError(f"--seed must be in [0, 2^31), got {args.seed}")
+    goal = _goal(args)
+    goal_kw = {"target_height_m": goal.target_height_m, "hold_duration_s": goal.hold_duration_s}
+    path = plot_path(args)
+    n = min(len(objects), args.limit or len(objects))
+    t0 = time.monotonic()
+    load0 = os.getloadavg()
+    if args.in_process:
+        rows = fs.run_in_process(conditions, args.file, limit=args.limit, goal_kw=goal_kw,
+                                 seed=args.seed, jobs=args.jobs)
+    else:
+        from dexgrip_ros.cliutil import progress
+        from dexgrip_ros.liftgraph import LiftGraph
+
+        rows = []
+        runs = [(c, i, o) for c in conditions for i, o in enumerate(objects[:n])]
+        bar = iter(progress(runs, total=len(runs), desc=f"suite {name} x faults"))
+        for cond in conditions:
+            with LiftGraph(_graph_options(args, controller="phase", faults=cond)) as graph:
+                for i, obj in enumerate(objects[:n]):
+                    next(bar, None)
+                    res = graph.lift(obj.spec, "phase", goal, seed=args.seed + i,
+                                     unknown=obj.unknown)
+                    r = res.report
+                    rows.append(fs.row_of(cond.name, obj.name, res.score, r.outcome, r.reason))
+    summary = fs.summarise_conditions(rows)
+    ranking = fs.sensitivity(summary)
+    out = {"suite": name, "file": str(args.file), "faults": str(args.faults), "objects": n,
+           "mode": "in-process" if args.in_process else
+           ("processes" if args.processes else "composed"),
+           "conditions": {c.name: c.describe() for c in conditions}, "summary": summary,
+           "sensitivity": ranking, "results": rows, "wall_s": time.monotonic() - t0,
+           "load_average": [load0, os.getloadavg()]}
+    if path:
+        fs.plot_study(summary, path, f"suite {name} ({n} objects) per fault condition")
+    text = (f"suite {name}: {n} objects x {len(conditions)} fault conditions "
+            f"({out['mode']})\n" + fs.study_table(summary))
+    if ranking:
+        text += "\nmost sensitive: " + ", ".join(
+            f"{e['constant']} (-{e['success_lost']} success, {e['drops']} drops, margin "
+            f"{e['margin_change'] or 0:+.2f})" for e in ranking[:5])
     if path:
         text += f"\nfigure: {path}"
     emit(args, out, text)
@@ -282,9 +352,18 @@ def register_commands(sub) -> None:
                        "peak grip, slip events, time to lift-off).")
     p.add_argument("file", type=Path, nargs="?", default=DEFAULT_SUITE,
                    help="suite YAML (default config/suites/standard.yaml)")
-    p.add_argument("--controllers", default=",".join(CONTROLLERS),
-                   help=f"comma-separated (default {','.join(CONTROLLERS)})")
+    p.add_argument("--controllers", default=None,
+                   help=f"comma-separated (default {','.join(CONTROLLERS)}; with --faults: phase)")
     p.add_argument("--limit", type=int, default=None, help="only the first N objects")
+    p.add_argument("--faults", type=Path, default=None, metavar="FAULTS.yaml",
+                   help="run the suite once per fault condition of this file "
+                        "(dexgrip_ros/faults.py, config/faults/; phase controller; a graph "
+                        "per condition); one summary row per condition")
+    p.add_argument("--in-process", action="store_true",
+                   help="with --faults: run the study in process (control/closedloop.py, "
+                        "the same faults applied the same way; fast) instead of the graph")
+    p.add_argument("--jobs", type=int, default=1,
+                   help="with --in-process: conditions run in parallel processes (default 1)")
     _add_graph_args(p)
     add_output_args(p)
     p.set_defaults(func=_suite)

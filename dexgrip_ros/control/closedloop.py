@@ -42,6 +42,7 @@ from dexgrip_ros.core.constants import DIGITS
 from dexgrip_ros.core.objects import ObjectSpec
 from dexgrip_ros.core.sensing import ObjectPercept, UnitTable
 from dexgrip_ros.errors import UserError
+from dexgrip_ros.faults import FaultSpec, TaxelFaults, spike_channels
 from dexgrip_ros.sim.skin import SENSOR_NOISE_N, SkinConfig
 from dexgrip_ros.sim.ticks import TickSamples
 from dexgrip_ros.sim.world import GripperWorld, StepResult
@@ -99,7 +100,8 @@ def run_lift(controller: Controller, spec: ObjectSpec, goal: LiftGoal | None = N
              prior: MemoryPrior | None = None, *, seed: int = 0,
              friction: FrictionHook | bool = True, config: LoopConfig | None = None,
              skin: SkinConfig | None = None, world: GripperWorld | None = None,
-             percept: ObjectPercept | None = None) -> LoopResult:
+             percept: ObjectPercept | None = None, faults: FaultSpec | None = None
+             ) -> LoopResult:
     """Lift ``spec`` with ``controller`` in the world; report and trace.
 
     ``world``: reuse a world (its skin and dt win; it is reseeded with ``seed``), else
@@ -108,6 +110,10 @@ def run_lift(controller: Controller, spec: ObjectSpec, goal: LiftGoal | None = N
     ``friction``: True: the committed in-grasp estimator (as estimator_node); False:
     no friction estimate (the controller falls back on memory or its prior); a
     :data:`FrictionHook` in the network's place.
+    ``faults``: a :class:`~dexgrip_ros.faults.FaultSpec` applied where the graph applies
+    it (dead taxels on the sensor's blocks, the afferents' silenced classes, noise and
+    latency, vision's material); its stale memory and controller constants are the
+    caller's (``prior``, the controller's params: ``control/faultstudy.py``).
     """
     from dexgrip_ros.core.estimates import FrictionEstimate
 
@@ -125,6 +131,9 @@ def run_lift(controller: Controller, spec: ObjectSpec, goal: LiftGoal | None = N
         state = world.reset(spec)
         samples = TickSamples(world, cfg.samples_per_tick)
         wcfg = world.skin_cfg
+        fault = faults or FaultSpec()
+        dead = TaxelFaults(fault.dead_taxels, fault.dead_taxel_seed)
+        channels = spike_channels(fault, wcfg.noise_n, int(seed))
         pops, units = {}, {}
         for j, d in enumerate(DIGITS):
             pops[d] = AfferentPopulation(wcfg.rows, wcfg.cols, pitch_m=wcfg.pitch_m,
@@ -137,7 +146,7 @@ def run_lift(controller: Controller, spec: ObjectSpec, goal: LiftGoal | None = N
                           surface_angle_rad=spec.alpha_rad, tick_s=world.dt * samples.n,
                           target_height_m=goal.target_height_m)
         mu_est = [math.nan, math.nan]
-        pc = percept or percept_of(spec, state, cfg.recognize_material)
+        pc = fault.percept(percept or percept_of(spec, state, cfg.recognize_material))
         cmd = controller.start(goal, pc, prior)
         max_ticks = int(round(cfg.max_duration_s / (world.dt * samples.n)))
         wall0 = time.perf_counter()
@@ -149,12 +158,13 @@ def run_lift(controller: Controller, spec: ObjectSpec, goal: LiftGoal | None = N
                 break
             ran = cmd
             state = samples.run(ran)
-            blocks = samples.taxel_blocks(k)
+            blocks = dead.apply_all(samples.taxel_blocks(k))
             wrench = state.wrench
             spikes, out = {}, []
             for d in DIGITS:
                 b = blocks[d]
-                spikes[d] = pops[d].process(b.normal_n, b.shear_x_n, b.shear_y_n, t0=b.stamp)
+                spikes[d] = channels[d].encode(pops[d], b.normal_n, b.shear_x_n, b.shear_y_n,
+                                               t0=b.stamp)
                 out += estimators.add_taxels(b)
             for d in DIGITS:
                 out += estimators.add_spikes(d, units[d], spikes[d])

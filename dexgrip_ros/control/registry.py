@@ -16,12 +16,15 @@ CONTROLLERS = ("phase", "fixed_high", "fixed_low", "oracle")
 BASELINES = CONTROLLERS[1:]
 
 
-def make_controller(name: str, truth: Truth | None = None):
-    """A fresh controller called ``name``; UserError for an unknown name or a truthless oracle."""
+def make_controller(name: str, truth: Truth | None = None, phase_params=None):
+    """A fresh controller called ``name``; UserError for an unknown name or a truthless oracle.
+
+    ``phase_params``: the phase controller's constants (PhaseParams; default its own).
+    """
     if name == "phase":
         from dexgrip_ros.control.phase import PhaseController
 
-        return PhaseController()
+        return PhaseController(phase_params)
     if name == "fixed_high":
         return fixed_high(truth.mass_kg if truth else None)
     if name == "fixed_low":

@@ -1,0 +1,263 @@
+"""The partial-failure and sensitivity study (issue 12 item 4): a suite per fault condition.
+
+``dexgrip suite FILE --faults FAULTS.yaml`` runs every condition of a faults file
+(:mod:`dexgrip_ros.faults`) over the suite with the phase controller, through the node
+graph (one graph per condition: the faults are node parameters, a stale memory is a
+pre-seeded database) or, with ``--in-process``, through
+:func:`~dexgrip_ros.control.closedloop.run_lift` (the same faults applied the same way;
+one process per condition, ``--jobs`` in parallel via ``datasets.run_trials``).
+
+Both run a condition's objects in suite order on one memory (as the graph's
+memory_node): before each lift the prior is what memory holds for the percept's
+material and the last object (:func:`prior_from_store`, what controller_node asks
+memory_node), after it the lift's record is folded in (:func:`remember`). Seeds: the
+suite's ``--seed`` + the object's index, as ``dexgrip suite``.
+
+Per condition: success (released, not dropped), drops, not lifted, the median hold
+safety margin (truth: GF / GF_min - 1), peak grip, slip events; :func:`study_table`
+prints them; :func:`plot_study` draws success and margin per condition.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dexgrip_ros.errors import UserError
+
+
+# -- memory, as controller_node uses memory_node ----------------------------------------
+def prior_from_store(store, percept):
+    """The MemoryPrior controller_node builds from memory_node's two lookups."""
+    from dexgrip_ros.control.api import MemoryPrior
+
+    kw: dict[str, Any] = {}
+    if percept.material != "unknown":
+        rec = store.lookup(percept.material)
+        if rec is not None:
+            kw.update(density_kg_m3=rec.density_kg_m3, force_ratio=rec.force_ratio,
+                      friction=rec.friction, lift_count=int(rec.lift_count))
+    last = store.last_object()
+    if last is not None:
+        kw.update(last_visual_id=last.visual_id,
+                  last_force_ratio=(last.force_ratio_thumb, last.force_ratio_finger),
+                  last_weight_n=last.weight_n)
+    return MemoryPrior(**kw)
+
+
+def remember(store, report) -> None:
+    """Fold a lift's report into memory, as controller_node does after a lift."""
+    from dexgrip_ros.control.api import ABORTED
+    from dexgrip_ros.memory import LastObject, MaterialRecord
+
+    if report.outcome == ABORTED:
+        return
+    if report.memory:
+        m = report.memory
+        try:
+            store.update(MaterialRecord(material=str(m["material"]),
+                                        density_kg_m3=float(m["density_kg_m3"]),
+                                        force_ratio=float(m["force_ratio"]),
+                                        friction=float(m["friction"]), lift_count=0,
+                                        last_update=0.0))
+        except (KeyError, TypeError, ValueError, UserError):
+            pass
+    if report.last_object:
+        o = report.last_object
+        try:
+            store.set_last_object(LastObject(
+                visual_id=str(o["visual_id"]), material=str(o["material"]),
+                force_ratio_thumb=float(o["force_ratio_thumb"]),
+                force_ratio_finger=float(o["force_ratio_finger"]),
+                weight_n=float(o["weight_n"]), stamp=0.0))
+        except (KeyError, TypeError, ValueError, UserError):
+            pass
+
+
+# -- one row per lift ------------------------------------------------------------------
+ROW_KEYS = ("lifted", "dropped", "released", "slip_events", "max_slip_fraction",
+            "hold_safety_margin", "peak_grip_force_n", "time_to_liftoff_s")
+
+
+def row_of(condition: str, obj_name: str, score: Mapping[str, Any], outcome: str,
+           reason: str) -> dict[str, Any]:
+    return {"condition": condition, "controller": "phase", "object": obj_name,
+            **{k: score.get(k) for k in ROW_KEYS}, "outcome": outcome, "reason": reason}
+
+
+def _run_condition(job) -> tuple[int, list[dict[str, Any]]]:
+    """One condition over the suite, in this process (a run_trials worker)."""
+    k, cond, suite_path, limit, goal_kw, seed = job
+    from types import SimpleNamespace
+
+    from dexgrip_ros.control.api import LiftGoal
+    from dexgrip_ros.control.closedloop import LoopConfig, run_lift
+    from dexgrip_ros.control.phase import PhaseController
+    from dexgrip_ros.control.scoring import score
+    from dexgrip_ros.control.suite import load_suite
+    from dexgrip_ros.memory import MemoryStore
+    from dexgrip_ros.sim.skin import SkinConfig
+    from dexgrip_ros.sim.world import GripperWorld
+
+    _, objects = load_suite(suite_path)
+    objects = objects[:limit] if limit else objects
+    goal = LiftGoal(**goal_kw).validate()
+    params = cond.phase_params()
+    rows = []
+    base = LoopConfig()
+    world = GripperWorld(skin=SkinConfig(noise_n=base.sensor_noise_n), dt=base.dt, seed=seed)
+    try:
+        with tempfile.TemporaryDirectory(prefix="dexgrip-faults-") as tmp, \
+                MemoryStore(Path(tmp) / "memory.sqlite3") as store:
+            cond.seed_memory(store)
+            for i, obj in enumerate(objects):
+                spec = obj.spec
+                # the material vision reports (sim_node's percept; the fault applied)
+                seen = SimpleNamespace(material="unknown" if obj.unknown else spec.material.name)
+                prior = prior_from_store(store, cond.percept(seen))
+                cfg = LoopConfig(recognize_material=not obj.unknown)
+                t0 = time.perf_counter()
+                res = run_lift(PhaseController(params), spec, goal, prior, seed=seed + i,
+                               config=cfg, world=world, faults=cond)
+                s = score(res.trace, spec)
+                remember(store, res.report)
+                r = row_of(cond.name, obj.name, s, res.report.outcome, res.report.reason)
+                r["wall_s"] = time.perf_counter() - t0
+                rows.append(r)
+    finally:
+        world.close()
+    return k, rows
+
+
+def run_in_process(conditions: Sequence, suite_path: str | Path, *, limit: int | None = None,
+                   goal_kw: Mapping[str, Any] | None = None, seed: int = 0,
+                   jobs: int = 1) -> list[dict[str, Any]]:
+    """Every condition over the suite in process (``jobs`` conditions in parallel)."""
+    from dexgrip_ros.estimation.datasets import run_trials
+
+    goal_kw = dict(goal_kw or {})
+    work = [(k, c, str(suite_path), limit, goal_kw, seed) for k, c in enumerate(conditions)]
+    jobs = max(1, min(int(jobs), len(work)))
+    parts = run_trials(_run_condition, work, jobs, "fault conditions")
+    return [r for part in parts for r in part]
+
+
+# -- summary ------------------------------------------------------------------------------
+def _median(values) -> float | None:
+    v = [x for x in values if x is not None and math.isfinite(x)]
+    return float(np.median(v)) if v else None
+
+
+def summarise_conditions(rows: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Per condition (in order of appearance): success, drops, median margin, ..."""
+    out: dict[str, dict[str, Any]] = {}
+    for c in dict.fromkeys(r["condition"] for r in rows):
+        rs = [r for r in rows if r["condition"] == c]
+        out[c] = {
+            "lifts": len(rs),
+            "success": sum(bool(r.get("released")) and not r.get("dropped") for r in rs),
+            "drops": sum(bool(r.get("dropped")) for r in rs),
+            "not_lifted": sum(not r.get("lifted") for r in rs),
+            "median_hold_safety_margin": _median([r.get("hold_safety_margin") for r in rs]),
+            "median_peak_grip_force_n": _median([r.get("peak_grip_force_n") for r in rs]),
+            "slip_events": sum(int(r.get("slip_events") or 0) for r in rs),
+            "failed": [r["object"] for r in rs if not (r.get("released")
+                                                       and not r.get("dropped"))],
+            "dropped": [r["object"] for r in rs if r.get("dropped")],
+        }
+    return out
+
+
+def study_table(summary: Mapping[str, Mapping[str, Any]], descriptions: Mapping[str, str]
+                | None = None) -> str:
+    """The per-condition summary as a plain-text table."""
+    def f(x, fmt):
+        return "-" if x is None else format(x, fmt)
+
+    w = max([9] + [len(n) for n in summary])
+    lines = [f"{'condition':<{w}} {'success':>9} {'rate':>6} {'drops':>5} {'margin':>7} "
+             f"{'peak GF':>8} {'slips':>5}  failed"]
+    for name, s in summary.items():
+        rate = s["success"] / s["lifts"] if s["lifts"] else 0.0
+        lines.append(f"{name:<{w}} {s['success']:>4}/{s['lifts']:<4} {rate:>6.1%} "
+                     f"{s['drops']:>5} {f(s['median_hold_safety_margin'], '.2f'):>7} "
+                     f"{f(s['median_peak_grip_force_n'], '.1f'):>6} N {s['slip_events']:>5}  "
+                     + (", ".join(s["failed"]) or "-"))
+    return "\n".join(lines)
+
+
+def sensitivity(summary: Mapping[str, Mapping[str, Any]], baseline: str = "baseline"
+                ) -> list[dict[str, Any]]:
+    """The swept constants ranked by effect: lost successes, drops, margin change.
+
+    Conditions named ``<constant> x<factor>`` (faults.sweep_conditions); the effect of a
+    constant is its worst factor's (success lost, drops) then the largest margin change.
+    """
+    base = summary.get(baseline)
+    if base is None:
+        return []
+    m0 = base["median_hold_safety_margin"]
+    by: dict[str, list] = {}
+    for name, s in summary.items():
+        if " x" not in name:
+            continue
+        const, factor = name.rsplit(" x", 1)
+        by.setdefault(const, []).append((factor, s))
+    out = []
+    for const, items in by.items():
+        lost = max(base["success"] - s["success"] for _, s in items)
+        drops = max(s["drops"] for _, s in items)
+        dm = [abs(s["median_hold_safety_margin"] - m0) for _, s in items
+              if s["median_hold_safety_margin"] is not None and m0 is not None]
+        out.append({"constant": const, "success_lost": lost, "drops": drops,
+                    "margin_change": max(dm) if dm else None,
+                    "per_factor": {f: {"success": s["success"], "drops": s["drops"],
+                                       "margin": s["median_hold_safety_margin"]}
+                                   for f, s in items}})
+    out.sort(key=lambda e: (-(e["success_lost"] + 2 * e["drops"]),
+                            -(e["margin_change"] or 0.0)))
+    return out
+
+
+def plot_study(summary: Mapping[str, Mapping[str, Any]], path: str | Path,
+               title: str = "") -> None:
+    """Success rate (bars, drops marked) and median hold margin (dots) per condition."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(summary)
+    rate = [s["success"] / s["lifts"] if s["lifts"] else 0 for s in summary.values()]
+    drops = [s["drops"] for s in summary.values()]
+    margin = [s["median_hold_safety_margin"] for s in summary.values()]
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.45 * len(names) + 2), 4.2))
+    x = np.arange(len(names))
+    ax.bar(x, rate, color=["tab:red" if d else "tab:blue" for d in drops], alpha=0.75)
+    ax.axhline(0.95, color="k", ls=":", lw=1)
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("success (released, no drop)")
+    ax.set_xticks(x)
+    ax.set_xticklabels(names, rotation=60, ha="right", fontsize=8)
+    for xi, d in zip(x, drops, strict=True):
+        if d:
+            ax.text(xi, 0.03, f"{d} drop", ha="center", va="bottom", fontsize=7, color="w",
+                    rotation=90)
+    ax2 = ax.twinx()
+    ax2.plot(x, [m if m is not None else np.nan for m in margin], "o", color="tab:orange")
+    ax2.set_ylabel("median hold safety margin", color="tab:orange")
+    ax.set_title(title or "phase controller per condition (red: a drop)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def check_conditions(conditions: Sequence) -> None:
+    if not conditions:
+        raise UserError("faults: no condition to run")
