@@ -197,7 +197,8 @@ def sensitivity(summary: Mapping[str, Mapping[str, Any]], baseline: str = "basel
     """The swept constants ranked by effect: lost successes, drops, margin change.
 
     Conditions named ``<constant> x<factor>`` (faults.sweep_conditions); the effect of a
-    constant is its worst factor's (success lost, drops) then the largest margin change.
+    constant is its worst factor's (success lost, drops; a drop counts twice) then the
+    largest change of the median hold margin (signed: the change of largest magnitude).
     """
     base = summary.get(baseline)
     if base is None:
@@ -213,51 +214,111 @@ def sensitivity(summary: Mapping[str, Mapping[str, Any]], baseline: str = "basel
     for const, items in by.items():
         lost = max(base["success"] - s["success"] for _, s in items)
         drops = max(s["drops"] for _, s in items)
-        dm = [abs(s["median_hold_safety_margin"] - m0) for _, s in items
+        dm = [s["median_hold_safety_margin"] - m0 for _, s in items
               if s["median_hold_safety_margin"] is not None and m0 is not None]
         out.append({"constant": const, "success_lost": lost, "drops": drops,
-                    "margin_change": max(dm) if dm else None,
+                    "margin_change": max(dm, key=abs) if dm else None,
                     "per_factor": {f: {"success": s["success"], "drops": s["drops"],
                                        "margin": s["median_hold_safety_margin"]}
                                    for f, s in items}})
     out.sort(key=lambda e: (-(e["success_lost"] + 2 * e["drops"]),
-                            -(e["margin_change"] or 0.0)))
+                            -abs(e["margin_change"] or 0.0)))
     return out
 
 
-def plot_study(summary: Mapping[str, Mapping[str, Any]], path: str | Path,
+def plot_study(summary: Mapping[str, Mapping[str, Any]] | Sequence, path: str | Path,
                title: str = "") -> None:
-    """Success rate (bars, drops marked) and median hold margin (dots) per condition."""
+    """Success rate (bars; red: a drop) and median hold margin (dots) per condition.
+
+    ``summary``: one summary, or a list of ``(summary, title)`` panels side by side.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    names = list(summary)
-    rate = [s["success"] / s["lifts"] if s["lifts"] else 0 for s in summary.values()]
-    drops = [s["drops"] for s in summary.values()]
-    margin = [s["median_hold_safety_margin"] for s in summary.values()]
-    fig, ax = plt.subplots(figsize=(max(6.0, 0.45 * len(names) + 2), 4.2))
-    x = np.arange(len(names))
-    ax.bar(x, rate, color=["tab:red" if d else "tab:blue" for d in drops], alpha=0.75)
-    ax.axhline(0.95, color="k", ls=":", lw=1)
-    ax.set_ylim(0, 1.05)
-    ax.set_ylabel("success (released, no drop)")
-    ax.set_xticks(x)
-    ax.set_xticklabels(names, rotation=60, ha="right", fontsize=8)
-    for xi, d in zip(x, drops, strict=True):
-        if d:
-            ax.text(xi, 0.03, f"{d} drop", ha="center", va="bottom", fontsize=7, color="w",
-                    rotation=90)
-    ax2 = ax.twinx()
-    ax2.plot(x, [m if m is not None else np.nan for m in margin], "o", color="tab:orange")
-    ax2.set_ylabel("median hold safety margin", color="tab:orange")
-    ax.set_title(title or "phase controller per condition (red: a drop)")
+    panels = [(summary, title)] if isinstance(summary, Mapping) else list(summary)
+    widths = [max(4.0, 0.42 * len(s) + 1.5) for s, _ in panels]
+    fig, axes = plt.subplots(1, len(panels), figsize=(sum(widths), 4.6), squeeze=False,
+                             gridspec_kw={"width_ratios": widths})
+    for ax, (summ, ttl) in zip(axes[0], panels, strict=True):
+        names = list(summ)
+        rate = [s["success"] / s["lifts"] if s["lifts"] else 0 for s in summ.values()]
+        drops = [s["drops"] for s in summ.values()]
+        margin = [s["median_hold_safety_margin"] for s in summ.values()]
+        x = np.arange(len(names))
+        ax.bar(x, rate, color=["tab:red" if d else "tab:blue" for d in drops], alpha=0.75)
+        ax.axhline(0.95, color="k", ls=":", lw=1)
+        ax.set_ylim(0, 1.05)
+        ax.set_ylabel("success (released, no drop)")
+        ax.set_xticks(x)
+        ax.set_xticklabels(names, rotation=60, ha="right", fontsize=8)
+        for xi, d in zip(x, drops, strict=True):
+            if d:
+                ax.text(xi, 0.03, f"{d} drop{'s' if d > 1 else ''}", ha="center", va="bottom",
+                        fontsize=7, color="w", rotation=90)
+        ax2 = ax.twinx()
+        ax2.plot(x, [m if m is not None else np.nan for m in margin], "o", color="tab:orange")
+        ax2.set_ylabel("median hold safety margin", color="tab:orange")
+        ax2.set_ylim(bottom=0)
+        ax.set_title(ttl or "phase controller per condition (red: a drop)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
+def markdown_table(doc: Mapping[str, Any]) -> str:
+    """A ``dexgrip suite --faults --json`` result as a Markdown table (docs/ROBUSTNESS.md)."""
+    def f(x, fmt):
+        return "-" if x is None else format(x, fmt)
+
+    lines = ["| condition | what is broken | success | drops | not lifted | median hold margin "
+             "| median peak grip (N) | failed (dropped in bold) |",
+             "|---|---|---|---|---|---|---|---|"]
+    desc = doc.get("conditions", {})
+    for name, s in doc["summary"].items():
+        failed = ", ".join(f"**{o}**" if o in s["dropped"] else o for o in s["failed"]) or "-"
+        lines.append(f"| {name} | {desc.get(name, '')} | {s['success']}/{s['lifts']} "
+                     f"({s['success'] / max(s['lifts'], 1):.0%}) | {s['drops']} | "
+                     f"{s['not_lifted']} | {f(s['median_hold_safety_margin'], '.2f')} | "
+                     f"{f(s['median_peak_grip_force_n'], '.1f')} | {failed} |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Render saved ``dexgrip suite --faults --json`` results: tables and one figure."""
+    import argparse
+    import json
+
+    ap = argparse.ArgumentParser(description=main.__doc__)
+    ap.add_argument("results", nargs="+", type=Path, help="JSON files of dexgrip suite --faults")
+    ap.add_argument("--plot", type=Path, default=None, help="a PNG with one panel per file")
+    ap.add_argument("--titles", default="", help="comma-separated panel titles")
+    a = ap.parse_args(argv)
+    docs = []
+    for p in a.results:
+        try:
+            docs.append(json.loads(p.read_text()))
+        except (OSError, ValueError) as exc:
+            raise SystemExit(f"{p}: {exc}") from None
+    titles = [t for t in a.titles.split(",")] if a.titles else [""] * len(docs)
+    for d in docs:
+        print(markdown_table(d))
+        if d.get("sensitivity"):
+            print("\nmost sensitive:", ", ".join(
+                f"{e['constant']} (-{e['success_lost']}, {e['drops']} drops, margin "
+                f"{e['margin_change'] or 0:+.2f})" for e in d["sensitivity"]))
+        print()
+    if a.plot:
+        plot_study([(d["summary"], t) for d, t in zip(docs, titles + [""] * len(docs),
+                                                      strict=False)], a.plot)
+    return 0
+
+
 def check_conditions(conditions: Sequence) -> None:
     if not conditions:
         raise UserError("faults: no condition to run")
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
