@@ -21,6 +21,7 @@ prints them; :func:`plot_study` draws success and margin per condition.
 from __future__ import annotations
 
 import math
+import sys
 import tempfile
 import time
 from collections.abc import Mapping, Sequence
@@ -132,6 +133,10 @@ def _run_condition(job) -> tuple[int, list[dict[str, Any]]]:
                 rows.append(r)
     finally:
         world.close()
+    ok = sum(bool(r["released"]) and not r["dropped"] for r in rows)
+    print(f"fault condition {cond.name}: {ok}/{len(rows)} released without a drop, "
+          f"{sum(bool(r['dropped']) for r in rows)} dropped, "
+          f"{sum(r['wall_s'] for r in rows):.0f} s", file=sys.stderr, flush=True)
     return k, rows
 
 
