@@ -37,7 +37,8 @@ def test_the_committed_fault_files_load():
     assert by["vision_missing"].percept_material == "unknown"
     assert by["stale_memory"].stale_memory.force_ratio_scale == 0.5
     sens = load_faults(CONFIG / "sensitivity.yaml")
-    assert len(sens) == 1 + 8 * 2
+    assert len(sens) == 1 + 5 * 2
+    assert len(load_faults(CONFIG / "sensitivity_more.yaml")) == 1 + 4 * 2
     k = {c.name: c for c in sens}["k_ann x0.5"]
     assert dict(k.phase) == {"k_ann": 0.25} and k.phase_params().k_ann == 0.25
     assert {c.name: c for c in sens}["k_mec x1.5"].phase_params().k_mec == 1.0   # capped
