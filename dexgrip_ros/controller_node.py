@@ -83,7 +83,7 @@ from dexgrip_ros.control.registry import CONTROLLERS, make_controller
 from dexgrip_ros.core.constants import DIGITS
 from dexgrip_ros.core.sensing import ObjectPercept
 from dexgrip_ros.core.state import GraspState
-from dexgrip_ros.errors import UserError
+from dexgrip_ros.errors import UserError, echo
 from dexgrip_ros.lockstep import AFFERENT_NODE, CLIENT, SIM_NODE, Hop, ReadinessProbe
 from dexgrip_ros.memory import LastObject, MaterialRecord
 from dexgrip_ros.msgconv import (
@@ -119,6 +119,8 @@ FIRST_TICK_S = 30.0
 #: The action's feedback every this many ticks (50 ms) and at every phase change; the
 #: full per-tick state is on controller/state.
 FEEDBACK_EVERY = 5
+#: Messages of ticks past the one waited for that are kept (none can come in lockstep).
+AHEAD_TICKS = 1
 
 
 def controller_hops(require_estimates: bool) -> list[Hop]:
@@ -206,6 +208,8 @@ class ControllerNode(Node):
         ParameterValidator(self, {"controller": lambda v: None if v in CONTROLLERS else
                                   f"must be one of {', '.join(CONTROLLERS)}, got {v!r}"})
         self._run: _Run | None = None
+        #: stream messages dropped (wrong digit, a tick not waited for)
+        self.dropped = 0
         self._percept: ObjectPercept | None = None
         q = topics.STREAM_QOS
         self._cmd = self.create_publisher(GripCommandMsg, topics.GRIP_COMMAND, topics.COMMAND_QOS)
@@ -254,8 +258,9 @@ class ControllerNode(Node):
         if run is None:
             return
         if msg.digit != digit:
-            self.get_logger().warning(f"taxels for '{msg.digit}' on the {digit} topic dropped",
-                                      throttle_duration_sec=1.0)
+            self._drop(f"taxels for {echo(msg.digit)} on the {digit} topic dropped")
+            return
+        if not self._current(run, int(msg.tick), f"taxels/{digit}"):
             return
         run.taxels[digit][int(msg.tick)] = msg
         self._advance()
@@ -265,6 +270,11 @@ class ControllerNode(Node):
         if run is None:
             return
         key = f"{kind}/{digit}"
+        if kind == "spikes" and msg.digit != digit:
+            self._drop(f"spikes for {echo(msg.digit)} on the {digit} topic dropped")
+            return
+        if not self._current(run, run.counts[key], key):   # ran ahead of the lockstep
+            return
         getattr(run, kind)[digit][run.counts[key]] = msg
         run.counts[key] += 1
         self._advance()
@@ -274,11 +284,29 @@ class ControllerNode(Node):
         if run is None:
             return
         if msg.digit != digit:
-            self.get_logger().warning(f"{kind} estimate for '{msg.digit}' on the {digit} topic "
-                                      "dropped", throttle_duration_sec=1.0)
+            self._drop(f"{kind} estimate for {echo(msg.digit)} on the {digit} topic dropped")
+            return
+        if not self._current(run, int(msg.tick), f"{kind}/{digit}"):
             return
         getattr(run, kind)[digit][int(msg.tick)] = msg
         self._advance()
+
+    def _current(self, run: _Run, tick: int, stream: str) -> bool:
+        """Whether a message of ``tick`` belongs to the tick being waited for.
+
+        In lockstep no peer can send a tick the controller has not commanded yet, and a
+        tick that is complete needs nothing more: whatever else arrives (a duplicate, a
+        second publisher, a hostile peer) is dropped, so a run holds at most
+        ``AHEAD_TICKS + 1`` ticks of messages however its streams misbehave.
+        """
+        if run.tick <= tick <= run.tick + AHEAD_TICKS:
+            return True
+        self._drop(f"{stream}: message of tick {tick} dropped while waiting for tick {run.tick}")
+        return False
+
+    def _drop(self, what: str) -> None:
+        self.dropped += 1
+        self.get_logger().warning(what, throttle_duration_sec=1.0)
 
     # -- ticks -----------------------------------------------------------------------
     def _friction_due(self, run: _Run, k: int) -> bool:
