@@ -66,7 +66,7 @@ def _soak(args: argparse.Namespace) -> int:
     log = (lambda line: print(line, file=sys.stderr, flush=True)) if args.verbose else None
     res = run_soak(duration, mode="composed" if args.composed else "processes", seed=args.seed,
                    hang_s=args.hang_s, sample_s=args.sample_s, max_lifts=args.max_lifts,
-                   log=log)
+                   driver=args.driver, log=log)
     if path:
         plot_soak(res, path)
     if not args.series:
@@ -77,6 +77,9 @@ def _soak(args: argparse.Namespace) -> int:
     lines = [f"soak ({res['mode']}, {res['driver']}): {res['lifts']} lifts "
              f"({res['lifted']} lifted), {res['ticks']} ticks in {res['elapsed_s'] / 60:.1f} min; "
              f"{res['hangs']} hang(s) (tick > {res['hang_s']:g} s), {res['errors']} error(s)",
+             *(["  outcomes: " + ", ".join(f"{k} {v}" for k, v in sorted(
+                 res["outcomes"].items())) + f"; {res['dropped']} dropped (scorer)"]
+               if "outcomes" in res else []),
              f"  tick latency median {t['median']:.2f} ms, p99 {t['p99']:.2f} ms, "
              f"max {t['max']:.1f} ms; load average {la['start'][0]:.2f} at start, "
              f"{la['end'][0]:.2f} at end ({res['cpus']} CPUs)"]
@@ -97,6 +100,7 @@ def _soak(args: argparse.Namespace) -> int:
 def register_commands(sub) -> None:
     """Add ``dexgrip launch`` (the launcher brings the graph up) and ``dexgrip soak``."""
     from dexgrip_ros.cliutil import bounded, seed_arg
+    from dexgrip_ros.graph.soak import DRIVERS
     from dexgrip_ros.launch import register_command
 
     register_command(sub)
@@ -105,8 +109,12 @@ def register_commands(sub) -> None:
         description="Bring up the lockstep graph (sim_node, afferent_node, memory_node) and "
                     "run scripted lifts of random objects back to back for --duration, "
                     "sampling each node's RSS and CPU share; per lift the tick latency "
-                    "median and p99; a tick not complete within --hang-s is a hang. Exit 1 "
-                    "on any hang or error.")
+                    "median and p99; a tick not complete within --hang-s is a hang. With "
+                    "--driver closed-loop the whole lift graph (with estimator_node and "
+                    "controller_node) runs one Lift goal of the phase controller per object: "
+                    "a tick is the time between two GraspStates, a hang a goal aborted on a "
+                    "stall (the controller's stall bound is --hang-s), and each lift's "
+                    "outcome is counted. Exit 1 on any hang or error.")
     when = p.add_mutually_exclusive_group()
     when.add_argument("--duration", type=bounded(float, 0.0, 7 * 86400.0, lo_open=True),
                       default=1800.0, metavar="SECONDS", help="how long (default 1800 s)")
@@ -117,6 +125,9 @@ def register_commands(sub) -> None:
                      help="one process per node (the default)")
     how.add_argument("--composed", action="store_true",
                      help="every node in this process, on one executor")
+    p.add_argument("--driver", choices=DRIVERS, default="scripted",
+                   help="who lifts: the lockstep client's scripted open-loop lift (default) "
+                        "or closed-loop, the Lift action through controller_node")
     p.add_argument("--seed", type=seed_arg, default=0, help="seed of the objects (default 0)")
     p.add_argument("--hang-s", type=bounded(float, 0.0, 3600.0, lo_open=True), default=10.0,
                    help="a tick taking longer is a hang (default 10 s)")

@@ -19,9 +19,16 @@ size and a grip-face taper varied) for ``duration_s``. Recorded:
 * errors: a failed scene reset, a lift given up, a node process that exited
   (which ends the soak).
 
-The lift driver is one function (:data:`LiftDriver`): the scripted open-loop lift
-now (:func:`scripted_driver`); the closed-loop controller's lift replaces it by
-passing ``driver=`` to :func:`run_soak`, nothing else changes.
+Two drivers. The lockstep client's (:data:`LiftDriver`, a function stepping the
+ticks itself: the scripted open-loop lift :func:`scripted_driver` by default, any
+other by ``driver=``), or ``driver="closed-loop"``: the whole lift graph
+(:class:`~dexgrip_ros.liftgraph.LiftGraph`: memory, sim in lockstep, afferent,
+estimator and controller nodes) and one ``Lift`` goal per object, the phase
+controller closing the loop through controller_node. Closed loop, a tick's latency is
+the wall time between two of the controller's GraspStates (the whole loop: sim,
+afferent, estimator, controller), a hang is a goal the controller aborted on a stall
+(its ``stall_timeout_s`` is ``hang_s``), and each lift's outcome (released, dropped,
+not lifted, aborted) and the scorer's drop are recorded.
 """
 
 from __future__ import annotations
@@ -197,12 +204,143 @@ def node_summary(samples: list[dict], name: str, warm_s: float) -> dict:
 
 # -- the soak ------------------------------------------------------------------------
 
+#: ``driver`` of :func:`run_soak` for the Lift action through controller_node.
+CLOSED_LOOP = "closed-loop"
+#: The soak's drivers by their CLI name (``dexgrip soak --driver``).
+DRIVERS = ("scripted", CLOSED_LOOP)
+
+
+class _LockstepSoak:
+    """The lockstep graph and client; one lift = a scene reset and ``driver``'s ticks."""
+
+    def __init__(self, client, driver: LiftDriver, hang_s: float) -> None:
+        self.client, self.driver, self.hang_s = client, driver, hang_s
+        procs = client.processes
+        self.procs = procs
+        self.pids = ({c.name: c.proc.pid for c in procs.children} | {"client": os.getpid()}
+                     if procs is not None else {"graph": os.getpid()})
+        self.ctx = LiftContext(client, 0, 0.0, hang_s)
+        self.hangs = self.ctx.hangs
+
+    def start(self, first, seed: int, materials, timeout: float) -> None:
+        from dexgrip_interfaces.srv import ResetScene
+
+        from dexgrip_ros.graph.bench import DT_S, SAMPLES_PER_TICK
+        from dexgrip_ros.msgconv import spec_to_msg
+
+        self.ctx.samples_per_tick, self.ctx.dt = SAMPLES_PER_TICK, DT_S
+        res = self.client.reset_scene(ResetScene.Request(seed=seed, spec=spec_to_msg(
+            first, materials)), timeout=timeout)
+        if not res.success:
+            raise UserError(f"soak: the first scene reset failed: {res.message}")
+        self.client.wait_ready(timeout)
+
+    def lift(self, i: int, spec, seed: int, materials, record: dict) -> list[float]:
+        """Run lift ``i`` into ``record``; the ticks' latencies (s)."""
+        from dexgrip_interfaces.srv import ResetScene
+
+        from dexgrip_ros.lockstep import OBJECT_TRUTH_STREAM
+        from dexgrip_ros.msgconv import spec_to_msg
+
+        self.ctx.lift = i
+        try:
+            res = self.client.reset_scene(ResetScene.Request(seed=seed, spec=spec_to_msg(
+                spec, materials)), timeout=max(self.hang_s, 30.0))
+            if not res.success:
+                raise UserError(f"reset_scene failed: {res.message}")
+            record.update(self.driver(self.ctx, spec) or {})
+            record["error"] = None
+        except UserError as exc:
+            record["error"] = str(exc)
+        z = [m.pose.position.z for m in self.client.received.get(OBJECT_TRUTH_STREAM, [])]
+        height = (max(z) - z[0]) * 1e3 if z else math.nan
+        record.update({"lift_height_mm": height, "lifted": bool(height >= LIFTED_MM)})
+        return list(self.client.tick_s)
+
+    def name(self) -> str:
+        return getattr(self.driver, "__name__", str(self.driver))
+
+
+class _ClosedLoopSoak:
+    """The lift graph; one lift = a ``Lift`` goal of the phase controller."""
+
+    def __init__(self, graph, hang_s: float) -> None:
+        self.graph, self.hang_s = graph, hang_s
+        self.procs = graph.procs
+        self.pids = ({c.name: c.proc.pid for c in graph.procs.children}
+                     | {"client": os.getpid()} if graph.procs is not None
+                     else {"graph": os.getpid()})
+        self.hangs: list[dict] = []
+
+    def start(self, first, seed: int, materials, timeout: float) -> None:
+        pass                          # LiftGraph is up and matched when it exists
+
+    def lift(self, i: int, spec, seed: int, materials, record: dict) -> list[float]:
+        from dexgrip_ros.control.api import LiftGoal
+
+        g = self.graph
+        try:
+            res = g.lift(spec, "phase", LiftGoal(), seed=seed,
+                         timeout=max(600.0, 50 * self.hang_s))
+        except UserError as exc:
+            record["error"] = str(exc)
+            res = None
+        objs = g.col.by_tick.get("object_truth", {})
+        z = [objs[k].pose.position.z for k in sorted(objs)]
+        height = (max(z) - z[0]) * 1e3 if z else math.nan
+        record.update({"lift_height_mm": height, "lifted": bool(height >= LIFTED_MM)})
+        arrival = g.col.arrival.get("state", {})
+        stamps = [arrival[k] for k in sorted(arrival)]
+        tick_s = list(np.diff(stamps)) if len(stamps) > 1 else []
+        if res is None:
+            return tick_s
+        r = res.report
+        record.update({"error": None, "outcome": r.outcome, "reason": r.reason,
+                       "success": bool(r.success),
+                       "dropped": bool(res.score.get("dropped", False)) if res.score
+                       else r.outcome == "dropped"})
+        if r.outcome == "aborted" and "stalled" in r.reason:
+            self.hangs.append({"lift": i, "tick": int(r.metrics.get("ticks", 0)) - 1,
+                               "kind": "stall", "error": r.reason})
+        return tick_s
+
+    def name(self) -> str:
+        return CLOSED_LOOP
+
+
+def _session(driver, mode: str, seed: int, hang_s: float):
+    """The graph of ``driver`` (a context manager yielding its soak session)."""
+    from contextlib import contextmanager
+
+    @contextmanager
+    def lockstep():
+        from dexgrip_ros.graph.bench import lockstep_session
+
+        with lockstep_session(mode, seed) as client:
+            yield _LockstepSoak(client, driver, hang_s)
+
+    @contextmanager
+    def closed_loop():
+        from dexgrip_ros.liftgraph import GraphOptions, LiftGraph
+
+        graph = LiftGraph(GraphOptions(processes=mode == "processes", seed=seed, timing=True,
+                                       stall_timeout_s=hang_s, controller="phase"))
+        try:
+            yield _ClosedLoopSoak(graph, hang_s)
+        finally:
+            graph.close()
+
+    return closed_loop() if driver == CLOSED_LOOP else lockstep()
+
+
 def run_soak(duration_s: float, mode: str = "processes", seed: int = 0,
              hang_s: float = HANG_S, sample_s: float = 10.0, warm_s: float | None = None,
-             driver: LiftDriver = scripted_driver, max_lifts: int | None = None,
+             driver: LiftDriver | str = scripted_driver, max_lifts: int | None = None,
              startup_timeout_s: float = 120.0, log=None) -> dict:
     """Lift random objects back to back for ``duration_s`` (or ``max_lifts``); figures.
 
+    ``driver``: a :data:`LiftDriver` on the lockstep graph (default the scripted lift),
+    or :data:`CLOSED_LOOP` (``"closed-loop"``): the lift graph and the Lift action.
     ``warm_s``: RSS growth is measured from the first sample after it (default: a
     tenth of the duration, at most 60 s: imports, numba's cache and DDS pools first).
     ``log(line)`` gets one line per lift (default: nothing). Start-up (processes up,
@@ -210,16 +348,18 @@ def run_soak(duration_s: float, mode: str = "processes", seed: int = 0,
     the clock of ``duration_s`` and the sampling start; a graph that does not come up
     is a UserError.
     """
-    from dexgrip_interfaces.srv import ResetScene
+    from collections import Counter
 
     from dexgrip_ros.core.materials import load_materials
-    from dexgrip_ros.graph.bench import DT_S, SAMPLES_PER_TICK, lockstep_session
-    from dexgrip_ros.lockstep import OBJECT_TRUTH_STREAM, tick_summary
-    from dexgrip_ros.msgconv import spec_to_msg
+    from dexgrip_ros.lockstep import tick_summary
     from dexgrip_ros.nodeutil import freeze_startup_objects
 
     if not (duration_s > 0 and math.isfinite(duration_s)):
         raise UserError(f"soak: duration must be a positive number of seconds, got {duration_s}")
+    if isinstance(driver, str) and driver not in (CLOSED_LOOP, "scripted"):
+        raise UserError(f"soak: driver must be one of {', '.join(DRIVERS)}, got {driver!r}")
+    if driver == "scripted":
+        driver = scripted_driver
     warm_s = min(60.0, duration_s / 10) if warm_s is None else warm_s
     materials = load_materials()
     rng = np.random.default_rng(seed)
@@ -228,21 +368,14 @@ def run_soak(duration_s: float, mode: str = "processes", seed: int = 0,
     errors: list[dict] = []
     all_ticks = array.array("d")    # 8 bytes a tick: the soak's own memory stays small
     t_start = time.monotonic()
-    with lockstep_session(mode, seed) as client:
-        procs = client.processes
-        pids = ({c.name: c.proc.pid for c in procs.children} | {"client": os.getpid()}
-                if procs is not None else {"graph": os.getpid()})
+    with _session(driver, mode, seed, hang_s) as soak:
+        procs = soak.procs
+        pids = soak.pids
         # start-up apart (its bound is not a tick's): the first object, peers matched
         first = random_object(rng, materials)
-        res = client.reset_scene(ResetScene.Request(seed=seed, spec=spec_to_msg(first,
-                                                                                materials)),
-                                 timeout=startup_timeout_s)
-        if not res.success:
-            raise UserError(f"soak: the first scene reset failed: {res.message}")
-        client.wait_ready(startup_timeout_s)
+        soak.start(first, seed, materials, startup_timeout_s)
         startup_s = time.monotonic() - t_start
         freeze_startup_objects()
-        ctx = LiftContext(client, SAMPLES_PER_TICK, DT_S, hang_s)
         t_start = time.monotonic()
         sampler = Sampler(pids, sample_s)
         sampler.start()
@@ -251,42 +384,31 @@ def run_soak(duration_s: float, mode: str = "processes", seed: int = 0,
                                                                or len(lifts) < max_lifts):
                 i = len(lifts)
                 spec = first if i == 0 else random_object(rng, materials)
-                req = ResetScene.Request(seed=int(rng.integers(2**31 - 1)),
-                                         spec=spec_to_msg(spec, materials))
+                lift_seed = int(rng.integers(2**31 - 1))
                 t_lift = time.monotonic() - t_start
-                ctx.lift = i
                 record = {"lift": i, "t_s": t_lift, "material": spec.material.name,
                           "mass_kg": spec.mass, "size_m": list(spec.size_m),
                           "surface_angle_deg": spec.surface_angle_deg}
-                hangs_before = len(ctx.hangs)
-                try:
-                    res = client.reset_scene(req, timeout=max(hang_s, 30.0))
-                    if not res.success:
-                        raise UserError(f"reset_scene failed: {res.message}")
-                    record.update(driver(ctx, spec) or {})
-                    record["error"] = None
-                except UserError as exc:
-                    record["error"] = str(exc)
+                hangs_before = len(soak.hangs)
+                tick_s = soak.lift(i, spec, lift_seed, materials, record)
+                if record["error"]:
                     errors.append({"lift": i, "t_s": time.monotonic() - t_start,
-                                   "error": str(exc)})
+                                   "error": record["error"]})
                 if procs is not None:
                     try:
                         procs.check_alive()
                     except UserError as exc:
-                        errors.append({"lift": i, "t_s": time.monotonic() - t_start,
-                                       "error": str(exc)})
+                        if not record["error"]:
+                            errors.append({"lift": i, "t_s": time.monotonic() - t_start,
+                                           "error": str(exc)})
                         record["error"] = record["error"] or str(exc)
                         lifts.append(record)
                         break
-                z = [m.pose.position.z for m in client.received.get(OBJECT_TRUTH_STREAM, [])]
-                height = (max(z) - z[0]) * 1e3 if z else math.nan
-                ticks = tick_summary(client.tick_s)
-                all_ticks.extend(client.tick_s)
+                ticks = tick_summary(tick_s)
+                all_ticks.extend(tick_s)
                 record.update({"ticks": ticks["ticks"], "tick_ms_median": ticks["median"],
                                "tick_ms_p99": ticks["p99"], "tick_ms_max": ticks["max"],
-                               "lift_height_mm": height,
-                               "lifted": bool(height >= LIFTED_MM) if z else False,
-                               "hangs": len(ctx.hangs) - hangs_before,
+                               "hangs": len(soak.hangs) - hangs_before,
                                "wall_s": time.monotonic() - t_start - t_lift})
                 lifts.append(record)
                 if log is not None:
@@ -294,22 +416,27 @@ def run_soak(duration_s: float, mode: str = "processes", seed: int = 0,
                         f"{record['ticks']} ticks, median {record['tick_ms_median']:.2f} ms, "
                         f"p99 {record['tick_ms_p99']:.2f} ms, height "
                         f"{record['lift_height_mm']:.1f} mm"
+                        + (f", {record['outcome']}" if "outcome" in record else "")
                         + (f", error: {record['error']}" if record["error"] else ""))
         finally:
             sampler.stop()
     elapsed = time.monotonic() - t_start
     ticks = tick_summary(all_ticks)
     nodes = {name: node_summary(sampler.samples, name, warm_s) for name in pids}
-    return {"mode": mode, "seed": seed, "duration_s": duration_s, "elapsed_s": elapsed,
-            "startup_s": startup_s, "hang_s": hang_s, "sample_s": sample_s, "warm_s": warm_s,
-            "driver": getattr(driver, "__name__", str(driver)),
-            "load_average": {"start": list(load0), "end": list(os.getloadavg())},
-            "cpus": os.cpu_count(),
-            "lifts": len(lifts), "lifted": sum(r.get("lifted", False) for r in lifts),
-            "ticks": ticks["ticks"], "tick_ms": ticks,
-            "hangs": len(ctx.hangs), "hang_events": ctx.hangs,
-            "errors": len(errors), "error_events": errors,
-            "nodes": nodes, "lift_records": lifts, "samples": sampler.samples}
+    out = {"mode": mode, "seed": seed, "duration_s": duration_s, "elapsed_s": elapsed,
+           "startup_s": startup_s, "hang_s": hang_s, "sample_s": sample_s, "warm_s": warm_s,
+           "driver": soak.name(),
+           "load_average": {"start": list(load0), "end": list(os.getloadavg())},
+           "cpus": os.cpu_count(),
+           "lifts": len(lifts), "lifted": sum(r.get("lifted", False) for r in lifts),
+           "ticks": ticks["ticks"], "tick_ms": ticks,
+           "hangs": len(soak.hangs), "hang_events": soak.hangs,
+           "errors": len(errors), "error_events": errors,
+           "nodes": nodes, "lift_records": lifts, "samples": sampler.samples}
+    if driver == CLOSED_LOOP:
+        out["outcomes"] = dict(Counter(r.get("outcome", "error") for r in lifts))
+        out["dropped"] = sum(bool(r.get("dropped")) for r in lifts)
+    return out
 
 
 def plot_soak(res: dict, path: Path) -> Path:

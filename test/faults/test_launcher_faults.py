@@ -20,6 +20,7 @@ import pytest
 from dexgrip_interfaces.msg import MaterialRecord as MaterialRecordMsg
 from dexgrip_interfaces.srv import LookupMaterial, UpdateMaterial
 
+from dexgrip_ros.launch import STOP_ORDER
 from dexgrip_ros.nodes import GRAPH
 
 
@@ -70,6 +71,6 @@ def test_a_sigkilled_node_is_reported_restarted_and_serves_again(graph, short_le
     assert len(pids) == len(GRAPH) + 1, out
     assert not any(_alive(p) for p in pids), out
     stopped = re.findall(r"\[launch\] stopped (\w+) \(exit code (-?\d+)\)", out)
-    assert stopped == [("sim_node", "0"), ("afferent_node", "0"), ("estimator_node", "0"),
-                       ("memory_node", "0")], out
+    # in STOP_ORDER (the controller, the sources of data, then the memory), all cleanly
+    assert stopped == [(n, "0") for n in STOP_ORDER if n in {e.name for e in GRAPH}], out
     assert "Traceback" not in out, out

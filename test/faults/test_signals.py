@@ -39,6 +39,8 @@ from .conftest import AFFERENT_ARGS, SEED, send, start_lift
 
 TICKS = 60            # 0.6 s of the script: preload and load, the pads in contact
 FAULT_TIMEOUT_S = 2.0
+#: Bound of a step outside an injected fault (s): a loaded 2-core machine's tick.
+STEP_UNDER_LOAD_S = 20.0
 RNG = random.Random(12)
 
 
@@ -164,7 +166,11 @@ def test_a_killed_or_stopped_recorder_never_stalls_the_lift(graph, short_lease, 
     lift.run(k)
     graph.spin_until(lambda: False, 0.3)          # a flush or two of the recorder
     send(recorder, sig)
-    lift.run(TICKS, timeout=FAULT_TIMEOUT_S)        # no step waits on the recorder
+    # no step waits on the recorder: stopped, it would hold a step that waited on it for
+    # good, so any bound tells; the bound is a loaded machine's (a tick of this lift took
+    # up to 2.6 s at load average 12: a 2 s bound here failed about once in a few runs)
+    lift.run(TICKS, timeout=STEP_UNDER_LOAD_S)
+    open("/tmp/nd/slowest.txt", "a").write(f"recorder {sig}: slowest tick after the fault {max(lift.client.tick_s[k:]):.3f} s, all {max(lift.client.tick_s):.3f} s\n")
     assert lift.ticks() == {name: list(range(TICKS)) for name in lift.client.received}
     if sig == signal.SIGSTOP:
         send(recorder, signal.SIGCONT)

@@ -72,3 +72,24 @@ def test_bad_soak_arguments_are_one_line(args, message, capsys, tmp_path, monkey
     err = capsys.readouterr().err
     assert rc == 2, err
     assert message in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_a_closed_loop_soak_lifts_through_the_lift_action_and_counts_outcomes():
+    res = run_soak(600.0, mode="composed", seed=6, sample_s=0.5, max_lifts=2,
+                   driver="closed-loop")
+    assert res["driver"] == "closed-loop"
+    assert res["lifts"] == 2 and res["hangs"] == 0 and res["errors"] == 0, res["error_events"]
+    recs = res["lift_records"]
+    assert all(r["outcome"] in ("released", "dropped", "not_lifted", "aborted") for r in recs)
+    assert sum(res["outcomes"].values()) == 2 and res["dropped"] <= 2
+    # a tick is one GraspState to the next: every tick of the lift but the first timed
+    assert all(r["ticks"] > 100 and r["tick_ms_p99"] >= r["tick_ms_median"] > 0 for r in recs)
+    assert all(r["lifted"] == (r["lift_height_mm"] >= 10.0) for r in recs)
+    assert res["nodes"]["graph"]["rss_mb_end"] > 50
+
+
+def test_an_unknown_soak_driver_is_one_line():
+    from dexgrip_ros.errors import UserError
+
+    with pytest.raises(UserError, match="driver must be one of scripted, closed-loop"):
+        run_soak(1.0, driver="telepathy")
