@@ -112,6 +112,17 @@ class PhaseParams:
     safety_margin: float = 0.2
     #: largest slip ratio the controller ever uses (GF/LF per digit): design; mu 0.05
     max_ratio: float = 20.0
+    #: with an in-grasp friction estimate, no correction (slip or probe) raises a digit's
+    #: flat slip ratio beyond this x the estimate's 1/mu: the estimate measures this
+    #: object's face at the preload (the committed model errs low: within -35 %..+5 % of
+    #: the true mu over the standard suite, docs/CONTROL.md), so a ratio ratcheted past
+    #: it by the estimator's false alarms or the probes' wedge reading is not physics
+    #: (measured: ratchets to 4-8x the estimate's ratio on look-alikes and tapers)
+    ratio_cap_factor: float = 1.5
+    #: memory that disagrees with the estimate by more than this factor (either way) is
+    #: not fused: a look-alike of another friction (same visual id) or a ratcheted record;
+    #: the estimate of this very object wins (design)
+    memory_disagree_factor: float = 1.5
     # -- loading (Algorithm 4)
     #: share of the expected weight the smooth load ramp aims at: thesis k_mec < 1
     #: ("to avoid a force overshoot"); design value
@@ -334,6 +345,10 @@ class _Digit:
     """Per-digit state: slip ratio in use (GF/LF_d at slip, before margin), slips."""
 
     ratio_slip: float = 1.0 / 0.4
+    #: ceiling of ratio_slip (ratio_cap_factor x the estimate's ratio, else max_ratio)
+    cap: float = 20.0
+    #: what memory is told: ratio_slip without the probes' increments
+    ratio_mem: float = 1.0 / 0.4
     above: int = 0
     refractory_until: float = -1.0
     pending: list[tuple[int, float]] = field(default_factory=list)
@@ -451,14 +466,15 @@ class PhaseController:
         if self.lifted and self._outcome in (RELEASED,) and self.weight_meas:
             material = getattr(self.percept, "material", "unknown")
             vol = float(np.prod(self.percept.size_m))
-            ratio = float(np.mean([d.ratio_slip for d in self.dig]))
+            # the probes' increments are not the material's: memory gets ratio_mem
+            ratio = float(np.mean([d.ratio_mem for d in self.dig]))
             if material and material != "unknown":
                 memory = {"material": material,
                           "density_kg_m3": self.weight_meas / GRAVITY_MPS2 / vol,
                           "force_ratio": ratio, "friction": 1.0 / ratio}
             last = {"visual_id": self.percept.visual_id, "material": material,
-                    "force_ratio_thumb": self.dig[0].ratio_slip,
-                    "force_ratio_finger": self.dig[1].ratio_slip,
+                    "force_ratio_thumb": self.dig[0].ratio_mem,
+                    "force_ratio_finger": self.dig[1].ratio_mem,
                     "weight_n": self.weight_meas}
         metrics = {"weight_source": getattr(self, "weight_source", None),
                    "memory_source": getattr(self, "memory_source", None),
@@ -469,6 +485,7 @@ class PhaseController:
                    "slip_corrections_hold": getattr(self, "hold_slips", 0),
                    "slip_gated_ticks": getattr(self, "gated_ticks", 0),
                    "probe_slips": getattr(self, "probe_slips", 0),
+                   "memory_ignored": getattr(self, "memory_ignored", False),
                    "mu_estimate": list(getattr(self, "mu_ann", (math.nan, math.nan))),
                    "safety_margin": p.safety_margin}
         return LiftReport(
@@ -514,6 +531,7 @@ class PhaseController:
         self.probe: dict | None = None
         self.probe_target = 0.0
         self.probe_slips = 0
+        self.memory_ignored = False
         self.grip_hist: list[float] = []
         self.fa2_mean = [0.0, 0.0]
         self.fa2_var = [1.0, 1.0]
@@ -619,8 +637,9 @@ class PhaseController:
     def _correct(self, j: int, share: float) -> None:
         p = self.params
         dg = self.dig[j]
-        dg.ratio_slip = min(p.max_ratio, dg.ratio_slip * (1.0 + max(p.slip_gain * share,
-                                                                    p.slip_step_min)))
+        step = 1.0 + max(p.slip_gain * share, p.slip_step_min)
+        dg.ratio_slip = min(dg.cap, dg.ratio_slip * step)
+        dg.ratio_mem = min(dg.cap, dg.ratio_mem * step)
         dg.slips += 1
         if self.phase == HOLD:
             self.hold_slips += 1
@@ -683,6 +702,11 @@ class PhaseController:
         if mu is not None and all(math.isfinite(m) and m > 0 for m in mu):
             ann = tuple(1.0 / m for m in mu)
         mem = self.ratio_memory
+        if ann is not None and mem is not None and any(
+                max(m / a, a / m) > p.memory_disagree_factor for a, m in zip(ann, mem,
+                                                                              strict=True)):
+            mem = None
+            self.memory_ignored = True
         if ann is not None and mem is not None:
             ratios = tuple(p.k_ann * a + (1 - p.k_ann) * m for a, m in zip(ann, mem,
                                                                              strict=True))
@@ -693,8 +717,11 @@ class PhaseController:
             ratios, self.friction_source = mem, "memory"
         else:
             ratios, self.friction_source = (1.0 / p.prior_mu,) * 2, "prior"
-        for dg, r in zip(self.dig, ratios, strict=True):
-            dg.ratio_slip = min(p.max_ratio, max(r, 1.0 / 3.0))
+        for j, (dg, r) in enumerate(zip(self.dig, ratios, strict=True)):
+            dg.cap = min(p.max_ratio, p.ratio_cap_factor * ann[j]) if ann is not None \
+                else p.max_ratio
+            dg.ratio_slip = min(dg.cap, max(r, 1.0 / 3.0))
+            dg.ratio_mem = dg.ratio_slip
 
     def _loading_step(self, obs: Observation, sense: dict) -> None:
         p = self.params
@@ -730,7 +757,7 @@ class PhaseController:
                 for j, dgt in enumerate(self.dig):
                     held = self.grip / max(self.loads[j], 1e-6) / (1.0 + p.safety_margin)
                     alpha = self.percept.surface_angle_rad
-                    dgt.ratio_slip = min(p.max_ratio, max(
+                    dgt.ratio_slip = min(dgt.cap, max(
                         dgt.ratio_slip * (1.0 + p.slip_step_min),
                         _flat_ratio(held, alpha)))
                     dgt.slips += 1

@@ -138,13 +138,13 @@ def test_unliftable_object_gives_up_and_releases():
 def test_ratio_fuses_estimate_and_memory_and_adapts_to_shape():
     p = PhaseParams()
     ctl = PhaseController(p)
-    prior = MemoryPrior(force_ratio=2.0, density_kg_m3=1000.0)
+    prior = MemoryPrior(force_ratio=1.5, density_kg_m3=1000.0)
     outs = run(ctl, ToyPlant(), prior=prior, friction={"thumb": 0.5, "finger": 1.0})
     rep = ctl.report()
     assert rep.metrics["friction_source"] == "fused"
     assert rep.metrics["weight_source"] == "memory density"
     load = [o for o in outs if o.phase == LOADING][-1]
-    want = [(1 + p.safety_margin) * (p.k_ann * (1 / mu) + (1 - p.k_ann) * 2.0)
+    want = [(1 + p.safety_margin) * (p.k_ann * (1 / mu) + (1 - p.k_ann) * 1.5)
             for mu in (0.5, 1.0)]
     assert load.force_ratio == pytest.approx(tuple(want))
     # shape adaptation (thesis §4.4): flat faces keep SR, a face narrowing upwards needs
@@ -155,6 +155,37 @@ def test_ratio_fuses_estimate_and_memory_and_adapts_to_shape():
         (2 * math.cos(a) + math.sin(a)) / (math.cos(a) - 2 * math.sin(a)))
     assert shape_ratio(2.0, -a, 20.0) < 2.0
     assert shape_ratio(5.0, math.radians(20), 20.0) == 20.0
+
+
+def test_memory_that_disagrees_with_the_estimate_is_not_fused():
+    # a look-alike (same visual id) of another friction: the last object's ratio 8
+    # (mu 0.125) against this object's estimate mu 1.0 -> the estimate alone
+    p = PhaseParams()
+    ctl = PhaseController(p)
+    prior = MemoryPrior(last_visual_id="box", last_force_ratio=(8.0, 8.0), last_weight_n=2.0)
+    outs = run(ctl, ToyPlant(), prior=prior, friction={"thumb": 1.0, "finger": 1.0})
+    rep = ctl.report()
+    assert rep.metrics["memory_ignored"] and rep.metrics["friction_source"] == "estimate"
+    load = [o for o in outs if o.phase == LOADING][-1]
+    assert load.force_ratio == pytest.approx(((1 + p.safety_margin) * 1.0,) * 2)
+
+
+def test_slip_corrections_never_ratchet_past_the_estimates_cap():
+    # a stuck slip alarm in the hold: every refractory period a correction; the ratio
+    # stops at ratio_cap_factor x 1/mu_estimate, and memory gets no more than that
+    def hook(k, ctl, plant):
+        plant.share["thumb"] = 0.95 if ctl.phase == HOLD else 0.0
+
+    p = PhaseParams()
+    ctl = PhaseController(p)
+    run(ctl, ToyPlant(weight_n=2.0), goal=LiftGoal(0.02, 2.0), hook=hook,
+        friction={"thumb": 0.5, "finger": 0.5})
+    rep = ctl.report()
+    assert rep.metrics["slip_corrections"][0] >= 5
+    cap = p.ratio_cap_factor / 0.5
+    assert 1.0 / rep.friction[0] == pytest.approx(cap)
+    assert rep.memory["force_ratio"] <= cap + 1e-9
+    assert 1.0 / rep.friction[1] == pytest.approx(1 / 0.5)
 
 
 def test_no_estimate_no_memory_uses_the_conservative_prior():

@@ -1,0 +1,156 @@
+"""An object suite in process (no ROS): ``python -m dexgrip_ros.control.insuite FILE``.
+
+The in-process twin of ``dexgrip suite`` for iterating on a controller: the same
+objects, order, seeds (``seed + run index``, runs = objects x controllers), goal and
+scoring (:func:`dexgrip_ros.control.scoring.score`), the loop of
+:func:`dexgrip_ros.control.closedloop.run_lift` with the committed estimators, and a
+memory (a temporary SQLite :class:`~dexgrip_ros.memory.MemoryStore`) that is read
+before and updated after every lift of our controller the way controller_node does
+(:func:`prior_from_store`, :func:`remember`). Prints one line per lift and the
+summary of :func:`dexgrip_ros.control.suite.summarise`; ``--json`` the rows too.
+One process; ``nice -n 10`` it on a shared machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from dexgrip_ros.control.api import LiftGoal, LiftReport, MemoryPrior
+from dexgrip_ros.control.baselines import truth_of
+from dexgrip_ros.control.closedloop import LoopConfig, percept_of, run_lift
+from dexgrip_ros.control.registry import make_controller
+from dexgrip_ros.control.scoring import score
+from dexgrip_ros.control.suite import load_suite, summarise, summary_table
+from dexgrip_ros.core.sensing import ObjectPercept
+from dexgrip_ros.memory import LastObject, MaterialRecord, MemoryStore
+from dexgrip_ros.sim.skin import SkinConfig
+from dexgrip_ros.sim.world import GripperWorld
+
+
+def prior_from_store(store: MemoryStore, percept: ObjectPercept) -> MemoryPrior:
+    """What memory knows of the percept's material and the last object (controller_node)."""
+    kw: dict = {}
+    if percept.material != "unknown":
+        rec = store.lookup(percept.material)
+        if rec is not None:
+            kw.update(density_kg_m3=rec.density_kg_m3, force_ratio=rec.force_ratio,
+                      friction=rec.friction, lift_count=int(rec.lift_count))
+    last = store.last_object()
+    if last is not None:
+        kw.update(last_visual_id=last.visual_id,
+                  last_force_ratio=(last.force_ratio_thumb, last.force_ratio_finger),
+                  last_weight_n=last.weight_n)
+    return MemoryPrior(**kw)
+
+
+def remember(store: MemoryStore, report: LiftReport) -> None:
+    """Fold what the lift measured into memory (controller_node's ``_remember``)."""
+    if report.memory:
+        m = report.memory
+        store.update(MaterialRecord(material=str(m["material"]),
+                                    density_kg_m3=float(m["density_kg_m3"]),
+                                    force_ratio=float(m["force_ratio"]),
+                                    friction=float(m["friction"])))
+    if report.last_object:
+        o = report.last_object
+        store.set_last_object(LastObject(
+            visual_id=str(o["visual_id"]), material=str(o["material"]),
+            force_ratio_thumb=float(o["force_ratio_thumb"]),
+            force_ratio_finger=float(o["force_ratio_finger"]), weight_n=float(o["weight_n"]),
+            stamp=0.0))
+
+
+def _num(x):
+    return None if x is None or (isinstance(x, float) and not math.isfinite(x)) else x
+
+
+def run_suite(path: str | Path, controllers: list[str], goal: LiftGoal | None = None,
+              seed: int = 0, limit: int | None = None, only: list[str] | None = None,
+              verbose: bool = True, keep: dict | None = None) -> dict:
+    """Every object of the suite by every controller; rows and summary (``dexgrip suite``).
+
+    ``keep``: a dict that receives each lift's LoopResult by (object, controller).
+    """
+    name, objects = load_suite(path)
+    if limit:
+        objects = objects[:limit]
+    goal = (goal or LiftGoal()).validate()
+    runs = [(o, c) for o in objects for c in controllers]
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        store = MemoryStore(Path(tmp) / "memory.sqlite3")
+        world = GripperWorld(skin=SkinConfig(noise_n=LoopConfig().sensor_noise_n),
+                             dt=LoopConfig().dt, seed=seed)
+        try:
+            for i, (obj, ctl) in enumerate(runs):
+                if only and obj.name not in only:
+                    continue
+                truth = truth_of(obj.spec) if ctl != "phase" else None
+                controller = make_controller(ctl, truth)
+                cfg = LoopConfig(recognize_material=not obj.unknown)
+                pc = percept_of(obj.spec, world.reset(obj.spec), cfg.recognize_material)
+                prior = prior_from_store(store, pc) if ctl == "phase" else MemoryPrior()
+                t0 = time.perf_counter()
+                res = run_lift(controller, obj.spec, goal, prior, seed=seed + i, config=cfg,
+                               world=world)
+                s = score(res.trace)
+                if ctl == "phase":
+                    remember(store, res.report)
+                m = res.report.metrics
+                row = {"object": obj.name, "controller": ctl, "outcome": res.report.outcome,
+                       "reason": res.report.reason,
+                       **{k: _num(s.get(k)) for k in (
+                           "lifted", "dropped", "released", "slip_events",
+                           "max_slip_fraction", "hold_safety_margin", "peak_grip_force_n",
+                           "time_to_liftoff_s")},
+                       "corrections": m.get("slip_corrections"),
+                       "hold_corrections": m.get("slip_corrections_hold"),
+                       "probe_slips": m.get("probe_slips"),
+                       "friction": [_num(f) for f in res.report.friction],
+                       "mu_estimate": m.get("mu_estimate"),
+                       "wall_s": time.perf_counter() - t0}
+                rows.append(row)
+                if keep is not None:
+                    keep[(obj.name, ctl)] = res
+                if verbose:
+                    hm = row["hold_safety_margin"]
+                    print(f"{i:3d} {ctl:<10} {obj.name:<24} {row['outcome']:<10} "
+                          f"lifted={int(bool(row['lifted']))} drop={int(bool(row['dropped']))} "
+                          f"rel={int(bool(row['released']))} margin="
+                          f"{'-' if hm is None else format(hm, '.2f')} "
+                          f"peak={row['peak_grip_force_n']:.1f} probes={row['probe_slips']} "
+                          f"{row['reason']}", file=sys.stderr, flush=True)
+        finally:
+            store.close()
+            world.close()
+    return {"suite": name, "file": str(path), "objects": len(objects),
+            "controllers": controllers, "results": rows, "summary": summarise(rows)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m dexgrip_ros.control.insuite",
+                                 description=__doc__.splitlines()[0])
+    ap.add_argument("file", nargs="?", default="config/suites/standard.yaml")
+    ap.add_argument("--controllers", default="phase")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--limit", type=int, default=None)
+    ap.add_argument("--only", default=None, help="comma-separated object names")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    ctls = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    only = [o.strip() for o in args.only.split(",")] if args.only else None
+    out = run_suite(args.file, ctls, seed=args.seed, limit=args.limit, only=only)
+    print(summary_table(out["summary"]))
+    if args.json:
+        print(json.dumps(out, indent=1, default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
