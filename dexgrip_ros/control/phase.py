@@ -222,6 +222,18 @@ class PhaseParams:
     ungrip_s: float = 0.15
     #: longest wait for the pads to leave after the grip reached 0 (s)
     release_wait_s: float = 0.5
+    # -- giving up (no lift-off within the loading bounds)
+    #: the object may be off the table (carried by the digits' load, or squeezed up a
+    #: tapered face) when the controller gives up: it keeps the grip it has, brings the
+    #: arm back down to where it started, eases the load to 0 over this time (the digits
+    #: and the object sink onto the table) and opens only once the table carries the
+    #: object (the measured load below table_drop_n) or after giveup_wait_s (design)
+    giveup_lower_s: float = 0.6
+    giveup_wait_s: float = 0.5
+    #: when the load is 0 and the digits still carry the object (at their lower stop),
+    #: the arm goes down at replace_speed_mps by at most this much (m): the digits'
+    #: vertical travel (sim/world.py Z_TRAVEL_M)
+    giveup_descent_m: float = 0.03
     # -- Test Slip / Slip Correction
     #: ticks the share must stay >= the phase's threshold: design, against the
     #: loop estimator's false alarms (docs/ESTIMATION.md: 11 per 10 s at 0.10)
@@ -257,6 +269,13 @@ class PhaseParams:
     slip_burst_s: float = 0.05
     #: a digit ignores new slips this long after a correction (s): design
     slip_refractory_s: float = 0.12
+    #: once lifted, a correction's ratio increase is transient: after the refractory
+    #: period it decays toward the digit's base ratio with this time constant (s), and
+    #: only a step of slip_step_min stays in the base (and in memory). Humans' grip
+    #: settles back after a slip to the slip ratio x margin (Johansson & Westling 1984);
+    #: the estimator's false alarms in the hold otherwise ratchet the margin (measured:
+    #: 0.59 median over the standard suite without it, docs/CONTROL.md). Design.
+    hold_relax_s: float = 0.5
     #: correction latency (ticks): 0 (a robot need not wait; humans take ~70 ms,
     #: Johansson & Westling 1984)
     slip_delay_ticks: int = 0
@@ -349,6 +368,9 @@ class _Digit:
     cap: float = 20.0
     #: what memory is told: ratio_slip without the probes' increments
     ratio_mem: float = 1.0 / 0.4
+    #: what ratio_slip relaxes to once lifted (the fused ratio, the probes' increments,
+    #: slip_step_min per correction)
+    ratio_base: float = 1.0 / 0.4
     above: int = 0
     refractory_until: float = -1.0
     pending: list[tuple[int, float]] = field(default_factory=list)
@@ -445,6 +467,7 @@ class PhaseController:
         if not self.phases or self.phases[-1] != self.phase:
             self.phases.append(self.phase)
         cmd = self._command()
+        self.arm_z += cmd.arm_velocity_mps[2] * p.tick_s      # where the arm is (efference)
         out = TickOutput(cmd, self.phase, list(self.events),
                          tuple(self._ratio_used(j) for j in range(2)), self.weight_est)
         return out
@@ -532,6 +555,8 @@ class PhaseController:
         self.probe_target = 0.0
         self.probe_slips = 0
         self.memory_ignored = False
+        self.giving_up = False
+        self.arm_z = 0.0
         self.grip_hist: list[float] = []
         self.fa2_mean = [0.0, 0.0]
         self.fa2_var = [1.0, 1.0]
@@ -580,6 +605,10 @@ class PhaseController:
                 "th": th, "contact": contact,
                 "taxels": {d: obs.digits[d].taxels for d in DIGITS}}
 
+    def _shares(self) -> tuple[float, float]:
+        """Each digit's share of the total load (equal: module docstring, "Not done")."""
+        return (0.5, 0.5)
+
     def _ratio_used(self, j: int) -> float:
         p = self.params
         alpha = self.percept.surface_angle_rad if hasattr(self, "percept") else 0.0
@@ -587,6 +616,8 @@ class PhaseController:
 
     def _grip_law(self) -> float:
         p = self.params
+        if self.giving_up:
+            return min(self.giveup_grip, MAX_FORCE_N)      # kept until the release
         # feedforward of the arm's own acceleration (efference copy): the load it adds
         ff = 1.0 + max(self.accel_ff, 0.0) / GRAVITY_MPS2
         g = max(p.grip_floor_n, max(self._ratio_used(j) * max(self.loads[j], 0.0) * ff
@@ -618,6 +649,11 @@ class PhaseController:
         steady = self.phase == HOLD and self.translate.finished and \
             self.t - (self.t_hold0 + self.translate.total) >= p.hold_settle_s
         th = p.slip_threshold if steady else p.slip_threshold_moving
+        if p.hold_relax_s > 0:
+            a = math.exp(-p.tick_s / p.hold_relax_s)
+            for dg in self.dig:
+                if self.t >= dg.refractory_until and dg.ratio_slip > dg.ratio_base:
+                    dg.ratio_slip = dg.ratio_base + (dg.ratio_slip - dg.ratio_base) * a
         for j, dg in enumerate(self.dig):
             s = sense["share"][j]
             if gated or not sense["contact"][j]:
@@ -639,7 +675,13 @@ class PhaseController:
         dg = self.dig[j]
         step = 1.0 + max(p.slip_gain * share, p.slip_step_min)
         dg.ratio_slip = min(dg.cap, dg.ratio_slip * step)
-        dg.ratio_mem = min(dg.cap, dg.ratio_mem * step)
+        if self.lifted:      # transient above the base (hold_relax_s); a small step stays
+            persist = 1.0 + p.slip_step_min
+            dg.ratio_base = min(dg.ratio_slip, dg.ratio_base * persist)
+            dg.ratio_mem = min(dg.cap, dg.ratio_mem * persist)
+        else:
+            dg.ratio_base = dg.ratio_slip
+            dg.ratio_mem = min(dg.cap, dg.ratio_mem * step)
         dg.slips += 1
         if self.phase == HOLD:
             self.hold_slips += 1
@@ -721,7 +763,7 @@ class PhaseController:
             dg.cap = min(p.max_ratio, p.ratio_cap_factor * ann[j]) if ann is not None \
                 else p.max_ratio
             dg.ratio_slip = min(dg.cap, max(r, 1.0 / 3.0))
-            dg.ratio_mem = dg.ratio_slip
+            dg.ratio_mem = dg.ratio_base = dg.ratio_slip
 
     def _loading_step(self, obs: Observation, sense: dict) -> None:
         p = self.params
@@ -760,6 +802,7 @@ class PhaseController:
                     dgt.ratio_slip = min(dgt.cap, max(
                         dgt.ratio_slip * (1.0 + p.slip_step_min),
                         _flat_ratio(held, alpha)))
+                    dgt.ratio_base = max(dgt.ratio_base, dgt.ratio_slip)
                     dgt.slips += 1
                 self.events.append("slip_loading")
                 self.load_pause_until = obs.t + p.slip_refractory_s
@@ -871,6 +914,9 @@ class PhaseController:
 
     def _replace_step(self, obs: Observation, sense: dict) -> None:
         p = self.params
+        if self.giving_up:
+            self._lower_step(obs, sense)
+            return
         self.descent += -self.vel[2] * p.tick_s
         w = self.weight_meas
         drop = w - sense["load"]
@@ -922,9 +968,41 @@ class PhaseController:
                 self.events.append("released")
 
     def _give_up(self, reason: str) -> None:
+        """No lift-off: keep the grip, lower (arm and load), open only on the table."""
         self.events.append("give_up")
         self._reason = reason
-        total = self.loads[0] + self.loads[1]
-        self.phase = UNLOADING
-        self.t_unload0 = self.t - self.params.settle_s
-        self.unload_from = total
+        self.giving_up = True
+        self.giveup_grip = self.grip
+        self.giveup_load = self.loads[0] + self.loads[1]
+        self.t_giveup0 = self.t
+        self.giveup_descent = 0.0
+        self.rest_ticks = 0
+        self.probe = None
+        self.phase = REPLACE
+
+    def _lower_step(self, obs: Observation, sense: dict) -> None:
+        """Giving up: arm back to its start, load eased to 0, grip kept; then release."""
+        p = self.params
+        t = obs.t - self.t_giveup0
+        x = t / p.giveup_lower_s if p.giveup_lower_s else 1.0
+        total = self.giveup_load * (1.0 - ease(x))
+        self.loads = [total * s for s in self._shares()]
+        vz = 0.0
+        if self.arm_z > 1e-4:
+            vz = -min(p.replace_speed_mps, self.arm_z / p.tick_s)
+        resting = abs(sense["load"]) < p.table_drop_n
+        self.rest_ticks = self.rest_ticks + 1 if resting and x >= 1.0 else 0
+        waited = t >= p.giveup_lower_s + p.giveup_wait_s
+        if x >= 1.0 and not resting and waited and self.giveup_descent < p.giveup_descent_m:
+            vz = -p.replace_speed_mps      # the digits at their stop still carry it
+        self.giveup_descent += -vz * p.tick_s if self.arm_z <= 1e-4 else 0.0
+        self.vel = (0.0, 0.0, vz)
+        done_lowering = self.rest_ticks >= p.liftoff_ticks + 1 or (
+            waited and self.giveup_descent >= p.giveup_descent_m)
+        if done_lowering and self.arm_z <= 1e-4:
+            self.events.append("table_contact" if resting else "table_assumed")
+            self.vel = (0.0, 0.0, 0.0)
+            self.loads = [0.0, 0.0]
+            self.phase = RELEASE
+            self.t_release0 = obs.t
+            self.ungrip_from = self.grip

@@ -283,3 +283,49 @@ def test_params_are_validated():
         PhaseParams(k_ann=1.5).validate()
     with pytest.raises(UserError):
         PhaseParams(safety_margin=float("nan")).validate()
+
+
+class WedgePlant(ToyPlant):
+    """An object that never reads as lifted (the measured load follows the command, as
+    for a digit sliding up a tapered face) but rises off the table while the digits'
+    total load exceeds its weight (up to 29 mm) and sinks back 0.4 mm a tick below it,
+    the digits carrying its weight (measured) until it is back on the table."""
+
+    def __init__(self, weight_n: float = 2.0):
+        super().__init__(weight_n=weight_n, lifts=False)
+        self.h = 0.0
+
+    def observe(self, tick: int, cmd) -> Observation:
+        total = cmd.load_force_thumb_n + cmd.load_force_finger_n
+        self.h = min(self.h + 1e-3, 0.029) if total > self.w else max(self.h - 4e-4, 0.0)
+        obs = super().observe(tick, cmd)
+        if self.h > 0 and total < self.w:          # sinking: the digits carry the weight
+            for d in DIGITS:
+                obs.digits[d].wrench.force[2] = -self.w / 2
+        return obs
+
+
+def test_giving_up_lowers_the_object_before_opening():
+    p = PhaseParams(loading_timeout_s=1.5)
+    ctl = PhaseController(p)
+    plant = WedgePlant(weight_n=1.0)
+    seen = {}
+
+    def hook(k, ctl, plant):
+        if "give_up" in (ctl.events or []) and "grip" not in seen:
+            seen["grip"], seen["h"] = ctl.grip, plant.h
+        if "grip" in seen and plant.h > 0:
+            seen.setdefault("min_grip_up", ctl.grip)
+            seen["min_grip_up"] = min(seen["min_grip_up"], ctl.grip)
+
+    outs = run(ctl, plant, hook=hook)
+    rep = ctl.report()
+    assert rep.outcome == NOT_LIFTED and "lift-off" in rep.reason
+    assert seen["h"] > 0.02                   # off the table when it gave up
+    # the grip was kept while the object was off the table, the hand opened on the table
+    assert seen["min_grip_up"] >= 0.99 * seen["grip"]
+    assert plant.h == 0.0
+    opened = next(i for i, o in enumerate(outs) if o.phase == "release")
+    assert all(o.command.grip_force_n >= 0.99 * seen["grip"] for o in outs[
+        next(i for i, o in enumerate(outs) if "give_up" in o.events):opened])
+    assert outs[-1].command.grip_force_n == 0.0
