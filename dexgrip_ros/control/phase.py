@@ -124,6 +124,15 @@ class PhaseParams:
     #: the estimate of this very object wins (design)
     memory_disagree_factor: float = 1.5
     # -- loading (Algorithm 4)
+    #: load shared between the digits by their faces' friction (1: LF_d proportional to
+    #: mu_d, thesis Alg. 4's per-digit ratios; 0: equal halves). With equal halves the
+    #: grip is set by the slipperier face and the margin over L/(mu1+mu2) grows by
+    #: (mu1+mu2)/(2 min mu) (measured: 1.8-4.5 on the suite's two-face objects). But
+    #: in this hand unequal vertical forces on the two opposite faces are a torque about
+    #: the axis normal to the grip plane that nothing balances (point contacts): at 1.0
+    #: the standard suite had 8 drops in 43 (objects rotated out of the grasp), at 0
+    #: none (measured 2026-12-21, docs/CONTROL.md). Hence 0.
+    load_share_by_friction: float = 0.0
     #: share of the expected weight the smooth load ramp aims at: thesis k_mec < 1
     #: ("to avoid a force overshoot"); design value
     k_mec: float = 0.9
@@ -276,6 +285,15 @@ class PhaseParams:
     #: the estimator's false alarms in the hold otherwise ratchet the margin (measured:
     #: 0.59 median over the standard suite without it, docs/CONTROL.md). Design.
     hold_relax_s: float = 0.5
+    #: in the steady hold the margin on the slip ratio decays from safety_margin toward
+    #: hold_margin_min with the time constant hold_margin_decay_s, and any slip
+    #: correction restores safety_margin: the hold's grip settles toward the slip ratio
+    #: as people's does in a static hold (the grip decays until the skin signals
+    #: incipient slip; Johansson & Westling 1984, thesis §2.5), so the margin is found
+    #: by the slip loop rather than fixed. Design values; the in-grasp estimate errs low
+    #: (docs/CONTROL.md), which is margin on top of this.
+    hold_margin_min: float = 0.05
+    hold_margin_decay_s: float = 1.0
     #: correction latency (ticks): 0 (a robot need not wait; humans take ~70 ms,
     #: Johansson & Westling 1984)
     slip_delay_ticks: int = 0
@@ -293,6 +311,8 @@ class PhaseParams:
                                 f"got {v!r}")
         if not 0.0 <= self.k_ann <= 1.0 or not 0.0 < self.k_mec <= 1.0:
             raise UserError("phase controller: k_ann must be in [0, 1] and k_mec in (0, 1]")
+        if self.load_share_by_friction > 1.0:
+            raise UserError("phase controller: load_share_by_friction must be in [0, 1]")
         if self.prior_mu <= 0 or self.tick_s <= 0 or self.lift_speed_mps <= 0 \
                 or self.replace_speed_mps <= 0:
             raise UserError("phase controller: prior_mu, tick_s and speeds must be > 0")
@@ -556,6 +576,8 @@ class PhaseController:
         self.probe_slips = 0
         self.memory_ignored = False
         self.giving_up = False
+        self.shares = (0.5, 0.5)
+        self.margin_now = p.safety_margin
         self.arm_z = 0.0
         self.grip_hist: list[float] = []
         self.fa2_mean = [0.0, 0.0]
@@ -606,13 +628,18 @@ class PhaseController:
                 "taxels": {d: obs.digits[d].taxels for d in DIGITS}}
 
     def _shares(self) -> tuple[float, float]:
-        """Each digit's share of the total load (equal: module docstring, "Not done")."""
-        return (0.5, 0.5)
+        """Each digit's share of the total load: by face friction (thesis Alg. 4's per-digit
+        ratios; people load the less slippery digit more, Edin et al. 1992), so that
+        both digits need the same grip: LF_d = L (1/rho_d) / sum(1/rho), rho_d the slip
+        ratios fused at the preload (kept for the lift). ``load_share_by_friction`` 0:
+        equal shares."""
+        return getattr(self, "shares", (0.5, 0.5))
 
     def _ratio_used(self, j: int) -> float:
         p = self.params
         alpha = self.percept.surface_angle_rad if hasattr(self, "percept") else 0.0
-        return (1.0 + p.safety_margin) * shape_ratio(self.dig[j].ratio_slip, alpha, p.max_ratio)
+        m = getattr(self, "margin_now", p.safety_margin)
+        return (1.0 + m) * shape_ratio(self.dig[j].ratio_slip, alpha, p.max_ratio)
 
     def _grip_law(self) -> float:
         p = self.params
@@ -649,6 +676,12 @@ class PhaseController:
         steady = self.phase == HOLD and self.translate.finished and \
             self.t - (self.t_hold0 + self.translate.total) >= p.hold_settle_s
         th = p.slip_threshold if steady else p.slip_threshold_moving
+        if steady and p.hold_margin_decay_s > 0:
+            m0 = min(p.hold_margin_min, p.safety_margin)
+            self.margin_now = m0 + (self.margin_now - m0) * math.exp(
+                -p.tick_s / p.hold_margin_decay_s)
+        elif not steady:
+            self.margin_now = p.safety_margin
         if p.hold_relax_s > 0:
             a = math.exp(-p.tick_s / p.hold_relax_s)
             for dg in self.dig:
@@ -673,10 +706,14 @@ class PhaseController:
     def _correct(self, j: int, share: float) -> None:
         p = self.params
         dg = self.dig[j]
+        # a slip found while the hold's margin decays is the grip reaching the slip
+        # ratio: the margin is restored, the ratio bump is transient, nothing persists
+        searching = self.phase == HOLD and self.margin_now < p.safety_margin - 1e-9
+        self.margin_now = p.safety_margin
         step = 1.0 + max(p.slip_gain * share, p.slip_step_min)
         dg.ratio_slip = min(dg.cap, dg.ratio_slip * step)
         if self.lifted:      # transient above the base (hold_relax_s); a small step stays
-            persist = 1.0 + p.slip_step_min
+            persist = 1.0 if searching else 1.0 + p.slip_step_min
             dg.ratio_base = min(dg.ratio_slip, dg.ratio_base * persist)
             dg.ratio_mem = min(dg.cap, dg.ratio_mem * persist)
         else:
@@ -759,6 +796,9 @@ class PhaseController:
             ratios, self.friction_source = mem, "memory"
         else:
             ratios, self.friction_source = (1.0 / p.prior_mu,) * 2, "prior"
+        w = [1.0 / max(r, 1e-6) for r in ratios]
+        k = p.load_share_by_friction
+        self.shares = tuple((1 - k) * 0.5 + k * x / sum(w) for x in w)
         for j, (dg, r) in enumerate(zip(self.dig, ratios, strict=True)):
             dg.cap = min(p.max_ratio, p.ratio_cap_factor * ann[j]) if ann is not None \
                 else p.max_ratio
@@ -838,11 +878,13 @@ class PhaseController:
         target = min(target, p.max_load_n)
         # the load follows the grip: no digit's load beyond what next tick's grip holds
         g_next = self.grip + p.grip_rate_up_nps * p.tick_s
-        cap = 2 * g_next / max(self._ratio_used(j) for j in range(2))
+        sh = self._shares()
+        cap = min(g_next / (self._ratio_used(j) * sh[j]) for j in range(2))
         if target > cap:
             target = cap
             self.ramp_t0 += p.tick_s        # the profile waits for the grip
-        self.loads = [max(target, self.loads[0] + self.loads[1]) / 2] * 2
+        total = max(target, self.loads[0] + self.loads[1])
+        self.loads = [total * s for s in sh]
 
     def _liftoff(self, obs: Observation, sense: dict) -> None:
         p = self.params
@@ -850,7 +892,7 @@ class PhaseController:
         self.t_liftoff = obs.t - p.probe_ticks * p.tick_s
         self.events.append("liftoff")
         w = max(sense["load"], 0.0)
-        self.loads = [w / 2, w / 2]
+        self.loads = [w * s for s in self._shares()]
         self.weight_est = w
         self.phase = TRANSITIONAL
         self.arm = _ArmMove(self.goal.target_height_m, p.lift_speed_mps, p.arm_ramp_s, p.tick_s)
@@ -862,7 +904,7 @@ class PhaseController:
         p = self.params
         total = self.loads[0] + self.loads[1]
         total += p.load_servo_gain * (max(sense["load"], 0.0) - total)
-        self.loads = [total / 2, total / 2]
+        self.loads = [total * s for s in self._shares()]
 
     def _set_velocity(self, v: tuple[float, float, float]) -> None:
         """Set the next arm velocity; keep its vertical acceleration for the feedforward.
@@ -929,7 +971,7 @@ class PhaseController:
             self.events.append("table_contact" if not self.arm.finished else "table_assumed")
             self.vel = (0.0, 0.0, 0.0)
             total = (self.loads[0] + self.loads[1]) * p.k_table
-            self.loads = [total / 2, total / 2]
+            self.loads = [total * s for s in self._shares()]
             self.phase = UNLOADING
             self.t_unload0 = obs.t
             self.unload_from = total
@@ -942,7 +984,7 @@ class PhaseController:
         t = obs.t - self.t_unload0
         x = (t - p.settle_s) / p.unload_s if p.unload_s else 1.0
         total = self.unload_from * (1.0 - ease(x))
-        self.loads = [total / 2, total / 2]
+        self.loads = [total * s for s in self._shares()]
         self.grip = max(p.grip_floor_n, max(self._ratio_used(j) * max(self.loads[j], 0.0)
                                             for j in range(2)))
         if x >= 1.0:
