@@ -112,7 +112,27 @@ class PhaseParams:
     safety_margin: float = 0.2
     #: largest slip ratio the controller ever uses (GF/LF per digit): design; mu 0.05
     max_ratio: float = 20.0
+    #: with an in-grasp friction estimate, no correction (slip or probe) raises a digit's
+    #: flat slip ratio beyond this x the estimate's 1/mu: the estimate measures this
+    #: object's face at the preload (the committed model errs low: within -35 %..+5 % of
+    #: the true mu over the standard suite, docs/CONTROL.md), so a ratio ratcheted past
+    #: it by the estimator's false alarms or the probes' wedge reading is not physics
+    #: (measured: ratchets to 4-8x the estimate's ratio on look-alikes and tapers)
+    ratio_cap_factor: float = 1.5
+    #: memory that disagrees with the estimate by more than this factor (either way) is
+    #: not fused: a look-alike of another friction (same visual id) or a ratcheted record;
+    #: the estimate of this very object wins (design)
+    memory_disagree_factor: float = 1.5
     # -- loading (Algorithm 4)
+    #: load shared between the digits by their faces' friction (1: LF_d proportional to
+    #: mu_d, thesis Alg. 4's per-digit ratios; 0: equal halves). With equal halves the
+    #: grip is set by the slipperier face and the margin over L/(mu1+mu2) grows by
+    #: (mu1+mu2)/(2 min mu) (measured: 1.8-4.5 on the suite's two-face objects). But
+    #: in this hand unequal vertical forces on the two opposite faces are a torque about
+    #: the axis normal to the grip plane that nothing balances (point contacts): at 1.0
+    #: the standard suite had 8 drops in 43 (objects rotated out of the grasp), at 0
+    #: none (measured 2026-12-21, docs/CONTROL.md). Hence 0.
+    load_share_by_friction: float = 0.0
     #: share of the expected weight the smooth load ramp aims at: thesis k_mec < 1
     #: ("to avoid a force overshoot"); design value
     k_mec: float = 0.9
@@ -211,6 +231,18 @@ class PhaseParams:
     ungrip_s: float = 0.15
     #: longest wait for the pads to leave after the grip reached 0 (s)
     release_wait_s: float = 0.5
+    # -- giving up (no lift-off within the loading bounds)
+    #: the object may be off the table (carried by the digits' load, or squeezed up a
+    #: tapered face) when the controller gives up: it keeps the grip it has, brings the
+    #: arm back down to where it started, eases the load to 0 over this time (the digits
+    #: and the object sink onto the table) and opens only once the table carries the
+    #: object (the measured load below table_drop_n) or after giveup_wait_s (design)
+    giveup_lower_s: float = 0.6
+    giveup_wait_s: float = 0.5
+    #: when the load is 0 and the digits still carry the object (at their lower stop),
+    #: the arm goes down at replace_speed_mps by at most this much (m): the digits'
+    #: vertical travel (sim/world.py Z_TRAVEL_M)
+    giveup_descent_m: float = 0.03
     # -- Test Slip / Slip Correction
     #: ticks the share must stay >= the phase's threshold: design, against the
     #: loop estimator's false alarms (docs/ESTIMATION.md: 11 per 10 s at 0.10)
@@ -246,6 +278,22 @@ class PhaseParams:
     slip_burst_s: float = 0.05
     #: a digit ignores new slips this long after a correction (s): design
     slip_refractory_s: float = 0.12
+    #: once lifted, a correction's ratio increase is transient: after the refractory
+    #: period it decays toward the digit's base ratio with this time constant (s), and
+    #: only a step of slip_step_min stays in the base (and in memory). Humans' grip
+    #: settles back after a slip to the slip ratio x margin (Johansson & Westling 1984);
+    #: the estimator's false alarms in the hold otherwise ratchet the margin (measured:
+    #: 0.59 median over the standard suite without it, docs/CONTROL.md). Design.
+    hold_relax_s: float = 0.5
+    #: in the steady hold the margin on the slip ratio decays from safety_margin toward
+    #: hold_margin_min with the time constant hold_margin_decay_s, and any slip
+    #: correction restores safety_margin: the hold's grip settles toward the slip ratio
+    #: as people's does in a static hold (the grip decays until the skin signals
+    #: incipient slip; Johansson & Westling 1984, thesis §2.5), so the margin is found
+    #: by the slip loop rather than fixed. Design values; the in-grasp estimate errs low
+    #: (docs/CONTROL.md), which is margin on top of this.
+    hold_margin_min: float = 0.05
+    hold_margin_decay_s: float = 1.0
     #: correction latency (ticks): 0 (a robot need not wait; humans take ~70 ms,
     #: Johansson & Westling 1984)
     slip_delay_ticks: int = 0
@@ -263,6 +311,8 @@ class PhaseParams:
                                 f"got {v!r}")
         if not 0.0 <= self.k_ann <= 1.0 or not 0.0 < self.k_mec <= 1.0:
             raise UserError("phase controller: k_ann must be in [0, 1] and k_mec in (0, 1]")
+        if self.load_share_by_friction > 1.0:
+            raise UserError("phase controller: load_share_by_friction must be in [0, 1]")
         if self.prior_mu <= 0 or self.tick_s <= 0 or self.lift_speed_mps <= 0 \
                 or self.replace_speed_mps <= 0:
             raise UserError("phase controller: prior_mu, tick_s and speeds must be > 0")
@@ -334,6 +384,13 @@ class _Digit:
     """Per-digit state: slip ratio in use (GF/LF_d at slip, before margin), slips."""
 
     ratio_slip: float = 1.0 / 0.4
+    #: ceiling of ratio_slip (ratio_cap_factor x the estimate's ratio, else max_ratio)
+    cap: float = 20.0
+    #: what memory is told: ratio_slip without the probes' increments
+    ratio_mem: float = 1.0 / 0.4
+    #: what ratio_slip relaxes to once lifted (the fused ratio, the probes' increments,
+    #: slip_step_min per correction)
+    ratio_base: float = 1.0 / 0.4
     above: int = 0
     refractory_until: float = -1.0
     pending: list[tuple[int, float]] = field(default_factory=list)
@@ -430,6 +487,7 @@ class PhaseController:
         if not self.phases or self.phases[-1] != self.phase:
             self.phases.append(self.phase)
         cmd = self._command()
+        self.arm_z += cmd.arm_velocity_mps[2] * p.tick_s      # where the arm is (efference)
         out = TickOutput(cmd, self.phase, list(self.events),
                          tuple(self._ratio_used(j) for j in range(2)), self.weight_est)
         return out
@@ -451,14 +509,15 @@ class PhaseController:
         if self.lifted and self._outcome in (RELEASED,) and self.weight_meas:
             material = getattr(self.percept, "material", "unknown")
             vol = float(np.prod(self.percept.size_m))
-            ratio = float(np.mean([d.ratio_slip for d in self.dig]))
+            # the probes' increments are not the material's: memory gets ratio_mem
+            ratio = float(np.mean([d.ratio_mem for d in self.dig]))
             if material and material != "unknown":
                 memory = {"material": material,
                           "density_kg_m3": self.weight_meas / GRAVITY_MPS2 / vol,
                           "force_ratio": ratio, "friction": 1.0 / ratio}
             last = {"visual_id": self.percept.visual_id, "material": material,
-                    "force_ratio_thumb": self.dig[0].ratio_slip,
-                    "force_ratio_finger": self.dig[1].ratio_slip,
+                    "force_ratio_thumb": self.dig[0].ratio_mem,
+                    "force_ratio_finger": self.dig[1].ratio_mem,
                     "weight_n": self.weight_meas}
         metrics = {"weight_source": getattr(self, "weight_source", None),
                    "memory_source": getattr(self, "memory_source", None),
@@ -469,6 +528,7 @@ class PhaseController:
                    "slip_corrections_hold": getattr(self, "hold_slips", 0),
                    "slip_gated_ticks": getattr(self, "gated_ticks", 0),
                    "probe_slips": getattr(self, "probe_slips", 0),
+                   "memory_ignored": getattr(self, "memory_ignored", False),
                    "mu_estimate": list(getattr(self, "mu_ann", (math.nan, math.nan))),
                    "safety_margin": p.safety_margin}
         return LiftReport(
@@ -514,6 +574,11 @@ class PhaseController:
         self.probe: dict | None = None
         self.probe_target = 0.0
         self.probe_slips = 0
+        self.memory_ignored = False
+        self.giving_up = False
+        self.shares = (0.5, 0.5)
+        self.margin_now = p.safety_margin
+        self.arm_z = 0.0
         self.grip_hist: list[float] = []
         self.fa2_mean = [0.0, 0.0]
         self.fa2_var = [1.0, 1.0]
@@ -562,13 +627,24 @@ class PhaseController:
                 "th": th, "contact": contact,
                 "taxels": {d: obs.digits[d].taxels for d in DIGITS}}
 
+    def _shares(self) -> tuple[float, float]:
+        """Each digit's share of the total load: by face friction (thesis Alg. 4's per-digit
+        ratios; people load the less slippery digit more, Edin et al. 1992), so that
+        both digits need the same grip: LF_d = L (1/rho_d) / sum(1/rho), rho_d the slip
+        ratios fused at the preload (kept for the lift). ``load_share_by_friction`` 0:
+        equal shares."""
+        return getattr(self, "shares", (0.5, 0.5))
+
     def _ratio_used(self, j: int) -> float:
         p = self.params
         alpha = self.percept.surface_angle_rad if hasattr(self, "percept") else 0.0
-        return (1.0 + p.safety_margin) * shape_ratio(self.dig[j].ratio_slip, alpha, p.max_ratio)
+        m = getattr(self, "margin_now", p.safety_margin)
+        return (1.0 + m) * shape_ratio(self.dig[j].ratio_slip, alpha, p.max_ratio)
 
     def _grip_law(self) -> float:
         p = self.params
+        if self.giving_up:
+            return min(self.giveup_grip, MAX_FORCE_N)      # kept until the release
         # feedforward of the arm's own acceleration (efference copy): the load it adds
         ff = 1.0 + max(self.accel_ff, 0.0) / GRAVITY_MPS2
         g = max(p.grip_floor_n, max(self._ratio_used(j) * max(self.loads[j], 0.0) * ff
@@ -600,6 +676,17 @@ class PhaseController:
         steady = self.phase == HOLD and self.translate.finished and \
             self.t - (self.t_hold0 + self.translate.total) >= p.hold_settle_s
         th = p.slip_threshold if steady else p.slip_threshold_moving
+        if steady and p.hold_margin_decay_s > 0:
+            m0 = min(p.hold_margin_min, p.safety_margin)
+            self.margin_now = m0 + (self.margin_now - m0) * math.exp(
+                -p.tick_s / p.hold_margin_decay_s)
+        elif not steady:
+            self.margin_now = p.safety_margin
+        if p.hold_relax_s > 0:
+            a = math.exp(-p.tick_s / p.hold_relax_s)
+            for dg in self.dig:
+                if self.t >= dg.refractory_until and dg.ratio_slip > dg.ratio_base:
+                    dg.ratio_slip = dg.ratio_base + (dg.ratio_slip - dg.ratio_base) * a
         for j, dg in enumerate(self.dig):
             s = sense["share"][j]
             if gated or not sense["contact"][j]:
@@ -619,8 +706,19 @@ class PhaseController:
     def _correct(self, j: int, share: float) -> None:
         p = self.params
         dg = self.dig[j]
-        dg.ratio_slip = min(p.max_ratio, dg.ratio_slip * (1.0 + max(p.slip_gain * share,
-                                                                    p.slip_step_min)))
+        # a slip found while the hold's margin decays is the grip reaching the slip
+        # ratio: the margin is restored, the ratio bump is transient, nothing persists
+        searching = self.phase == HOLD and self.margin_now < p.safety_margin - 1e-9
+        self.margin_now = p.safety_margin
+        step = 1.0 + max(p.slip_gain * share, p.slip_step_min)
+        dg.ratio_slip = min(dg.cap, dg.ratio_slip * step)
+        if self.lifted:      # transient above the base (hold_relax_s); a small step stays
+            persist = 1.0 if searching else 1.0 + p.slip_step_min
+            dg.ratio_base = min(dg.ratio_slip, dg.ratio_base * persist)
+            dg.ratio_mem = min(dg.cap, dg.ratio_mem * persist)
+        else:
+            dg.ratio_base = dg.ratio_slip
+            dg.ratio_mem = min(dg.cap, dg.ratio_mem * step)
         dg.slips += 1
         if self.phase == HOLD:
             self.hold_slips += 1
@@ -683,6 +781,11 @@ class PhaseController:
         if mu is not None and all(math.isfinite(m) and m > 0 for m in mu):
             ann = tuple(1.0 / m for m in mu)
         mem = self.ratio_memory
+        if ann is not None and mem is not None and any(
+                max(m / a, a / m) > p.memory_disagree_factor for a, m in zip(ann, mem,
+                                                                              strict=True)):
+            mem = None
+            self.memory_ignored = True
         if ann is not None and mem is not None:
             ratios = tuple(p.k_ann * a + (1 - p.k_ann) * m for a, m in zip(ann, mem,
                                                                              strict=True))
@@ -693,8 +796,14 @@ class PhaseController:
             ratios, self.friction_source = mem, "memory"
         else:
             ratios, self.friction_source = (1.0 / p.prior_mu,) * 2, "prior"
-        for dg, r in zip(self.dig, ratios, strict=True):
-            dg.ratio_slip = min(p.max_ratio, max(r, 1.0 / 3.0))
+        w = [1.0 / max(r, 1e-6) for r in ratios]
+        k = p.load_share_by_friction
+        self.shares = tuple((1 - k) * 0.5 + k * x / sum(w) for x in w)
+        for j, (dg, r) in enumerate(zip(self.dig, ratios, strict=True)):
+            dg.cap = min(p.max_ratio, p.ratio_cap_factor * ann[j]) if ann is not None \
+                else p.max_ratio
+            dg.ratio_slip = min(dg.cap, max(r, 1.0 / 3.0))
+            dg.ratio_mem = dg.ratio_base = dg.ratio_slip
 
     def _loading_step(self, obs: Observation, sense: dict) -> None:
         p = self.params
@@ -730,9 +839,10 @@ class PhaseController:
                 for j, dgt in enumerate(self.dig):
                     held = self.grip / max(self.loads[j], 1e-6) / (1.0 + p.safety_margin)
                     alpha = self.percept.surface_angle_rad
-                    dgt.ratio_slip = min(p.max_ratio, max(
+                    dgt.ratio_slip = min(dgt.cap, max(
                         dgt.ratio_slip * (1.0 + p.slip_step_min),
                         _flat_ratio(held, alpha)))
+                    dgt.ratio_base = max(dgt.ratio_base, dgt.ratio_slip)
                     dgt.slips += 1
                 self.events.append("slip_loading")
                 self.load_pause_until = obs.t + p.slip_refractory_s
@@ -768,11 +878,13 @@ class PhaseController:
         target = min(target, p.max_load_n)
         # the load follows the grip: no digit's load beyond what next tick's grip holds
         g_next = self.grip + p.grip_rate_up_nps * p.tick_s
-        cap = 2 * g_next / max(self._ratio_used(j) for j in range(2))
+        sh = self._shares()
+        cap = min(g_next / (self._ratio_used(j) * sh[j]) for j in range(2))
         if target > cap:
             target = cap
             self.ramp_t0 += p.tick_s        # the profile waits for the grip
-        self.loads = [max(target, self.loads[0] + self.loads[1]) / 2] * 2
+        total = max(target, self.loads[0] + self.loads[1])
+        self.loads = [total * s for s in sh]
 
     def _liftoff(self, obs: Observation, sense: dict) -> None:
         p = self.params
@@ -780,7 +892,7 @@ class PhaseController:
         self.t_liftoff = obs.t - p.probe_ticks * p.tick_s
         self.events.append("liftoff")
         w = max(sense["load"], 0.0)
-        self.loads = [w / 2, w / 2]
+        self.loads = [w * s for s in self._shares()]
         self.weight_est = w
         self.phase = TRANSITIONAL
         self.arm = _ArmMove(self.goal.target_height_m, p.lift_speed_mps, p.arm_ramp_s, p.tick_s)
@@ -792,7 +904,7 @@ class PhaseController:
         p = self.params
         total = self.loads[0] + self.loads[1]
         total += p.load_servo_gain * (max(sense["load"], 0.0) - total)
-        self.loads = [total / 2, total / 2]
+        self.loads = [total * s for s in self._shares()]
 
     def _set_velocity(self, v: tuple[float, float, float]) -> None:
         """Set the next arm velocity; keep its vertical acceleration for the feedforward.
@@ -844,6 +956,9 @@ class PhaseController:
 
     def _replace_step(self, obs: Observation, sense: dict) -> None:
         p = self.params
+        if self.giving_up:
+            self._lower_step(obs, sense)
+            return
         self.descent += -self.vel[2] * p.tick_s
         w = self.weight_meas
         drop = w - sense["load"]
@@ -856,7 +971,7 @@ class PhaseController:
             self.events.append("table_contact" if not self.arm.finished else "table_assumed")
             self.vel = (0.0, 0.0, 0.0)
             total = (self.loads[0] + self.loads[1]) * p.k_table
-            self.loads = [total / 2, total / 2]
+            self.loads = [total * s for s in self._shares()]
             self.phase = UNLOADING
             self.t_unload0 = obs.t
             self.unload_from = total
@@ -869,7 +984,7 @@ class PhaseController:
         t = obs.t - self.t_unload0
         x = (t - p.settle_s) / p.unload_s if p.unload_s else 1.0
         total = self.unload_from * (1.0 - ease(x))
-        self.loads = [total / 2, total / 2]
+        self.loads = [total * s for s in self._shares()]
         self.grip = max(p.grip_floor_n, max(self._ratio_used(j) * max(self.loads[j], 0.0)
                                             for j in range(2)))
         if x >= 1.0:
@@ -895,9 +1010,41 @@ class PhaseController:
                 self.events.append("released")
 
     def _give_up(self, reason: str) -> None:
+        """No lift-off: keep the grip, lower (arm and load), open only on the table."""
         self.events.append("give_up")
         self._reason = reason
-        total = self.loads[0] + self.loads[1]
-        self.phase = UNLOADING
-        self.t_unload0 = self.t - self.params.settle_s
-        self.unload_from = total
+        self.giving_up = True
+        self.giveup_grip = self.grip
+        self.giveup_load = self.loads[0] + self.loads[1]
+        self.t_giveup0 = self.t
+        self.giveup_descent = 0.0
+        self.rest_ticks = 0
+        self.probe = None
+        self.phase = REPLACE
+
+    def _lower_step(self, obs: Observation, sense: dict) -> None:
+        """Giving up: arm back to its start, load eased to 0, grip kept; then release."""
+        p = self.params
+        t = obs.t - self.t_giveup0
+        x = t / p.giveup_lower_s if p.giveup_lower_s else 1.0
+        total = self.giveup_load * (1.0 - ease(x))
+        self.loads = [total * s for s in self._shares()]
+        vz = 0.0
+        if self.arm_z > 1e-4:
+            vz = -min(p.replace_speed_mps, self.arm_z / p.tick_s)
+        resting = abs(sense["load"]) < p.table_drop_n
+        self.rest_ticks = self.rest_ticks + 1 if resting and x >= 1.0 else 0
+        waited = t >= p.giveup_lower_s + p.giveup_wait_s
+        if x >= 1.0 and not resting and waited and self.giveup_descent < p.giveup_descent_m:
+            vz = -p.replace_speed_mps      # the digits at their stop still carry it
+        self.giveup_descent += -vz * p.tick_s if self.arm_z <= 1e-4 else 0.0
+        self.vel = (0.0, 0.0, vz)
+        done_lowering = self.rest_ticks >= p.liftoff_ticks + 1 or (
+            waited and self.giveup_descent >= p.giveup_descent_m)
+        if done_lowering and self.arm_z <= 1e-4:
+            self.events.append("table_contact" if resting else "table_assumed")
+            self.vel = (0.0, 0.0, 0.0)
+            self.loads = [0.0, 0.0]
+            self.phase = RELEASE
+            self.t_release0 = obs.t
+            self.ungrip_from = self.grip
