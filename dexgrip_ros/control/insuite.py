@@ -21,49 +21,16 @@ import tempfile
 import time
 from pathlib import Path
 
-from dexgrip_ros.control.api import LiftGoal, LiftReport, MemoryPrior
+from dexgrip_ros.control.api import LiftGoal, MemoryPrior
 from dexgrip_ros.control.baselines import truth_of
 from dexgrip_ros.control.closedloop import LoopConfig, percept_of, run_lift
+from dexgrip_ros.control.faultstudy import prior_from_store, remember
 from dexgrip_ros.control.registry import make_controller
 from dexgrip_ros.control.scoring import score
 from dexgrip_ros.control.suite import load_suite, summarise, summary_table
-from dexgrip_ros.core.sensing import ObjectPercept
-from dexgrip_ros.memory import LastObject, MaterialRecord, MemoryStore
+from dexgrip_ros.memory import MemoryStore
 from dexgrip_ros.sim.skin import SkinConfig
 from dexgrip_ros.sim.world import GripperWorld
-
-
-def prior_from_store(store: MemoryStore, percept: ObjectPercept) -> MemoryPrior:
-    """What memory knows of the percept's material and the last object (controller_node)."""
-    kw: dict = {}
-    if percept.material != "unknown":
-        rec = store.lookup(percept.material)
-        if rec is not None:
-            kw.update(density_kg_m3=rec.density_kg_m3, force_ratio=rec.force_ratio,
-                      friction=rec.friction, lift_count=int(rec.lift_count))
-    last = store.last_object()
-    if last is not None:
-        kw.update(last_visual_id=last.visual_id,
-                  last_force_ratio=(last.force_ratio_thumb, last.force_ratio_finger),
-                  last_weight_n=last.weight_n)
-    return MemoryPrior(**kw)
-
-
-def remember(store: MemoryStore, report: LiftReport) -> None:
-    """Fold what the lift measured into memory (controller_node's ``_remember``)."""
-    if report.memory:
-        m = report.memory
-        store.update(MaterialRecord(material=str(m["material"]),
-                                    density_kg_m3=float(m["density_kg_m3"]),
-                                    force_ratio=float(m["force_ratio"]),
-                                    friction=float(m["friction"])))
-    if report.last_object:
-        o = report.last_object
-        store.set_last_object(LastObject(
-            visual_id=str(o["visual_id"]), material=str(o["material"]),
-            force_ratio_thumb=float(o["force_ratio_thumb"]),
-            force_ratio_finger=float(o["force_ratio_finger"]), weight_n=float(o["weight_n"]),
-            stamp=0.0))
 
 
 def _num(x):
