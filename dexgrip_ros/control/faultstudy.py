@@ -22,8 +22,6 @@ from __future__ import annotations
 
 import math
 import sys
-import tempfile
-import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -93,46 +91,15 @@ def row_of(condition: str, obj_name: str, score: Mapping[str, Any], outcome: str
 
 
 def _run_condition(job) -> tuple[int, list[dict[str, Any]]]:
-    """One condition over the suite, in this process (a run_trials worker)."""
+    """One condition over the suite, in this process (a run_trials worker): insuite's loop."""
     k, cond, suite_path, limit, goal_kw, seed = job
-    from types import SimpleNamespace
-
     from dexgrip_ros.control.api import LiftGoal
-    from dexgrip_ros.control.closedloop import LoopConfig, run_lift
-    from dexgrip_ros.control.phase import PhaseController
-    from dexgrip_ros.control.scoring import score
-    from dexgrip_ros.control.suite import load_suite
-    from dexgrip_ros.memory import MemoryStore
-    from dexgrip_ros.sim.skin import SkinConfig
-    from dexgrip_ros.sim.world import GripperWorld
+    from dexgrip_ros.control.insuite import run_suite
 
-    _, objects = load_suite(suite_path)
-    objects = objects[:limit] if limit else objects
     goal = LiftGoal(**goal_kw).validate()
-    params = cond.phase_params()
-    rows = []
-    base = LoopConfig()
-    world = GripperWorld(skin=SkinConfig(noise_n=base.sensor_noise_n), dt=base.dt, seed=seed)
-    try:
-        with tempfile.TemporaryDirectory(prefix="dexgrip-faults-") as tmp, \
-                MemoryStore(Path(tmp) / "memory.sqlite3") as store:
-            cond.seed_memory(store)
-            for i, obj in enumerate(objects):
-                spec = obj.spec
-                # the material vision reports (sim_node's percept; the fault applied)
-                seen = SimpleNamespace(material="unknown" if obj.unknown else spec.material.name)
-                prior = prior_from_store(store, cond.percept(seen))
-                cfg = LoopConfig(recognize_material=not obj.unknown)
-                t0 = time.perf_counter()
-                res = run_lift(PhaseController(params), spec, goal, prior, seed=seed + i,
-                               config=cfg, world=world, faults=cond)
-                s = score(res.trace, spec)
-                remember(store, res.report)
-                r = row_of(cond.name, obj.name, s, res.report.outcome, res.report.reason)
-                r["wall_s"] = time.perf_counter() - t0
-                rows.append(r)
-    finally:
-        world.close()
+    out = run_suite(suite_path, ["phase"], goal, seed=seed, limit=limit, verbose=False,
+                    faults=cond)
+    rows = [{"condition": cond.name, **r} for r in out["results"]]
     ok = sum(bool(r["released"]) and not r["dropped"] for r in rows)
     print(f"fault condition {cond.name}: {ok}/{len(rows)} released without a drop, "
           f"{sum(bool(r['dropped']) for r in rows)} dropped, "

@@ -39,10 +39,13 @@ def _num(x):
 
 def run_suite(path: str | Path, controllers: list[str], goal: LiftGoal | None = None,
               seed: int = 0, limit: int | None = None, only: list[str] | None = None,
-              verbose: bool = True, keep: dict | None = None) -> dict:
+              verbose: bool = True, keep: dict | None = None, faults=None) -> dict:
     """Every object of the suite by every controller; rows and summary (``dexgrip suite``).
 
     ``keep``: a dict that receives each lift's LoopResult by (object, controller).
+    ``faults``: a :class:`~dexgrip_ros.faults.FaultSpec` (``dexgrip suite --faults
+    --in-process``, control/faultstudy.py): its stale memory seeded first, its faults
+    applied in the loop, its ``phase`` constants given to our controller.
     """
     name, objects = load_suite(path)
     if limit:
@@ -52,6 +55,10 @@ def run_suite(path: str | Path, controllers: list[str], goal: LiftGoal | None = 
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         store = MemoryStore(Path(tmp) / "memory.sqlite3")
+        params = None
+        if faults is not None:
+            faults.seed_memory(store)
+            params = faults.phase_params()
         world = GripperWorld(skin=SkinConfig(noise_n=LoopConfig().sensor_noise_n),
                              dt=LoopConfig().dt, seed=seed)
         try:
@@ -59,13 +66,15 @@ def run_suite(path: str | Path, controllers: list[str], goal: LiftGoal | None = 
                 if only and obj.name not in only:
                     continue
                 truth = truth_of(obj.spec) if ctl != "phase" else None
-                controller = make_controller(ctl, truth)
+                controller = make_controller(ctl, truth, params if ctl == "phase" else None)
                 cfg = LoopConfig(recognize_material=not obj.unknown)
                 pc = percept_of(obj.spec, world.reset(obj.spec), cfg.recognize_material)
+                if faults is not None:
+                    pc = faults.percept(pc)         # what memory is asked for (as the graph)
                 prior = prior_from_store(store, pc) if ctl == "phase" else MemoryPrior()
                 t0 = time.perf_counter()
                 res = run_lift(controller, obj.spec, goal, prior, seed=seed + i, config=cfg,
-                               world=world)
+                               world=world, faults=faults)
                 s = score(res.trace)
                 if ctl == "phase":
                     remember(store, res.report)
