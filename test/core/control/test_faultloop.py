@@ -133,3 +133,19 @@ def test_study_memory_is_the_stale_record_then_learns(tmp_path):
         q = prior_from_store(store, SimpleNamespace(material="wood"))
         assert q.lift_count == 6 and p.force_ratio < q.force_ratio < 1 / wood.mu_static
         assert q.last_visual_id == "w" and q.last_weight_n == 2.0
+
+
+def test_the_in_process_study_runs_a_row_per_condition_and_object():
+    from pathlib import Path
+
+    from dexgrip_ros.control.faultstudy import run_in_process, summarise_conditions
+    from dexgrip_ros.faults import FaultSpec, StaleMemory
+
+    tiny = Path(__file__).resolve().parents[3] / "config" / "suites" / "tiny.yaml"
+    conds = [FaultSpec(), FaultSpec(name="stale", stale_memory=StaleMemory(0.5, 0.5, 2),
+                                    dead_taxels=0.2, phase=(("k_mec", 0.8),))]
+    rows = run_in_process(conds, tiny, limit=1, goal_kw={"hold_duration_s": 0.3})
+    assert [(r["condition"], r["object"]) for r in rows] == [
+        ("baseline", "wood_suede_faces"), ("stale", "wood_suede_faces")]
+    s = summarise_conditions(rows)
+    assert list(s) == ["baseline", "stale"] and all(v["lifts"] == 1 for v in s.values())
