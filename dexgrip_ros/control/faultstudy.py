@@ -20,6 +20,7 @@ prints them; :func:`plot_study` draws success and margin per condition.
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 from collections.abc import Mapping, Sequence
@@ -101,9 +102,11 @@ def _run_condition(job) -> tuple[int, list[dict[str, Any]]]:
                     faults=cond)
     rows = [{"condition": cond.name, **r} for r in out["results"]]
     ok = sum(bool(r["released"]) and not r["dropped"] for r in rows)
+    s = summarise_conditions(rows)[cond.name]
     print(f"fault condition {cond.name}: {ok}/{len(rows)} released without a drop, "
           f"{sum(bool(r['dropped']) for r in rows)} dropped, "
-          f"{sum(r['wall_s'] for r in rows):.0f} s", file=sys.stderr, flush=True)
+          f"{sum(r['wall_s'] for r in rows):.0f} s | {json.dumps(s)}", file=sys.stderr,
+          flush=True)
     return k, rows
 
 
