@@ -300,7 +300,7 @@ class PhaseParams:
     # -- timing
     tick_s: float = 0.010
     #: a lift that has not lifted off this long after contact gives up (s)
-    loading_timeout_s: float = 6.0
+    loading_timeout_s: float = 9.0
     #: contact lost on a digit this many ticks while lifted: dropped
     drop_ticks: int = 2
 
@@ -386,6 +386,8 @@ class _Digit:
     ratio_slip: float = 1.0 / 0.4
     #: ceiling of ratio_slip (ratio_cap_factor x the estimate's ratio, else max_ratio)
     cap: float = 20.0
+    #: ceiling of the shaped ratio (shape_ratio of ratio_slip, surface angle)
+    cap_shaped: float = 20.0
     #: what memory is told: ratio_slip without the probes' increments
     ratio_mem: float = 1.0 / 0.4
     #: what ratio_slip relaxes to once lifted (the fused ratio, the probes' increments,
@@ -639,7 +641,8 @@ class PhaseController:
         p = self.params
         alpha = self.percept.surface_angle_rad if hasattr(self, "percept") else 0.0
         m = getattr(self, "margin_now", p.safety_margin)
-        return (1.0 + m) * shape_ratio(self.dig[j].ratio_slip, alpha, p.max_ratio)
+        dg = self.dig[j]
+        return (1.0 + m) * min(shape_ratio(dg.ratio_slip, alpha, p.max_ratio), dg.cap_shaped)
 
     def _grip_law(self) -> float:
         p = self.params
@@ -802,6 +805,11 @@ class PhaseController:
         for j, (dg, r) in enumerate(zip(self.dig, ratios, strict=True)):
             dg.cap = min(p.max_ratio, p.ratio_cap_factor * ann[j]) if ann is not None \
                 else p.max_ratio
+            # ... and the tapered-face ratio (§4.4) at most ratio_cap_factor x the
+            # estimate's: near cot(alpha) the flat ratio's cap alone allows the 20 cap
+            alpha = self.percept.surface_angle_rad
+            dg.cap_shaped = min(p.max_ratio, p.ratio_cap_factor * shape_ratio(
+                ann[j], alpha, p.max_ratio)) if ann is not None else p.max_ratio
             dg.ratio_slip = min(dg.cap, max(r, 1.0 / 3.0))
             dg.ratio_mem = dg.ratio_base = dg.ratio_slip
 

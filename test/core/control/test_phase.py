@@ -173,19 +173,25 @@ def test_memory_that_disagrees_with_the_estimate_is_not_fused():
 def test_slip_corrections_never_ratchet_past_the_estimates_cap():
     # a stuck slip alarm in the hold: every refractory period a correction; the ratio
     # stops at ratio_cap_factor x 1/mu_estimate, and memory gets no more than that
+    peak = [0.0, 0.0]
+
     def hook(k, ctl, plant):
         plant.share["thumb"] = 0.95 if ctl.phase == HOLD else 0.0
+        if ctl.phase not in ("approach", "preload"):         # after the fusion
+            for j in range(2):
+                peak[j] = max(peak[j], ctl.dig[j].ratio_slip)
 
     p = PhaseParams()
     ctl = PhaseController(p)
     run(ctl, ToyPlant(weight_n=2.0), goal=LiftGoal(0.02, 2.0), hook=hook,
         friction={"thumb": 0.5, "finger": 0.5})
     rep = ctl.report()
+    assert rep.metrics["slip_corrections"] == [rep.metrics["slip_corrections"][0], 0]
     assert rep.metrics["slip_corrections"][0] >= 5
     cap = p.ratio_cap_factor / 0.5
-    assert 1.0 / rep.friction[0] == pytest.approx(cap)
+    assert peak[0] == pytest.approx(cap)
     assert rep.memory["force_ratio"] <= cap + 1e-9
-    assert 1.0 / rep.friction[1] == pytest.approx(1 / 0.5)
+    assert peak[1] == pytest.approx(1 / 0.5)
 
 
 def test_no_estimate_no_memory_uses_the_conservative_prior():
