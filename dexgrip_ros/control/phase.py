@@ -630,7 +630,9 @@ class PhaseController:
                 "taxels": {d: obs.digits[d].taxels for d in DIGITS}}
 
     def _shares(self) -> tuple[float, float]:
-        """Each digit's share of the total load: by face friction (thesis Alg. 4's per-digit
+        """Each digit's share of the total load (``load_share_by_friction``).
+
+        By face friction (thesis Alg. 4's per-digit
         ratios; people load the less slippery digit more, Edin et al. 1992), so that
         both digits need the same grip: LF_d = L (1/rho_d) / sum(1/rho), rho_d the slip
         ratios fused at the preload (kept for the lift). ``load_share_by_friction`` 0:
