@@ -636,7 +636,8 @@ class PhaseController:
         ratios; people load the less slippery digit more, Edin et al. 1992), so that
         both digits need the same grip: LF_d = L (1/rho_d) / sum(1/rho), rho_d the slip
         ratios fused at the preload (kept for the lift). ``load_share_by_friction`` 0:
-        equal shares."""
+        equal shares.
+        """
         return getattr(self, "shares", (0.5, 0.5))
 
     def _ratio_used(self, j: int) -> float:
