@@ -10,10 +10,16 @@ and friction estimates, the percept and memory). Phases (``TickOutput.phase``):
     estimate (``Observation.friction``, per digit) is fused with memory:
     rho_d = k * (1/mu_ANN) + (1 - k) * rho_memory (slip ratios GF/LF_d at slip). No
     estimate: memory alone; neither: ``1 / prior_mu`` (a conservative mu, corrected
-    by the slip loop). Shape adaptation (§4.4) turns the flat-face slip ratio into
-    the ratio for the percept's surface angle; the safety margin multiplies it.
+    by the slip loop). Memory that disagrees with the estimate by more than
+    ``memory_disagree_factor`` is not fused (a look-alike of another friction, or a
+    record ratcheted by earlier lifts). Shape adaptation (§4.4) turns the flat-face slip
+    ratio into the ratio for the percept's surface angle; the safety margin multiplies
+    it. With an estimate, no correction ever raises a digit's flat ratio beyond
+    ``ratio_cap_factor`` x 1/mu_ANN, nor its shaped ratio beyond that factor x the
+    estimate's shaped ratio (the ratchet bound).
 ``loading``
-    Algorithm 4: the load rises on both digits (equal shares) and the grip follows
+    Algorithm 4: the load rises on both digits (equal shares by default,
+    ``load_share_by_friction``) and the grip follows
     it at the ratio (GF = max_d rho_d LF_d, never below ``grip_floor_n``; the 6 N of
     the preload relaxes onto this law); the load's rate is bell-shaped, peaking at
     half of ``k_mec`` x the expected weight (minimum-jerk ease); past it, bursts of
@@ -30,7 +36,9 @@ and friction estimates, the percept and memory). Phases (``TickOutput.phase``):
 ``hold``
     Algorithm 7: the goal's horizontal translation (arm x/y velocity, raised cosine),
     then the rest of the hold static; the load servos onto the measured load; the
-    weight is measured from the load in the static part.
+    weight is measured from the load in the static part. In the steady hold the margin
+    decays from ``safety_margin`` toward ``hold_margin_min`` (``hold_margin_decay_s``)
+    until a slip restores it: the grip settles toward the slip ratio, as people's does.
 ``replace``
     Algorithm 8: the arm goes down at ``replace_speed_mps`` until the table is
     sensed: the measured load drops by ``table_drop`` of the held weight (or by half
@@ -38,15 +46,24 @@ and friction estimates, the percept and memory). Phases (``TickOutput.phase``):
     itself, the arm stops, ``settle_s`` passes.
 ``unloading`` / ``release``
     The load to 0, then the grip to 0; done when neither digit touches.
+giving up (no lift-off within the loading bounds)
+    Shown as ``replace``: the grip is kept, the arm comes back to where it started, the
+    load eases to 0 over ``giveup_lower_s`` (the digits and an object they carry sink
+    onto the table), the arm goes lower (at most ``giveup_descent_m``) if the digits
+    still carry it, and only when the measured load is gone (the table carries the
+    object) does the hand open (``release``); outcome ``not_lifted``.
 
 Test Slip / Slip Correction (per digit, every grasping phase): a digit slips when its
 SlipEstimate share stays at or above the estimator's threshold for
 ``slip_confirm_ticks`` ticks (the onset flag alone is too eager: the loop estimator
 raises 11 false alarms per 10 s of hold, docs/ESTIMATION.md), or reaches
 ``slip_strong_share`` at once. The correction raises that digit's ratio by
-(1 + max(share, slip_step_min)) and bursts the grip by ``slip_burst_gain`` for
-``slip_burst_s`` (Fagergren et al. 2003, thesis Slip Correction); the digit is then
-refractory for ``slip_refractory_s``. In loading the load also pauses for that time
+(1 + max(slip_gain x share, slip_step_min)) and bursts the grip by ``slip_burst_gain``
+for ``slip_burst_s`` (Fagergren et al. 2003, thesis Slip Correction); the digit is then
+refractory for ``slip_refractory_s``. Once lifted the increase is transient: it decays
+to the digit's base ratio in ``hold_relax_s``, and only ``slip_step_min`` stays (none
+for a slip found by the hold's margin decay). Memory is told the ratio without the
+loading probes' increments (``_Digit.ratio_mem``). In loading the load also pauses for that time
 (thesis §4.9: grip rate up, load rate down).
 
 Torque loads (§4.3): not modelled apart from the slip loop (a rotational slip slides
