@@ -167,10 +167,10 @@ def test_a_killed_or_stopped_recorder_never_stalls_the_lift(graph, short_lease, 
     graph.spin_until(lambda: False, 0.3)          # a flush or two of the recorder
     send(recorder, sig)
     # no step waits on the recorder: stopped, it would hold a step that waited on it for
-    # good, so any bound tells; the bound is a loaded machine's (a tick of this lift took
-    # up to 2.6 s at load average 12: a 2 s bound here failed about once in a few runs)
+    # good, so any bound tells. The bound is a loaded machine's: this case's 2 s bound
+    # failed once in a few runs (one tick of 2.35 s among ticks of 30-60 ms, at load
+    # average 8: docs/ROBUSTNESS.md)
     lift.run(TICKS, timeout=STEP_UNDER_LOAD_S)
-    open("/tmp/nd/slowest.txt", "a").write(f"recorder {sig}: slowest tick after the fault {max(lift.client.tick_s[k:]):.3f} s, all {max(lift.client.tick_s):.3f} s\n")
     assert lift.ticks() == {name: list(range(TICKS)) for name in lift.client.received}
     if sig == signal.SIGSTOP:
         send(recorder, signal.SIGCONT)

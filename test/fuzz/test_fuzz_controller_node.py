@@ -240,3 +240,37 @@ def test_hostile_streams_and_goals_leave_the_controller_alive_bounded_and_right(
     assert comparable(after) == comparable(clean), (after.outcome, after.reason)
     assert after_cmds == clean_cmds
     assert not math.isnan(after.duration_s)
+
+
+def test_a_flooding_peer_cannot_grow_a_running_lift(ros, fuzz_n):
+    """Messages of ticks not waited for, and spikes of the other digit, are dropped."""
+    node = ros.add(ControllerNode(context=ros.context, parameter_overrides=[
+        Parameter("controller", value="fixed_high"), Parameter("baseline.mass_kg", value=0.2),
+        Parameter("memory_timeout_s", value=0.0), Parameter("stall_timeout_s", value=600.0)]))
+    ticks = valid_ticks()
+    fake = FakeGraph(ros, ticks[:5])                  # the graph stops answering at tick 5
+    client = Client(ros)
+    assert ros.spin_until(client.action.server_is_ready, 20.0)
+    fut = client.send(valid_goal())
+    assert ros.spin_until(lambda: node._run is not None and node._run.tick == 5, 30.0)
+    run = node._run
+    rng = np.random.default_rng(3)
+    n = max(fuzz_n, 200)
+    for i in range(n):
+        k = int(rng.choice([0, 3, 4, 6, 7, 1000, 2**40, int(rng.integers(2**63))]))
+        for d in DIGITS:
+            for s in ("taxels", "slip", "friction"):
+                m = ticks[6][(d, s)]
+                m.tick = k
+                fake.pub[(d, s)].publish(m)
+        other = ticks[6][("finger", "spikes")]            # the finger's spikes on the thumb
+        fake.pub[("thumb", "spikes")].publish(other)
+        ros.spin_until(lambda: False, 0.0)
+    ros.spin_until(lambda: False, 1.0)
+    stored = sum(len(store[d]) for store in (run.taxels, run.slip, run.friction, run.spikes)
+                 for d in DIGITS)
+    assert stored <= 4 * 2 * 3, stored              # ticks 4, 5 (and 6) at most
+    assert run.counts["spikes/thumb"] == 5          # no foreign spike counted
+    assert node.dropped >= n
+    assert run.tick == 5 and not fut.done()          # the lift waits on, unharmed
+    fake.answer = False
