@@ -212,6 +212,7 @@ def test_hostile_streams_and_goals_leave_the_controller_alive_bounded_and_right(
     # floods them loses requests, not the server). Most are rejected at once, a valid one
     # starts a lift that the hostile streams then meet, the goals meanwhile are refused.
     results = []
+    t_loop = time.monotonic()
     for i, goal in enumerate(fuzzer.stream(valid_goal(), fuzz_n, random_share=0.2)):
         send = client.action.send_goal_async(goal)
         assert ros.spin_until(send.done, 20.0), f"goal {i} not answered"
@@ -226,13 +227,14 @@ def test_hostile_streams_and_goals_leave_the_controller_alive_bounded_and_right(
     assert ros.spin_until(lambda: all(f.done() for f in results), 120.0), \
         f"{sum(not f.done() for f in results)} goals never ended"
     outcomes = [f.result().result.outcome for f in results]
+    t_loop = time.monotonic() - t_loop
     lifts = sum(o != "rejected" for o in outcomes)
     assert ros.spin_until(lambda: node._run is None, 30.0)
     drain(ros)
     grown = rss_mb() - rss0
     print(f"controller_node fuzz: {fuzz_n} messages on each of {len(streams)} topics, "
           f"{len(results)} goals ({lifts} lifts started), {node.dropped} stream messages "
-          f"dropped, RSS grew {grown:.2f} MB")
+          f"dropped, RSS grew {grown:.2f} MB; the stream took {t_loop:.0f} s")
     assert len(results) == fuzz_n                        # every goal answered
     assert lifts > 0                                   # hostile streams did meet running lifts
     assert grown < 20.0, f"RSS grew {grown:.1f} MB"
@@ -256,7 +258,7 @@ def test_a_flooding_peer_cannot_grow_a_running_lift(ros, fuzz_n):
     run = node._run
     rng = np.random.default_rng(3)
     n = max(fuzz_n, 200)
-    for i in range(n):
+    for _ in range(n):
         k = int(rng.choice([0, 3, 4, 6, 7, 1000, 2**40, int(rng.integers(2**63))]))
         for d in DIGITS:
             for s in ("taxels", "slip", "friction"):
