@@ -301,6 +301,9 @@ class ControllerNode(Node):
         """
         if run.tick <= tick <= run.tick + AHEAD_TICKS:
             return True
+        if tick == run.tick - 1:   # a late estimate the tick did not wait for (a friction
+            self.dropped += 1      # estimate off the controller's window): no news
+            return False
         self._drop(f"{stream}: message of tick {tick} dropped while waiting for tick {run.tick}")
         return False
 
