@@ -65,7 +65,9 @@ def test_hostile_streams_are_recorded_byte_for_byte_with_bounded_memory(ros, tmp
         # paced by the witness: a KEEP_LAST writer overwrites what a slow reader has not
         # acknowledged yet, and this test is about what the recorder keeps, not DDS's queues
         assert ros.spin_until(lambda i=i: all(len(v) >= 11 + i for v in sent.values()), 20.0)
-    ros.spin_until(lambda: False, 1.0)
+    total = sum(map(len, sent.values()))
+    assert ros.spin_until(lambda: rec.bag.message_count >= total, 30.0), \
+        f"{rec.bag.message_count} of {total} recorded"
     grown = rss_mb() - rss0
     ros.nodes.remove(rec)
     ros.executor.remove_node(rec)
