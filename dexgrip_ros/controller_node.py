@@ -26,7 +26,10 @@ The tick protocol (sim_node in lockstep):
    same contact test as the estimator, :class:`~dexgrip_ros.control.preload.PreloadWindow`),
    the FrictionEstimate of tick k. Then the controller's ``step`` gives the command
    of tick k+1, published at once, with ``controller/state`` (GraspState of tick k)
-   and the action's feedback.
+   and the action's feedback. A message of another tick (stale, or ahead of the
+   command: a second or hostile publisher), spikes beyond the tick's count and a
+   message for the other digit are dropped (counted in ``dropped``, a throttled
+   warning), so a run never holds more than two ticks of messages.
 4. when the controller is done, memory is updated (``memory/update_material`` with
    what the lift measured, ``memory/set_last_object``) and the result sent.
 
@@ -35,7 +38,12 @@ time; tick 0 at least ``FIRST_TICK_S``, for the nodes' first-message set-up), th
 controller's ``abort`` gives a safe grip (it never opens the hand; the arm stops),
 that command is sent as the next tick when the simulator has run the stalled one, and
 the goal aborts with the reason naming the missing streams. A cancel does
-the same. The lockstep simulator does not step without a command, so the grip stays.
+the same. The lockstep simulator does not step without a command, so the grip stays
+(also when this node dies: test/faults/test_controller_faults.py). The stall bound is
+wall time, not a QoS deadline event: a subscription requesting a deadline matches no
+publisher that does not offer one (rmw: incompatible QoS), the lockstep streams are
+silent between goals and while a tick is computed, and a deadline is fixed when the
+subscription is made while ``stall_timeout_s`` applies per goal (docs/ROBUSTNESS.md).
 
 This node never reads ``sim/ground_truth`` (test/nodes/test_ground_truth_isolation.py):
 what a baseline is told (the fixed grips the mass, the oracle mass and mu) comes in as
