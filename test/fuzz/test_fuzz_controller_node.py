@@ -19,9 +19,11 @@ valid tick sequence gives exactly the clean run's commands and result.
 from __future__ import annotations
 
 import math
+import os
 import time
 
 import numpy as np
+import pytest
 from dexgrip_interfaces.action import Lift
 from dexgrip_interfaces.msg import (
     AfferentSpikes,
@@ -170,6 +172,16 @@ def comparable(rep) -> tuple:
             rep.peak_grip_force_n, rep.estimated_weight_n, tuple(rep.phases), sorted(m.items()))
 
 
+def goals_for(n: int) -> int:
+    """Hostile goals of a run of n messages per topic: n up to 150, then n / 10 (the
+    issue's 1000 requests per service at make fuzz's 10 000)."""
+    return n if n <= 150 else max(150, n // 10)
+
+
+#: make fuzz's full run takes minutes: its bound grows with N (pyproject's 300 s default)
+FUZZ_TIMEOUT_S = max(300.0, 0.4 * int(os.environ.get("DEXGRIP_FUZZ_N", "150")))
+
+
 def drain(ros, quiet_s: float = 0.5, limit_s: float = 60.0) -> None:
     """Spin until no callback ran for ``quiet_s``: every queued hostile message is taken."""
     end = time.monotonic() + limit_s
@@ -180,6 +192,7 @@ def drain(ros, quiet_s: float = 0.5, limit_s: float = 60.0) -> None:
             return
 
 
+@pytest.mark.timeout(FUZZ_TIMEOUT_S)
 def test_hostile_streams_and_goals_leave_the_controller_alive_bounded_and_right(
         ros, fuzz_n, monkeypatch):
     # a lift whose tick 0 a hostile message spoilt waits for tick 0's bound: short here
@@ -212,12 +225,17 @@ def test_hostile_streams_and_goals_leave_the_controller_alive_bounded_and_right(
     # floods them loses requests, not the server). Most are rejected at once, a valid one
     # starts a lift that the hostile streams then meet, the goals meanwhile are refused.
     results = []
-    for i, goal in enumerate(fuzzer.stream(valid_goal(), fuzz_n, random_share=0.2)):
-        send = client.action.send_goal_async(goal)
-        assert ros.spin_until(send.done, 20.0), f"goal {i} not answered"
-        assert send.result().accepted                  # refusals are results, with a reason
-        results.append(send.result().get_result_async())
-        ros.spin_until(results[-1].done, 0.5)          # a refusal; else a lift runs on
+    t_loop = time.monotonic()
+    n_goals = goals_for(fuzz_n)
+    goals = fuzzer.stream(valid_goal(), n_goals, random_share=0.2)
+    every = fuzz_n // n_goals
+    for i in range(fuzz_n):
+        if i % every == 0 and len(results) < n_goals:
+            send = client.action.send_goal_async(next(goals))
+            assert ros.spin_until(send.done, 20.0), f"goal {i} not answered"
+            assert send.result().accepted              # refusals are results, with a reason
+            results.append(send.result().get_result_async())
+            ros.spin_until(results[-1].done, 0.5)      # a refusal; else a lift runs on
         for key, stream in streams.items():
             pubs[key].publish(next(stream))
         ros.spin_until(lambda: False, 0.0)
@@ -226,17 +244,52 @@ def test_hostile_streams_and_goals_leave_the_controller_alive_bounded_and_right(
     assert ros.spin_until(lambda: all(f.done() for f in results), 120.0), \
         f"{sum(not f.done() for f in results)} goals never ended"
     outcomes = [f.result().result.outcome for f in results]
+    t_loop = time.monotonic() - t_loop
     lifts = sum(o != "rejected" for o in outcomes)
     assert ros.spin_until(lambda: node._run is None, 30.0)
     drain(ros)
     grown = rss_mb() - rss0
     print(f"controller_node fuzz: {fuzz_n} messages on each of {len(streams)} topics, "
           f"{len(results)} goals ({lifts} lifts started), {node.dropped} stream messages "
-          f"dropped, RSS grew {grown:.2f} MB")
-    assert len(results) == fuzz_n                        # every goal answered
+          f"dropped, RSS grew {grown:.2f} MB; the stream took {t_loop:.0f} s")
+    assert len(results) == n_goals                       # every goal answered
     assert lifts > 0                                   # hostile streams did meet running lifts
     assert grown < 20.0, f"RSS grew {grown:.1f} MB"
     after, after_cmds = client.lift(fake)                      # right afterwards
     assert comparable(after) == comparable(clean), (after.outcome, after.reason)
     assert after_cmds == clean_cmds
     assert not math.isnan(after.duration_s)
+
+
+def test_a_flooding_peer_cannot_grow_a_running_lift(ros, fuzz_n):
+    """Messages of ticks not waited for, and spikes of the other digit, are dropped."""
+    node = ros.add(ControllerNode(context=ros.context, parameter_overrides=[
+        Parameter("controller", value="fixed_high"), Parameter("baseline.mass_kg", value=0.2),
+        Parameter("memory_timeout_s", value=0.0), Parameter("stall_timeout_s", value=600.0)]))
+    ticks = valid_ticks()
+    fake = FakeGraph(ros, ticks[:5])                  # the graph stops answering at tick 5
+    client = Client(ros)
+    assert ros.spin_until(client.action.server_is_ready, 20.0)
+    fut = client.send(valid_goal())
+    assert ros.spin_until(lambda: node._run is not None and node._run.tick == 5, 30.0)
+    run = node._run
+    rng = np.random.default_rng(3)
+    n = max(fuzz_n, 200)
+    for _ in range(n):
+        k = int(rng.choice([0, 3, 4, 6, 7, 1000, 2**40, int(rng.integers(2**63))]))
+        for d in DIGITS:
+            for s in ("taxels", "slip", "friction"):
+                m = ticks[6][(d, s)]
+                m.tick = k
+                fake.pub[(d, s)].publish(m)
+        other = ticks[6][("finger", "spikes")]            # the finger's spikes on the thumb
+        fake.pub[("thumb", "spikes")].publish(other)
+        ros.spin_until(lambda: False, 0.0)
+    ros.spin_until(lambda: False, 1.0)
+    stored = sum(len(store[d]) for store in (run.taxels, run.slip, run.friction, run.spikes)
+                 for d in DIGITS)
+    assert stored <= 4 * 2 * 3, stored              # ticks 4, 5 (and 6) at most
+    assert run.counts["spikes/thumb"] == 5          # no foreign spike counted
+    assert node.dropped > 0        # (DDS's depth-100 queues may drop some of the flood first)
+    assert run.tick == 5 and not fut.done()          # the lift waits on, unharmed
+    fake.answer = False
