@@ -296,6 +296,23 @@ class ControllerNode(Node):
             block = run.decoded[(d, k)] = taxels_from_msg(run.taxels[d][k])
         return block
 
+    def _complete(self, run: _Run, k: int) -> bool:
+        """Whether tick k is complete (:meth:`_missing` empty), without naming what is missing.
+
+        Checked on every message of a tick, so it builds no strings.
+        """
+        for d in DIGITS:
+            if k not in run.taxels[d] or k not in run.wrench[d] or k not in run.spikes[d] \
+                    or (run.require_estimates and k not in run.slip[d]):
+                return False
+        if not (run.require_estimates and run.require_friction):
+            return True
+        try:
+            due = self._friction_due(run, k)
+        except UserError:
+            return False
+        return not due or all(k in run.friction[d] for d in DIGITS)
+
     def _missing(self, run: _Run, k: int) -> list[str]:
         """The streams whose message of tick k has not arrived (empty: tick k complete)."""
         out = []
@@ -340,7 +357,7 @@ class ControllerNode(Node):
     def _advance(self) -> None:
         """Step the controller through every complete tick; publish each next command."""
         run = self._run
-        while run is not None and not run.done.done() and not self._missing(run, run.tick):
+        while run is not None and not run.done.done() and self._complete(run, run.tick):
             k = run.tick
             try:
                 obs = self._observation(run, k)

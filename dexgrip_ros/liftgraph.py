@@ -225,13 +225,15 @@ class LiftGraph:
             hops.append(Hop(topic, source, CLIENT))
 
         ticked("command", GripCommand, topics.GRIP_COMMAND, CONTROLLER_NODE)
-        ticked("state", GraspState, topics.GRASP_STATE, CONTROLLER_NODE)
         self._on_tick: Callable[[int], None] | None = None
 
-        def state_tick(m) -> None:
+        def state(m) -> None:     # one subscription: each message is deserialised once
+            tick = int(m.tick)
+            self.col.put("state", tick, m, time.perf_counter() if timing else None)
             if self._on_tick is not None:
-                self._on_tick(int(m.tick))
-        self.node.create_subscription(GraspState, topics.GRASP_STATE, state_tick, q)
+                self._on_tick(tick)
+        self.node.create_subscription(GraspState, topics.GRASP_STATE, state, q)
+        hops.append(Hop(topics.GRASP_STATE, CONTROLLER_NODE, CLIENT))
         ticked("object_truth", ObjectGroundTruth, topics.OBJECT_TRUTH, SIM_NODE)
         for d in DIGITS:
             ticked(f"truth/{d}", TaxelGroundTruth, topics.taxel_truth(d), SIM_NODE)

@@ -226,6 +226,43 @@ def spikes_to_msg(digit: str, units: UnitTable, block) -> AfferentSpikes:
     return msg
 
 
+#: The last unit table decoded per digit: (the three fields' bytes, the table).
+_UNITS_RECEIVED: dict[str, tuple[tuple[bytes, bytes, bytes], UnitTable]] = {}
+
+
+def _field_bytes(values) -> bytes | None:
+    if isinstance(values, array.array):
+        return values.tobytes()
+    if isinstance(values, (bytes, bytearray)):
+        return bytes(values)
+    return None
+
+
+def _received_units(msg: AfferentSpikes, n: int, what: str) -> UnitTable:
+    """The message's unit table, decoded and validated once per digit and table.
+
+    Every message of a stream carries the same table: a message whose three fields are
+    byte for byte those of the digit's last decoded table gets that same (immutable)
+    :class:`UnitTable` back, so the receivers' identity check holds and nothing is
+    validated twice. Any other table is decoded and validated in full.
+    """
+    key = (_field_bytes(msg.unit_class), _field_bytes(msg.unit_x_m),
+           _field_bytes(msg.unit_y_m))
+    seen = _UNITS_RECEIVED.get(msg.digit)
+    if seen is not None and None not in key and seen[0] == key:
+        return seen[1]
+    cls = from_field(msg.unit_class, np.uint8)
+    x = _sized(msg, "unit_x_m", n, np.float32, what)
+    y = _sized(msg, "unit_y_m", n, np.float32, what)
+    if None in key:
+        return UnitTable(cls, x, y)
+    # the kept table reads the bytes compared (immutable), not the message's buffers
+    units = UnitTable(*(np.frombuffer(b, dtype=a.dtype) for b, a in zip(key, (cls, x, y),
+                                                                         strict=True)))
+    _UNITS_RECEIVED[msg.digit] = (key, units)
+    return units
+
+
 def spikes_from_msg(msg: AfferentSpikes):
     """AfferentSpikes as ``(digit, UnitTable, SpikeBlock)``.
 
@@ -241,9 +278,7 @@ def spikes_from_msg(msg: AfferentSpikes):
     if not 1 <= n_bins <= MAX_SAMPLES:
         raise UserError(f"{what}: num_bins must be in [1, {MAX_SAMPLES}], got {n_bins}")
     n = len(msg.unit_class)
-    units = UnitTable(from_field(msg.unit_class, np.uint8),
-                      _sized(msg, "unit_x_m", n, np.float32, what),
-                      _sized(msg, "unit_y_m", n, np.float32, what))
+    units = _received_units(msg, n, what)
     unit = from_field(msg.spike_unit, np.uint32)
     bins = _sized(msg, "spike_bin", unit.size, np.uint32, what + " (one per spike_unit)")
     if unit.size and (unit.max() >= n or bins.max() >= n_bins):

@@ -331,7 +331,9 @@ class GraspFrictionEstimator:
     def from_file(cls, path: str | Path | None, units, dt: float = 1e-3, preload=None
                   ) -> GraspFrictionEstimator:
         """Load ``path`` (default: the committed ``models/friction-grasp.pt``)."""
-        model, meta = load_model(path or model_paths()["trial"])
+        from dexgrip_ros.estimation.modelfile import read_weights
+
+        model, meta = read_weights(path or model_paths()["trial"])     # numpy, no torch
         return cls(model, meta, units, dt, preload)
 
     def features(self, blocks) -> np.ndarray:

@@ -6,8 +6,8 @@
   of the last ``window_s`` (§5.3 inputs), updated with every
   :class:`~dexgrip_ros.afferents.model.SpikeBlock` the digit's population emits.
 
-Both load a model file (:func:`~dexgrip_ros.estimation.models.load_model`,
-tensors only), refuse one made for another task, and map spikes to inputs
+Both load a model file (:func:`~dexgrip_ros.estimation.modelfile.read_weights`,
+tensors only, no torch), refuse one made for another task, and map spikes to inputs
 through :func:`~dexgrip_ros.estimation.datasets.unit_channels` and the same
 feature code as the datasets, so the node's estimate for a trial's spikes is the
 model's output on that trial's dataset pattern (tested). A node is a thin
@@ -24,7 +24,7 @@ import numpy as np
 
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.estimation import datasets
-from dexgrip_ros.estimation.models import ModelFileError, load_model
+from dexgrip_ros.estimation.modelfile import ModelFileError, Weights, read_weights
 from dexgrip_ros.estimation.pipeline import model_paths
 
 
@@ -32,7 +32,11 @@ class _NumpyMLP:
     """The forward pass of an MLP in float64 numpy (a few µs for one pattern)."""
 
     def __init__(self, model) -> None:
-        t = {k: v.detach().double().numpy().copy() for k, v in model.tensors().items()}
+        # model: a file's Weights (modelfile.read_weights, no torch) or the torch MLP
+        if isinstance(model, Weights):
+            t = {k: np.array(v, dtype=np.float64) for k, v in model.tensors.items()}
+        else:
+            t = {k: v.detach().double().numpy().copy() for k, v in model.tensors().items()}
         self.inv_std = 1.0 / t["x_std"]
         self.mean = t["x_mean"]
         self.w1, self.b1 = t["w1"], t["b1"]
@@ -46,7 +50,7 @@ class _NumpyMLP:
 
 
 def _load(path: str | Path, task: str) -> tuple[Any, dict[str, Any]]:
-    model, meta = load_model(path)
+    model, meta = read_weights(path)
     if meta.get("task") != task:
         raise ModelFileError(f"model file {path}: a {meta.get('task')} model, not {task}")
     feats = meta.get("features")

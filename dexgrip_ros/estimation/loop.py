@@ -337,8 +337,10 @@ class LoopSlipEstimator:
     @classmethod
     def from_file(cls, path: str | Path | None, units, dt: float = 1e-3) -> LoopSlipEstimator:
         """Load ``path`` (default: the committed ``models/slip-loop.pt``)."""
-        model, meta = load_model(path or model_paths()["trial"])
-        return cls(model, meta, units, dt)
+        from dexgrip_ros.estimation.modelfile import read_weights
+
+        weights, meta = read_weights(path or model_paths()["trial"])   # numpy, no torch
+        return cls(weights, meta, units, dt)
 
     def reset(self) -> None:
         """Forget the window (scene reset, new grasp)."""
@@ -365,10 +367,12 @@ class LoopSlipEstimator:
             raise UserError(f"spike block: dt {block.dt:g} s, expected {self.dt:g} s")
         W, nb = self.window, int(block.n_bins)
         m = min(nb, W)                          # the block's last m bins stay in the window
-        counts = np.zeros((m, self.n_channels))
+        C = self.n_channels
         keep = block.bin_index >= nb - m
-        np.add.at(counts, (block.bin_index[keep].astype(np.int64) - (nb - m),
-                           self.channels[block.unit_index[keep]]), 1.0)
+        cell = (block.bin_index[keep].astype(np.int64) - (nb - m)) * C \
+            + self.channels[block.unit_index[keep]]
+        # spike counts per (bin, channel): whole numbers, exact in float64
+        counts = np.bincount(cell, minlength=m * C).reshape(m, C).astype(np.float64)
         self._ring[(self._pos + nb - m + np.arange(m)) % W] = counts
         self._pos = (self._pos + nb) % W
         ordered = self._ring[self._order[self._pos]]        # oldest bin first

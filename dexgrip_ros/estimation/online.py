@@ -78,7 +78,7 @@ def _friction_model_path(path: str | Path | None) -> Path | None:
     otherwise); the default may be absent (a checkout without it), and then no
     friction estimates are made.
     """
-    from dexgrip_ros.estimation.models import load_model
+    from dexgrip_ros.estimation.modelfile import read_weights
 
     if path is None:
         default = default_friction_model()
@@ -86,7 +86,7 @@ def _friction_model_path(path: str | Path | None) -> Path | None:
             return None
         path = default
     path = Path(path)
-    _, meta = load_model(path)
+    _, meta = read_weights(path)
     feats = meta.get("features") if isinstance(meta.get("features"), dict) else {}
     if meta.get("task") != "friction" or feats.get("protocol") != "grasp":
         raise UserError(f"{path}: a {meta.get('task')}/{feats.get('protocol')} model, not "
@@ -136,9 +136,10 @@ class OnlineEstimators:
                  threshold: float | None = None,
                  preload: PreloadParams | None = None) -> None:
         from dexgrip_ros.estimation.loop import check_meta, model_paths
-        from dexgrip_ros.estimation.models import load_model
+        from dexgrip_ros.estimation.modelfile import read_weights
 
-        self._slip_file = load_model(slip_model or model_paths()["trial"])
+        # the weights as numpy arrays: the run time never imports torch
+        self._slip_file = read_weights(slip_model or model_paths()["trial"])
         check_meta(self._slip_file[1])
         self._friction_path: Path | None = None
         self._friction_fn = friction_model if callable(friction_model) else None

@@ -18,14 +18,17 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.estimation import datasets, evaluation
-from dexgrip_ros.estimation.models import MLP, check_inputs, load_model, save_model
+from dexgrip_ros.estimation.models import check_inputs, load_model, save_model
 from dexgrip_ros.estimation.training import TrainConfig, train
+
+if TYPE_CHECKING:
+    from dexgrip_ros.estimation.network import MLP
 
 OUTPUT = {"friction": "linear", "slip": "logistic"}
 #: Thesis results (pattern split, test set): §5.2, §5.4 and §5.3.

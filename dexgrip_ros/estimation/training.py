@@ -13,12 +13,16 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import torch
 
-from dexgrip_ros.estimation.models import MLP
+# torch only when training runs: the estimators' run time imports this module
+# (TrainConfig) without needing it
+if TYPE_CHECKING:
+    import torch
+
+    from dexgrip_ros.estimation.network import MLP
 
 
 @dataclass(frozen=True)
@@ -42,6 +46,8 @@ def normalisation(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _fit_once(X: torch.Tensor, y: torch.Tensor, model: MLP, cfg: TrainConfig) -> float:
+    import torch
+
     opt = torch.optim.LBFGS(model.parameters(), lr=1.0, max_iter=cfg.max_iter,
                             tolerance_grad=1e-12, tolerance_change=cfg.tol,
                             history_size=50, line_search_fn="strong_wolfe")
@@ -63,6 +69,10 @@ def _fit_once(X: torch.Tensor, y: torch.Tensor, model: MLP, cfg: TrainConfig) ->
 def train(X: np.ndarray, y: np.ndarray, output: str, cfg: TrainConfig | None = None
           ) -> tuple[MLP, dict[str, Any]]:
     """Fit an MLP to ``X`` [P, F] -> ``y`` [P]; returns it and a training report."""
+    import torch
+
+    from dexgrip_ros.estimation.network import MLP
+
     cfg = cfg or TrainConfig()
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
