@@ -370,7 +370,9 @@ class LiftGraph:
                 raise UserError(f"the lift did not end within {timeout:g} s")
             if self.procs is not None:
                 self.procs.check_alive()
-            self.executor.spin_once(timeout_sec=0.05)
+            # the executor's own loop until the result or 0.1 s (not one callback per
+            # call: a lift's ~30 messages a tick each came back here, then went in again)
+            self.executor.spin_until_future_complete(res_f, timeout_sec=0.1)
         wall = time.monotonic() - t0
         self._on_tick = None
         report = lift_result_from_msg(res_f.result().result)

@@ -299,9 +299,10 @@ class SimNode(Node):
     def _publish(self, state: StepResult) -> None:
         """The tick's sensing, then its ground truth, then the clock."""
         last = state.t
+        wrench = state.wrench          # both digits' (a property: built on each access)
         for d, block in self.samples.taxel_blocks(self.tick).items():
             self.pub_taxels[d].publish(taxels_to_msg(block))
-            self.pub_wrench[d].publish(wrench_to_msg(state.wrench[d], last))
+            self.pub_wrench[d].publish(wrench_to_msg(wrench[d], last))
         # Ground truth costs about 0.1 ms a tick to build; the streams are volatile, so
         # with no reader matched nothing is lost by not building it.
         for d in DIGITS:
