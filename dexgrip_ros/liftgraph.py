@@ -100,6 +100,11 @@ class _Collector:
         if stamp is not None:
             self.arrival.setdefault(name, {})[tick] = stamp
 
+    def arrived(self, name: str, stamp: float) -> None:
+        """The arrival of the next message of a stream that is only timed, not kept."""
+        times = self.arrival.setdefault(name, {})
+        times[len(times)] = stamp
+
     def count(self, name: str, msg, stamp: float | None) -> None:
         lst = self.counted.setdefault(name, [])
         if stamp is not None:
@@ -224,6 +229,15 @@ class LiftGraph:
             self.node.create_subscription(msg_type, topic, cb, q)
             hops.append(Hop(topic, source, CLIENT))
 
+        def arrived(name, msg_type, topic, source):
+            # only when each message came (bench loop): a raw subscription, so the
+            # stamp costs no deserialisation of the large sensing messages; the n-th
+            # message of the lift is tick n's (lockstep: one per tick, from tick 0)
+            def cb(_raw, name=name):
+                self.col.arrived(name, time.perf_counter())
+            self.node.create_subscription(msg_type, topic, cb, q, raw=True)
+            hops.append(Hop(topic, source, CLIENT))
+
         ticked("command", GripCommand, topics.GRIP_COMMAND, CONTROLLER_NODE)
         self._on_tick: Callable[[int], None] | None = None
 
@@ -241,9 +255,12 @@ class LiftGraph:
                 ticked(f"slip/{d}", SlipEstimate, topics.slip_estimate(d), ESTIMATOR_NODE)
                 ticked(f"friction/{d}", FrictionEstimate, topics.friction_estimate(d),
                        ESTIMATOR_NODE)
-            if self.opts.sensing or timing:
+            if self.opts.sensing:
                 ticked(f"taxels/{d}", TaxelArray, topics.taxels(d), SIM_NODE)
                 counted(f"spikes/{d}", AfferentSpikes, topics.spikes(d), "afferent_node")
+            elif timing:
+                arrived(f"taxels/{d}", TaxelArray, topics.taxels(d), SIM_NODE)
+                arrived(f"spikes/{d}", AfferentSpikes, topics.spikes(d), "afferent_node")
         self._percepts: list = []
         self._unknown = False
         self.node.create_subscription(ObjectPercept, topics.PERCEPT, self._percepts.append,
