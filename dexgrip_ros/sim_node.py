@@ -9,8 +9,9 @@ Publishes, per control tick of ``samples_per_tick`` physics steps:
   ``/clock``                   rosgraph_msgs/Clock, sim time
 and, latched on every scene reset, ``vision/percept`` (ObjectPercept: what the
 simulated vision module sees) and ``sim/scene_reset`` (std_msgs/Header).
-Ground truth is for the recorder, datasets and scoring only (``topics.py``); it is
-built only while a reader is matched.
+Ground truth is for the recorder, datasets and scoring only (``topics.py``); it and
+``/clock`` are built and sent only while a reader is matched (volatile streams: a reader
+matched later would not have received them anyway).
 Subscribes to ``grip/command`` (GripCommand). Serves ``sim/reset_scene``
 (ResetScene) to spawn an object from a specification.
 
@@ -319,7 +320,8 @@ class SimNode(Node):
                 table_contact=state.object_table_contact, table_normal_n=state.table_normal_n,
                 mu_static={d: faces[d].mu_static for d in DIGITS},
                 mu_dynamic={d: faces[d].mu_dynamic for d in DIGITS}, mass_kg=spec.mass)))
-        self.pub_clock.publish(Clock(clock=to_time(last)))
+        if self.pub_clock.get_subscription_count() > 0:   # volatile too: no reader, no loss
+            self.pub_clock.publish(Clock(clock=to_time(last)))
 
     def destroy_node(self) -> None:
         """Disconnect PyBullet before the node goes."""
