@@ -26,7 +26,10 @@ The tick protocol (sim_node in lockstep):
    same contact test as the estimator, :class:`~dexgrip_ros.control.preload.PreloadWindow`),
    the FrictionEstimate of tick k. Then the controller's ``step`` gives the command
    of tick k+1, published at once, with ``controller/state`` (GraspState of tick k)
-   and the action's feedback.
+   and the action's feedback. A message of another tick (stale, or ahead of the
+   command: a second or hostile publisher), spikes beyond the tick's count and a
+   message for the other digit are dropped (counted in ``dropped``, a throttled
+   warning), so a run never holds more than two ticks of messages.
 4. when the controller is done, memory is updated (``memory/update_material`` with
    what the lift measured, ``memory/set_last_object``) and the result sent.
 
@@ -35,7 +38,12 @@ time; tick 0 at least ``FIRST_TICK_S``, for the nodes' first-message set-up), th
 controller's ``abort`` gives a safe grip (it never opens the hand; the arm stops),
 that command is sent as the next tick when the simulator has run the stalled one, and
 the goal aborts with the reason naming the missing streams. A cancel does
-the same. The lockstep simulator does not step without a command, so the grip stays.
+the same. The lockstep simulator does not step without a command, so the grip stays
+(also when this node dies: test/faults/test_controller_faults.py). The stall bound is
+wall time, not a QoS deadline event: a subscription requesting a deadline matches no
+publisher that does not offer one (rmw: incompatible QoS), the lockstep streams are
+silent between goals and while a tick is computed, and a deadline is fixed when the
+subscription is made while ``stall_timeout_s`` applies per goal (docs/ROBUSTNESS.md).
 
 This node never reads ``sim/ground_truth`` (test/nodes/test_ground_truth_isolation.py):
 what a baseline is told (the fixed grips the mass, the oracle mass and mu) comes in as
@@ -337,6 +345,9 @@ class ControllerNode(Node):
         """
         if run.tick <= tick <= run.tick + AHEAD_TICKS:
             return True
+        if tick == run.tick - 1:   # a late estimate the tick did not wait for (a friction
+            self.dropped += 1      # estimate off the controller's window): no news
+            return False
         self._drop(f"{stream}: message of tick {tick} dropped while waiting for tick {run.tick}")
         return False
 
@@ -359,6 +370,23 @@ class ControllerNode(Node):
         if block is None:
             block = run.decoded[(d, k)] = taxels_from_msg(run.taxels[d][k])
         return block
+
+    def _complete(self, run: _Run, k: int) -> bool:
+        """Whether tick k is complete (:meth:`_missing` empty), without naming what is missing.
+
+        Checked on every message of a tick, so it builds no strings.
+        """
+        for d in DIGITS:
+            if k not in run.taxels[d] or k not in run.wrench[d] or k not in run.spikes[d] \
+                    or (run.require_estimates and k not in run.slip[d]):
+                return False
+        if not (run.require_estimates and run.require_friction):
+            return True
+        try:
+            due = self._friction_due(run, k)
+        except UserError:
+            return False
+        return not due or all(k in run.friction[d] for d in DIGITS)
 
     def _missing(self, run: _Run, k: int) -> list[str]:
         """The streams whose message of tick k has not arrived (empty: tick k complete)."""
@@ -404,7 +432,7 @@ class ControllerNode(Node):
     def _advance(self) -> None:
         """Step the controller through every complete tick; publish each next command."""
         run = self._run
-        while run is not None and not run.done.done() and not self._missing(run, run.tick):
+        while run is not None and not run.done.done() and self._complete(run, run.tick):
             k = run.tick
             try:
                 obs = self._observation(run, k)

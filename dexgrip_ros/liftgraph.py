@@ -103,6 +103,11 @@ class _Collector:
         if stamp is not None:
             self.arrival.setdefault(name, {})[tick] = stamp
 
+    def arrived(self, name: str, stamp: float) -> None:
+        """The arrival of the next message of a stream that is only timed, not kept."""
+        times = self.arrival.setdefault(name, {})
+        times[len(times)] = stamp
+
     def count(self, name: str, msg, stamp: float | None) -> None:
         lst = self.counted.setdefault(name, [])
         if stamp is not None:
@@ -235,14 +240,25 @@ class LiftGraph:
             self.node.create_subscription(msg_type, topic, cb, q)
             hops.append(Hop(topic, source, CLIENT))
 
+        def arrived(name, msg_type, topic, source):
+            # only when each message came (bench loop): a raw subscription, so the
+            # stamp costs no deserialisation of the large sensing messages; the n-th
+            # message of the lift is tick n's (lockstep: one per tick, from tick 0)
+            def cb(_raw, name=name):
+                self.col.arrived(name, time.perf_counter())
+            self.node.create_subscription(msg_type, topic, cb, q, raw=True)
+            hops.append(Hop(topic, source, CLIENT))
+
         ticked("command", GripCommand, topics.GRIP_COMMAND, CONTROLLER_NODE)
-        ticked("state", GraspState, topics.GRASP_STATE, CONTROLLER_NODE)
         self._on_tick: Callable[[int], None] | None = None
 
-        def state_tick(m) -> None:
+        def state(m) -> None:     # one subscription: each message is deserialised once
+            tick = int(m.tick)
+            self.col.put("state", tick, m, time.perf_counter() if timing else None)
             if self._on_tick is not None:
-                self._on_tick(int(m.tick))
-        self.node.create_subscription(GraspState, topics.GRASP_STATE, state_tick, q)
+                self._on_tick(tick)
+        self.node.create_subscription(GraspState, topics.GRASP_STATE, state, q)
+        hops.append(Hop(topics.GRASP_STATE, CONTROLLER_NODE, CLIENT))
         ticked("object_truth", ObjectGroundTruth, topics.OBJECT_TRUTH, SIM_NODE)
         for d in DIGITS:
             ticked(f"truth/{d}", TaxelGroundTruth, topics.taxel_truth(d), SIM_NODE)
@@ -250,9 +266,12 @@ class LiftGraph:
                 ticked(f"slip/{d}", SlipEstimate, topics.slip_estimate(d), ESTIMATOR_NODE)
                 ticked(f"friction/{d}", FrictionEstimate, topics.friction_estimate(d),
                        ESTIMATOR_NODE)
-            if self.opts.sensing or timing:
+            if self.opts.sensing:
                 ticked(f"taxels/{d}", TaxelArray, topics.taxels(d), SIM_NODE)
                 counted(f"spikes/{d}", AfferentSpikes, topics.spikes(d), "afferent_node")
+            elif timing:
+                arrived(f"taxels/{d}", TaxelArray, topics.taxels(d), SIM_NODE)
+                arrived(f"spikes/{d}", AfferentSpikes, topics.spikes(d), "afferent_node")
         self._percepts: list = []
         self._unknown = False
         self.node.create_subscription(ObjectPercept, topics.PERCEPT, self._percepts.append,
@@ -379,7 +398,9 @@ class LiftGraph:
                 raise UserError(f"the lift did not end within {timeout:g} s")
             if self.procs is not None:
                 self.procs.check_alive()
-            self.executor.spin_once(timeout_sec=0.05)
+            # the executor's own loop until the result or 0.1 s (not one callback per
+            # call: a lift's ~30 messages a tick each came back here, then went in again)
+            self.executor.spin_until_future_complete(res_f, timeout_sec=0.1)
         wall = time.monotonic() - t0
         self._on_tick = None
         report = lift_result_from_msg(res_f.result().result)
