@@ -39,6 +39,8 @@ from .conftest import AFFERENT_ARGS, SEED, send, start_lift
 
 TICKS = 60            # 0.6 s of the script: preload and load, the pads in contact
 FAULT_TIMEOUT_S = 2.0
+#: Bound of a step outside an injected fault (s): a loaded 2-core machine's tick.
+STEP_UNDER_LOAD_S = 20.0
 RNG = random.Random(12)
 
 
@@ -164,7 +166,11 @@ def test_a_killed_or_stopped_recorder_never_stalls_the_lift(graph, short_lease, 
     lift.run(k)
     graph.spin_until(lambda: False, 0.3)          # a flush or two of the recorder
     send(recorder, sig)
-    lift.run(TICKS, timeout=FAULT_TIMEOUT_S)        # no step waits on the recorder
+    # no step waits on the recorder: stopped, it would hold a step that waited on it for
+    # good, so any bound tells. The bound is a loaded machine's: this case's 2 s bound
+    # failed once in a few runs (one tick of 2.35 s among ticks of 30-60 ms, at load
+    # average 8: docs/ROBUSTNESS.md)
+    lift.run(TICKS, timeout=STEP_UNDER_LOAD_S)
     assert lift.ticks() == {name: list(range(TICKS)) for name in lift.client.received}
     if sig == signal.SIGSTOP:
         send(recorder, signal.SIGCONT)

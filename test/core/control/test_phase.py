@@ -138,13 +138,13 @@ def test_unliftable_object_gives_up_and_releases():
 def test_ratio_fuses_estimate_and_memory_and_adapts_to_shape():
     p = PhaseParams()
     ctl = PhaseController(p)
-    prior = MemoryPrior(force_ratio=2.0, density_kg_m3=1000.0)
+    prior = MemoryPrior(force_ratio=1.5, density_kg_m3=1000.0)
     outs = run(ctl, ToyPlant(), prior=prior, friction={"thumb": 0.5, "finger": 1.0})
     rep = ctl.report()
     assert rep.metrics["friction_source"] == "fused"
     assert rep.metrics["weight_source"] == "memory density"
     load = [o for o in outs if o.phase == LOADING][-1]
-    want = [(1 + p.safety_margin) * (p.k_ann * (1 / mu) + (1 - p.k_ann) * 2.0)
+    want = [(1 + p.safety_margin) * (p.k_ann * (1 / mu) + (1 - p.k_ann) * 1.5)
             for mu in (0.5, 1.0)]
     assert load.force_ratio == pytest.approx(tuple(want))
     # shape adaptation (thesis §4.4): flat faces keep SR, a face narrowing upwards needs
@@ -155,6 +155,43 @@ def test_ratio_fuses_estimate_and_memory_and_adapts_to_shape():
         (2 * math.cos(a) + math.sin(a)) / (math.cos(a) - 2 * math.sin(a)))
     assert shape_ratio(2.0, -a, 20.0) < 2.0
     assert shape_ratio(5.0, math.radians(20), 20.0) == 20.0
+
+
+def test_memory_that_disagrees_with_the_estimate_is_not_fused():
+    # a look-alike (same visual id) of another friction: the last object's ratio 8
+    # (mu 0.125) against this object's estimate mu 1.0 -> the estimate alone
+    p = PhaseParams()
+    ctl = PhaseController(p)
+    prior = MemoryPrior(last_visual_id="box", last_force_ratio=(8.0, 8.0), last_weight_n=2.0)
+    outs = run(ctl, ToyPlant(), prior=prior, friction={"thumb": 1.0, "finger": 1.0})
+    rep = ctl.report()
+    assert rep.metrics["memory_ignored"] and rep.metrics["friction_source"] == "estimate"
+    load = [o for o in outs if o.phase == LOADING][-1]
+    assert load.force_ratio == pytest.approx(((1 + p.safety_margin) * 1.0,) * 2)
+
+
+def test_slip_corrections_never_ratchet_past_the_estimates_cap():
+    # a stuck slip alarm in the hold: every refractory period a correction; the ratio
+    # stops at ratio_cap_factor x 1/mu_estimate, and memory gets no more than that
+    peak = [0.0, 0.0]
+
+    def hook(k, ctl, plant):
+        plant.share["thumb"] = 0.95 if ctl.phase == HOLD else 0.0
+        if ctl.phase not in ("approach", "preload"):         # after the fusion
+            for j in range(2):
+                peak[j] = max(peak[j], ctl.dig[j].ratio_slip)
+
+    p = PhaseParams()
+    ctl = PhaseController(p)
+    run(ctl, ToyPlant(weight_n=2.0), goal=LiftGoal(0.02, 2.0), hook=hook,
+        friction={"thumb": 0.5, "finger": 0.5})
+    rep = ctl.report()
+    assert rep.metrics["slip_corrections"] == [rep.metrics["slip_corrections"][0], 0]
+    assert rep.metrics["slip_corrections"][0] >= 5
+    cap = p.ratio_cap_factor / 0.5
+    assert peak[0] == pytest.approx(cap)
+    assert rep.memory["force_ratio"] <= cap + 1e-9
+    assert peak[1] == pytest.approx(1 / 0.5)
 
 
 def test_no_estimate_no_memory_uses_the_conservative_prior():
@@ -252,3 +289,49 @@ def test_params_are_validated():
         PhaseParams(k_ann=1.5).validate()
     with pytest.raises(UserError):
         PhaseParams(safety_margin=float("nan")).validate()
+
+
+class WedgePlant(ToyPlant):
+    """An object that never reads as lifted (the measured load follows the command, as
+    for a digit sliding up a tapered face) but rises off the table while the digits'
+    total load exceeds its weight (up to 29 mm) and sinks back 0.4 mm a tick below it,
+    the digits carrying its weight (measured) until it is back on the table."""
+
+    def __init__(self, weight_n: float = 2.0):
+        super().__init__(weight_n=weight_n, lifts=False)
+        self.h = 0.0
+
+    def observe(self, tick: int, cmd) -> Observation:
+        total = cmd.load_force_thumb_n + cmd.load_force_finger_n
+        self.h = min(self.h + 1e-3, 0.029) if total > self.w else max(self.h - 4e-4, 0.0)
+        obs = super().observe(tick, cmd)
+        if self.h > 0 and total < self.w:          # sinking: the digits carry the weight
+            for d in DIGITS:
+                obs.digits[d].wrench.force[2] = -self.w / 2
+        return obs
+
+
+def test_giving_up_lowers_the_object_before_opening():
+    p = PhaseParams(loading_timeout_s=1.5)
+    ctl = PhaseController(p)
+    plant = WedgePlant(weight_n=1.0)
+    seen = {}
+
+    def hook(k, ctl, plant):
+        if "give_up" in (ctl.events or []) and "grip" not in seen:
+            seen["grip"], seen["h"] = ctl.grip, plant.h
+        if "grip" in seen and plant.h > 0:
+            seen.setdefault("min_grip_up", ctl.grip)
+            seen["min_grip_up"] = min(seen["min_grip_up"], ctl.grip)
+
+    outs = run(ctl, plant, hook=hook)
+    rep = ctl.report()
+    assert rep.outcome == NOT_LIFTED and "lift-off" in rep.reason
+    assert seen["h"] > 0.02                   # off the table when it gave up
+    # the grip was kept while the object was off the table, the hand opened on the table
+    assert seen["min_grip_up"] >= 0.99 * seen["grip"]
+    assert plant.h == 0.0
+    opened = next(i for i, o in enumerate(outs) if o.phase == "release")
+    assert all(o.command.grip_force_n >= 0.99 * seen["grip"] for o in outs[
+        next(i for i, o in enumerate(outs) if "give_up" in o.events):opened])
+    assert outs[-1].command.grip_force_n == 0.0
