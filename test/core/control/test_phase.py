@@ -335,3 +335,32 @@ def test_giving_up_lowers_the_object_before_opening():
     assert all(o.command.grip_force_n >= 0.99 * seen["grip"] for o in outs[
         next(i for i, o in enumerate(outs) if "give_up" in o.events):opened])
     assert outs[-1].command.grip_force_n == 0.0
+
+
+def test_hold_margin_decays_toward_the_slip_ratio_and_a_slip_restores_it():
+    p = PhaseParams()
+    seen = {"m": []}
+
+    def hook(k, ctl, plant):
+        if ctl.phase == HOLD:
+            n = seen.setdefault("n", 0)
+            seen["n"] = n + 1
+            seen["m"].append(ctl.margin_now)
+            plant.share["finger"] = 0.95 if 150 <= n < 153 else 0.0
+            if n == 149:
+                seen["before"] = (ctl.margin_now, ctl.grip)
+            if n == 155:
+                seen["after"] = ctl.margin_now
+
+    ctl = PhaseController(p)
+    run(ctl, ToyPlant(weight_n=2.0), goal=LiftGoal(0.02, 2.5), hook=hook,
+        friction={"thumb": 0.5, "finger": 0.5})
+    m0, grip = seen["before"]
+    # 1.2 s of steady hold: the margin is well below safety_margin, the grip with it
+    assert m0 < 0.5 * p.safety_margin and m0 >= p.hold_margin_min
+    assert grip < (1 + p.safety_margin) * 2.0 * 1.0      # ratio 2 x 1 N per digit
+    assert max(seen["m"][150:156]) == pytest.approx(p.safety_margin)
+    assert seen["after"] > 0.9 * p.safety_margin
+    # the slip found by the decay leaves no persistent step (memory: the fused ratio)
+    assert ctl.report().memory["force_ratio"] == pytest.approx(2.0)
+    assert ctl.report().outcome == RELEASED
