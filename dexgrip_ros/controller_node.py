@@ -26,7 +26,10 @@ The tick protocol (sim_node in lockstep):
    same contact test as the estimator, :class:`~dexgrip_ros.control.preload.PreloadWindow`),
    the FrictionEstimate of tick k. Then the controller's ``step`` gives the command
    of tick k+1, published at once, with ``controller/state`` (GraspState of tick k)
-   and the action's feedback.
+   and the action's feedback. A message of another tick (stale, or ahead of the
+   command: a second or hostile publisher), spikes beyond the tick's count and a
+   message for the other digit are dropped (counted in ``dropped``, a throttled
+   warning), so a run never holds more than two ticks of messages.
 4. when the controller is done, memory is updated (``memory/update_material`` with
    what the lift measured, ``memory/set_last_object``) and the result sent.
 
@@ -35,7 +38,12 @@ time; tick 0 at least ``FIRST_TICK_S``, for the nodes' first-message set-up), th
 controller's ``abort`` gives a safe grip (it never opens the hand; the arm stops),
 that command is sent as the next tick when the simulator has run the stalled one, and
 the goal aborts with the reason naming the missing streams. A cancel does
-the same. The lockstep simulator does not step without a command, so the grip stays.
+the same. The lockstep simulator does not step without a command, so the grip stays
+(also when this node dies: test/faults/test_controller_faults.py). The stall bound is
+wall time, not a QoS deadline event: a subscription requesting a deadline matches no
+publisher that does not offer one (rmw: incompatible QoS), the lockstep streams are
+silent between goals and while a tick is computed, and a deadline is fixed when the
+subscription is made while ``stall_timeout_s`` applies per goal (docs/ROBUSTNESS.md).
 
 This node never reads ``sim/ground_truth`` (test/nodes/test_ground_truth_isolation.py):
 what a baseline is told (the fixed grips the mass, the oracle mass and mu) comes in as
@@ -46,7 +54,9 @@ Parameters: ``controller``, ``baseline.mass_kg``, ``baseline.mu_static``,
 ``memory_timeout_s``, ``require_estimates`` (false: run without estimator_node, the
 estimates then read 0 slip and no friction; for baselines and tests of the graph
 without estimators), ``require_friction`` (false: do not wait for a FrictionEstimate,
-for an estimator without a friction model). All apply from the next goal.
+for an estimator without a friction model), ``phase.<constant>`` (every numeric field of
+the phase controller's PhaseParams, e.g. ``phase.k_ann``; validated by PhaseParams). All
+apply from the next goal.
 """
 
 from __future__ import annotations
@@ -83,7 +93,7 @@ from dexgrip_ros.control.registry import CONTROLLERS, make_controller
 from dexgrip_ros.core.constants import DIGITS
 from dexgrip_ros.core.sensing import ObjectPercept
 from dexgrip_ros.core.state import GraspState
-from dexgrip_ros.errors import UserError
+from dexgrip_ros.errors import UserError, echo
 from dexgrip_ros.lockstep import AFFERENT_NODE, CLIENT, SIM_NODE, Hop, ReadinessProbe
 from dexgrip_ros.memory import LastObject, MaterialRecord
 from dexgrip_ros.msgconv import (
@@ -107,6 +117,7 @@ from dexgrip_ros.nodeutil import (
     EndpointReporter,
     ParameterValidator,
     float_param,
+    int_param,
     plain_param,
     run_node,
 )
@@ -119,6 +130,8 @@ FIRST_TICK_S = 30.0
 #: The action's feedback every this many ticks (50 ms) and at every phase change; the
 #: full per-tick state is on controller/state.
 FEEDBACK_EVERY = 5
+#: Messages of ticks past the one waited for that are kept (none can come in lockstep).
+AHEAD_TICKS = 1
 
 
 def controller_hops(require_estimates: bool) -> list[Hop]:
@@ -203,9 +216,13 @@ class ControllerNode(Node):
             "also wait for its FrictionEstimate at the tick ending the preload's friction "
             "window (false when the estimator has no friction model: the controller then "
             f"grasps from its prior); {NEXT_GOAL}"))
-        ParameterValidator(self, {"controller": lambda v: None if v in CONTROLLERS else
-                                  f"must be one of {', '.join(CONTROLLERS)}, got {v!r}"})
+        checks = {"controller": lambda v: None if v in CONTROLLERS else
+                  f"must be one of {', '.join(CONTROLLERS)}, got {v!r}"}
+        checks.update(self._declare_phase_params())
+        ParameterValidator(self, checks)
         self._run: _Run | None = None
+        #: stream messages dropped (wrong digit, a tick not waited for)
+        self.dropped = 0
         self._percept: ObjectPercept | None = None
         q = topics.STREAM_QOS
         self._cmd = self.create_publisher(GripCommandMsg, topics.GRIP_COMMAND, topics.COMMAND_QOS)
@@ -242,6 +259,37 @@ class ControllerNode(Node):
         self.get_logger().info(f"serving {topics.LIFT_ACTION} "
                                f"(controller {self.get_parameter('controller').value})")
 
+    def _declare_phase_params(self) -> dict:
+        """``phase.<field>`` for every numeric PhaseParams field (generic: renames follow)."""
+        from dexgrip_ros.control.phase import PhaseParams
+        from dexgrip_ros.faults import phase_fields, phase_value
+
+        default = PhaseParams()
+        checks = {}
+        for name, kind in phase_fields().items():
+            v = getattr(default, name)
+            what = (f"phase controller constant {name} (PhaseParams, docs/CONTROL.md; default "
+                    f"{v:g}); {NEXT_GOAL}")
+            self.declare_parameter(f"phase.{name}", v, int_param(what, 0, 10**6) if kind is int
+                                   else float_param(what))
+
+            def check(value, name=name) -> str | None:
+                try:
+                    phase_value(name, value)
+                except UserError as exc:
+                    return str(exc)
+                return None
+            checks[f"phase.{name}"] = check
+        self._phase_names = list(checks)
+        return checks
+
+    def _phase_params(self):
+        """PhaseParams from the ``phase.*`` parameters (for the next goal)."""
+        from dexgrip_ros.control.phase import PhaseParams
+
+        return PhaseParams(**{n.split(".", 1)[1]: self.get_parameter(n).value
+                              for n in self._phase_names}).validate()
+
     # -- streams ---------------------------------------------------------------------
     def _on_percept(self, msg: ObjectPerceptMsg) -> None:
         try:
@@ -254,8 +302,9 @@ class ControllerNode(Node):
         if run is None:
             return
         if msg.digit != digit:
-            self.get_logger().warning(f"taxels for '{msg.digit}' on the {digit} topic dropped",
-                                      throttle_duration_sec=1.0)
+            self._drop(f"taxels for {echo(msg.digit)} on the {digit} topic dropped")
+            return
+        if not self._current(run, int(msg.tick), f"taxels/{digit}"):
             return
         run.taxels[digit][int(msg.tick)] = msg
         self._advance()
@@ -265,6 +314,11 @@ class ControllerNode(Node):
         if run is None:
             return
         key = f"{kind}/{digit}"
+        if kind == "spikes" and msg.digit != digit:
+            self._drop(f"spikes for {echo(msg.digit)} on the {digit} topic dropped")
+            return
+        if not self._current(run, run.counts[key], key):   # ran ahead of the lockstep
+            return
         getattr(run, kind)[digit][run.counts[key]] = msg
         run.counts[key] += 1
         self._advance()
@@ -274,11 +328,32 @@ class ControllerNode(Node):
         if run is None:
             return
         if msg.digit != digit:
-            self.get_logger().warning(f"{kind} estimate for '{msg.digit}' on the {digit} topic "
-                                      "dropped", throttle_duration_sec=1.0)
+            self._drop(f"{kind} estimate for {echo(msg.digit)} on the {digit} topic dropped")
+            return
+        if not self._current(run, int(msg.tick), f"{kind}/{digit}"):
             return
         getattr(run, kind)[digit][int(msg.tick)] = msg
         self._advance()
+
+    def _current(self, run: _Run, tick: int, stream: str) -> bool:
+        """Whether a message of ``tick`` belongs to the tick being waited for.
+
+        In lockstep no peer can send a tick the controller has not commanded yet, and a
+        tick that is complete needs nothing more: whatever else arrives (a duplicate, a
+        second publisher, a hostile peer) is dropped, so a run holds at most
+        ``AHEAD_TICKS + 1`` ticks of messages however its streams misbehave.
+        """
+        if run.tick <= tick <= run.tick + AHEAD_TICKS:
+            return True
+        if tick == run.tick - 1:   # a late estimate the tick did not wait for (a friction
+            self.dropped += 1      # estimate off the controller's window): no news
+            return False
+        self._drop(f"{stream}: message of tick {tick} dropped while waiting for tick {run.tick}")
+        return False
+
+    def _drop(self, what: str) -> None:
+        self.dropped += 1
+        self.get_logger().warning(what, throttle_duration_sec=1.0)
 
     # -- ticks -----------------------------------------------------------------------
     def _friction_due(self, run: _Run, k: int) -> bool:
@@ -295,6 +370,23 @@ class ControllerNode(Node):
         if block is None:
             block = run.decoded[(d, k)] = taxels_from_msg(run.taxels[d][k])
         return block
+
+    def _complete(self, run: _Run, k: int) -> bool:
+        """Whether tick k is complete (:meth:`_missing` empty), without naming what is missing.
+
+        Checked on every message of a tick, so it builds no strings.
+        """
+        for d in DIGITS:
+            if k not in run.taxels[d] or k not in run.wrench[d] or k not in run.spikes[d] \
+                    or (run.require_estimates and k not in run.slip[d]):
+                return False
+        if not (run.require_estimates and run.require_friction):
+            return True
+        try:
+            due = self._friction_due(run, k)
+        except UserError:
+            return False
+        return not due or all(k in run.friction[d] for d in DIGITS)
 
     def _missing(self, run: _Run, k: int) -> list[str]:
         """The streams whose message of tick k has not arrived (empty: tick k complete)."""
@@ -340,7 +432,7 @@ class ControllerNode(Node):
     def _advance(self) -> None:
         """Step the controller through every complete tick; publish each next command."""
         run = self._run
-        while run is not None and not run.done.done() and not self._missing(run, run.tick):
+        while run is not None and not run.done.done() and self._complete(run, run.tick):
             k = run.tick
             try:
                 obs = self._observation(run, k)
@@ -516,7 +608,8 @@ class ControllerNode(Node):
             if vals[0] > 0 and (name != "oracle" or all(v > 0 for v in vals)):
                 truth = Truth(vals[0], vals[1] or 1.0, vals[2] or 1.0)
         try:
-            return make_controller(name, truth)
+            return make_controller(name, truth,
+                                   self._phase_params() if name == "phase" else None)
         except ImportError as exc:
             raise UserError(f"controller '{name}' is not available: {exc}") from None
 

@@ -21,49 +21,16 @@ import tempfile
 import time
 from pathlib import Path
 
-from dexgrip_ros.control.api import LiftGoal, LiftReport, MemoryPrior
+from dexgrip_ros.control.api import LiftGoal, MemoryPrior
 from dexgrip_ros.control.baselines import truth_of
 from dexgrip_ros.control.closedloop import LoopConfig, percept_of, run_lift
+from dexgrip_ros.control.faultstudy import prior_from_store, remember
 from dexgrip_ros.control.registry import make_controller
 from dexgrip_ros.control.scoring import score
 from dexgrip_ros.control.suite import load_suite, summarise, summary_table
-from dexgrip_ros.core.sensing import ObjectPercept
-from dexgrip_ros.memory import LastObject, MaterialRecord, MemoryStore
+from dexgrip_ros.memory import MemoryStore
 from dexgrip_ros.sim.skin import SkinConfig
 from dexgrip_ros.sim.world import GripperWorld
-
-
-def prior_from_store(store: MemoryStore, percept: ObjectPercept) -> MemoryPrior:
-    """What memory knows of the percept's material and the last object (controller_node)."""
-    kw: dict = {}
-    if percept.material != "unknown":
-        rec = store.lookup(percept.material)
-        if rec is not None:
-            kw.update(density_kg_m3=rec.density_kg_m3, force_ratio=rec.force_ratio,
-                      friction=rec.friction, lift_count=int(rec.lift_count))
-    last = store.last_object()
-    if last is not None:
-        kw.update(last_visual_id=last.visual_id,
-                  last_force_ratio=(last.force_ratio_thumb, last.force_ratio_finger),
-                  last_weight_n=last.weight_n)
-    return MemoryPrior(**kw)
-
-
-def remember(store: MemoryStore, report: LiftReport) -> None:
-    """Fold what the lift measured into memory (controller_node's ``_remember``)."""
-    if report.memory:
-        m = report.memory
-        store.update(MaterialRecord(material=str(m["material"]),
-                                    density_kg_m3=float(m["density_kg_m3"]),
-                                    force_ratio=float(m["force_ratio"]),
-                                    friction=float(m["friction"])))
-    if report.last_object:
-        o = report.last_object
-        store.set_last_object(LastObject(
-            visual_id=str(o["visual_id"]), material=str(o["material"]),
-            force_ratio_thumb=float(o["force_ratio_thumb"]),
-            force_ratio_finger=float(o["force_ratio_finger"]), weight_n=float(o["weight_n"]),
-            stamp=0.0))
 
 
 def _num(x):
@@ -72,10 +39,13 @@ def _num(x):
 
 def run_suite(path: str | Path, controllers: list[str], goal: LiftGoal | None = None,
               seed: int = 0, limit: int | None = None, only: list[str] | None = None,
-              verbose: bool = True, keep: dict | None = None) -> dict:
+              verbose: bool = True, keep: dict | None = None, faults=None) -> dict:
     """Every object of the suite by every controller; rows and summary (``dexgrip suite``).
 
     ``keep``: a dict that receives each lift's LoopResult by (object, controller).
+    ``faults``: a :class:`~dexgrip_ros.faults.FaultSpec` (``dexgrip suite --faults
+    --in-process``, control/faultstudy.py): its stale memory seeded first, its faults
+    applied in the loop, its ``phase`` constants given to our controller.
     """
     name, objects = load_suite(path)
     if limit:
@@ -85,6 +55,10 @@ def run_suite(path: str | Path, controllers: list[str], goal: LiftGoal | None = 
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         store = MemoryStore(Path(tmp) / "memory.sqlite3")
+        params = None
+        if faults is not None:
+            faults.seed_memory(store)
+            params = faults.phase_params()
         world = GripperWorld(skin=SkinConfig(noise_n=LoopConfig().sensor_noise_n),
                              dt=LoopConfig().dt, seed=seed)
         try:
@@ -92,13 +66,15 @@ def run_suite(path: str | Path, controllers: list[str], goal: LiftGoal | None = 
                 if only and obj.name not in only:
                     continue
                 truth = truth_of(obj.spec) if ctl != "phase" else None
-                controller = make_controller(ctl, truth)
+                controller = make_controller(ctl, truth, params if ctl == "phase" else None)
                 cfg = LoopConfig(recognize_material=not obj.unknown)
                 pc = percept_of(obj.spec, world.reset(obj.spec), cfg.recognize_material)
+                if faults is not None:
+                    pc = faults.percept(pc)         # what memory is asked for (as the graph)
                 prior = prior_from_store(store, pc) if ctl == "phase" else MemoryPrior()
                 t0 = time.perf_counter()
                 res = run_lift(controller, obj.spec, goal, prior, seed=seed + i, config=cfg,
-                               world=world)
+                               world=world, faults=faults)
                 s = score(res.trace)
                 if ctl == "phase":
                     remember(store, res.report)
