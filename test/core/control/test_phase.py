@@ -364,3 +364,33 @@ def test_hold_margin_decays_toward_the_slip_ratio_and_a_slip_restores_it():
     # the slip found by the decay leaves no persistent step (memory: the fused ratio)
     assert ctl.report().memory["force_ratio"] == pytest.approx(2.0)
     assert ctl.report().outcome == RELEASED
+
+
+class SlidingPlant(ToyPlant):
+    """Each digit carries at most mu x grip (it slides beyond): the measured load."""
+
+    def __init__(self, weight_n: float = 2.0, mu: float = 0.8):
+        super().__init__(weight_n=weight_n)
+        self.mu = mu
+
+    def observe(self, tick: int, cmd) -> Observation:
+        total = cmd.load_force_thumb_n + cmd.load_force_finger_n
+        held = min(total, 2 * self.mu * cmd.grip_force_n)
+        if held > self.w:
+            self.lifted = True
+        obs = super().observe(tick, cmd)
+        load = min(held, self.w)
+        for d in DIGITS:
+            obs.digits[d].wrench.force[2] = -load / 2
+        return obs
+
+
+def test_probe_increments_are_not_stored_to_memory():
+    # the estimate says mu 1.0, the faces hold 0.7: the grip probes find the digits
+    # sliding and raise the ratio until it lifts; memory gets the estimate's ratio
+    ctl = PhaseController()
+    run(ctl, SlidingPlant(weight_n=2.0, mu=0.7), friction={"thumb": 1.0, "finger": 1.0})
+    rep = ctl.report()
+    assert rep.outcome == RELEASED and rep.metrics["probe_slips"] >= 1
+    assert min(1.0 / f for f in rep.friction) > 1.0            # the lift's own ratio rose
+    assert rep.memory["force_ratio"] == pytest.approx(1.0)     # memory: not the probes'
