@@ -132,6 +132,10 @@ FIRST_TICK_S = 30.0
 FEEDBACK_EVERY = 5
 #: Messages of ticks past the one waited for that are kept (none can come in lockstep).
 AHEAD_TICKS = 1
+#: How long an ended goal's result (and its goal, percept strings included) is kept for
+#: a client to fetch (s). rclpy's default, 900 s, let 1000 hostile goals in 6 minutes
+#: hold 16 MB (test/fuzz/test_fuzz_controller_node.py); clients ask at once.
+RESULT_KEEP_S = 60
 
 
 def controller_hops(require_estimates: bool) -> list[Hop]:
@@ -251,6 +255,7 @@ class ControllerNode(Node):
         #: results of lifts that have ended, by goal, until the goal's execute returns them
         self._results: dict[int, tuple[Lift.Result, str]] = {}
         self._action = ActionServer(self, Lift, topics.LIFT_ACTION,
+                                    result_timeout=RESULT_KEEP_S,
                                     execute_callback=self._execute,
                                     handle_accepted_callback=self._accepted,
                                     goal_callback=lambda _: GoalResponse.ACCEPT,
