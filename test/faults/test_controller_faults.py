@@ -5,7 +5,7 @@ lockstep, afferent, estimator, controller), driven through the Lift action by th
 test's client, which also scores (ground truth). Specified outcomes:
 
 - estimator_node SIGSTOPped or SIGKILLed in the hold: controller_node's stall bound
-  (``stall_timeout_s``, wall time) runs out on the estimates of the tick it waits for;
+  (``stall_timeout_s``, wall time; 5 s here) runs out on the estimates of the tick it waits for;
   it sends its controller's safe grip (never less than the hold's grip: the hand never
   opens on the held object; the arm stops) as the next tick, and the goal aborts with
   one line naming the stalled streams (``streams stalled: no message of tick k ...
@@ -39,7 +39,7 @@ WOOD = object_from_dict({"name": "wood_200g", "material": "wood", "mass_kg": 0.2
 GOAL = LiftGoal(target_height_m=0.02, hold_duration_s=0.5)
 HOLD_TICK = 115            # t = 1.15 s: fixed_high's hold (0.95 .. 1.55 s), the object up
 #                            (the phase controller's hold comes later: its 10th tick)
-STALL_S = 1.0
+STALL_S = 5.0          # the stall bound: a loaded machine's tick stays well below it
 
 
 @pytest.fixture
