@@ -65,13 +65,18 @@ RESPAWN_DELAY_S = 1.0      # wait before restarting a node that exited
 POLL_S = 0.1               # supervision period
 
 #: Run a node's module as ``__main__`` after asking the kernel for SIGTERM when
-#: the launcher (our parent) dies; exit at once if it died before that.
+#: the launcher (our parent) dies; exit at once if it died before that. A stop
+#: (SIGINT) while the module is still being imported, before the node handles signals
+#: itself (a slow start under load), is a clean exit, not a KeyboardInterrupt traceback.
 _CHILD_BOOT = (
     "import ctypes, os, runpy, signal, sys\n"
     "ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG\n"
     "if os.getppid() != int(sys.argv[1]): sys.exit(0)\n"
     "sys.argv = [sys.argv[2]] + sys.argv[3:]\n"
-    "runpy.run_module(sys.argv[0], run_name='__main__', alter_sys=True)\n"
+    "try:\n"
+    "    runpy.run_module(sys.argv[0], run_name='__main__', alter_sys=True)\n"
+    "except KeyboardInterrupt:\n"
+    "    sys.exit(0)\n"
 )
 
 

@@ -74,3 +74,27 @@ def test_a_sigkilled_node_is_reported_restarted_and_serves_again(graph, short_le
     # in STOP_ORDER (the controller, the sources of data, then the memory), all cleanly
     assert stopped == [(n, "0") for n in STOP_ORDER if n in {e.name for e in GRAPH}], out
     assert "Traceback" not in out, out
+
+
+def test_a_stop_while_a_node_still_imports_is_a_clean_exit(tmp_path, monkeypatch):
+    """A node stopped (SIGINT) during its module's imports exits 0 in silence (found under
+    load: afferent_node stopped while numba compiled at import printed a KeyboardInterrupt
+    traceback and exited -2)."""
+    import time
+
+    from dexgrip_ros.launch import Child
+    from dexgrip_ros.nodes import NodeEntry
+
+    (tmp_path / "slow_import_node.py").write_text(
+        "import time\nprint('importing', flush=True)\ntime.sleep(30)\n")
+    env = dict(os.environ, PYTHONPATH=f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    lines: list[str] = []
+    child = Child(NodeEntry("slow_node", "slow_import_node", "SlowNode"), [], env,
+                  lines.append, None)
+    child.start()
+    deadline = time.monotonic() + 20.0
+    while not lines and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert lines == ["[slow_node] importing"], lines
+    assert child.stop(grace_s=10.0) == 0, lines
+    assert not any("Traceback" in line or "KeyboardInterrupt" in line for line in lines), lines
