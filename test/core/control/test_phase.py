@@ -173,19 +173,25 @@ def test_memory_that_disagrees_with_the_estimate_is_not_fused():
 def test_slip_corrections_never_ratchet_past_the_estimates_cap():
     # a stuck slip alarm in the hold: every refractory period a correction; the ratio
     # stops at ratio_cap_factor x 1/mu_estimate, and memory gets no more than that
+    peak = [0.0, 0.0]
+
     def hook(k, ctl, plant):
         plant.share["thumb"] = 0.95 if ctl.phase == HOLD else 0.0
+        if ctl.phase not in ("approach", "preload"):         # after the fusion
+            for j in range(2):
+                peak[j] = max(peak[j], ctl.dig[j].ratio_slip)
 
     p = PhaseParams()
     ctl = PhaseController(p)
     run(ctl, ToyPlant(weight_n=2.0), goal=LiftGoal(0.02, 2.0), hook=hook,
         friction={"thumb": 0.5, "finger": 0.5})
     rep = ctl.report()
+    assert rep.metrics["slip_corrections"] == [rep.metrics["slip_corrections"][0], 0]
     assert rep.metrics["slip_corrections"][0] >= 5
     cap = p.ratio_cap_factor / 0.5
-    assert 1.0 / rep.friction[0] == pytest.approx(cap)
+    assert peak[0] == pytest.approx(cap)
     assert rep.memory["force_ratio"] <= cap + 1e-9
-    assert 1.0 / rep.friction[1] == pytest.approx(1 / 0.5)
+    assert peak[1] == pytest.approx(1 / 0.5)
 
 
 def test_no_estimate_no_memory_uses_the_conservative_prior():
@@ -329,3 +335,62 @@ def test_giving_up_lowers_the_object_before_opening():
     assert all(o.command.grip_force_n >= 0.99 * seen["grip"] for o in outs[
         next(i for i, o in enumerate(outs) if "give_up" in o.events):opened])
     assert outs[-1].command.grip_force_n == 0.0
+
+
+def test_hold_margin_decays_toward_the_slip_ratio_and_a_slip_restores_it():
+    p = PhaseParams()
+    seen = {"m": []}
+
+    def hook(k, ctl, plant):
+        if ctl.phase == HOLD:
+            n = seen.setdefault("n", 0)
+            seen["n"] = n + 1
+            seen["m"].append(ctl.margin_now)
+            plant.share["finger"] = 0.95 if 150 <= n < 153 else 0.0
+            if n == 149:
+                seen["before"] = (ctl.margin_now, ctl.grip)
+            if n == 155:
+                seen["after"] = ctl.margin_now
+
+    ctl = PhaseController(p)
+    run(ctl, ToyPlant(weight_n=2.0), goal=LiftGoal(0.02, 2.5), hook=hook,
+        friction={"thumb": 0.5, "finger": 0.5})
+    m0, grip = seen["before"]
+    # 1.2 s of steady hold: the margin is well below safety_margin, the grip with it
+    assert m0 < 0.5 * p.safety_margin and m0 >= p.hold_margin_min
+    assert grip < (1 + p.safety_margin) * 2.0 * 1.0      # ratio 2 x 1 N per digit
+    assert max(seen["m"][150:156]) == pytest.approx(p.safety_margin)
+    assert seen["after"] > 0.9 * p.safety_margin
+    # the slip found by the decay leaves no persistent step (memory: the fused ratio)
+    assert ctl.report().memory["force_ratio"] == pytest.approx(2.0)
+    assert ctl.report().outcome == RELEASED
+
+
+class SlidingPlant(ToyPlant):
+    """Each digit carries at most mu x grip (it slides beyond): the measured load."""
+
+    def __init__(self, weight_n: float = 2.0, mu: float = 0.8):
+        super().__init__(weight_n=weight_n)
+        self.mu = mu
+
+    def observe(self, tick: int, cmd) -> Observation:
+        total = cmd.load_force_thumb_n + cmd.load_force_finger_n
+        held = min(total, 2 * self.mu * cmd.grip_force_n)
+        if held > self.w:
+            self.lifted = True
+        obs = super().observe(tick, cmd)
+        load = min(held, self.w)
+        for d in DIGITS:
+            obs.digits[d].wrench.force[2] = -load / 2
+        return obs
+
+
+def test_probe_increments_are_not_stored_to_memory():
+    # the estimate says mu 1.0, the faces hold 0.7: the grip probes find the digits
+    # sliding and raise the ratio until it lifts; memory gets the estimate's ratio
+    ctl = PhaseController()
+    run(ctl, SlidingPlant(weight_n=2.0, mu=0.7), friction={"thumb": 1.0, "finger": 1.0})
+    rep = ctl.report()
+    assert rep.outcome == RELEASED and rep.metrics["probe_slips"] >= 1
+    assert min(1.0 / f for f in rep.friction) > 1.0            # the lift's own ratio rose
+    assert rep.memory["force_ratio"] == pytest.approx(1.0)     # memory: not the probes'
