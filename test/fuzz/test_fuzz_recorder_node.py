@@ -30,15 +30,16 @@ def digest(data) -> bytes:
 
 def test_hostile_streams_are_recorded_byte_for_byte_with_bounded_memory(ros, tmp_path, fuzz_n):
     bag = tmp_path / "bag"
-    rec = ros.add(RecorderNode(context=ros.context, parameter_overrides=[
-        Parameter("output", value=str(bag)), Parameter("discovery_period_s", value=0.05),
-        Parameter("chunk_size", value=1 << 20), Parameter("flush_period_s", value=0.2)]))
-    peer = ros.add(Node("fuzz_rec_peer", context=ros.context))
     spikes = AfferentSpikes(digit="thumb", bin_width_s=1e-3, num_bins=10)
     streams = {
         "/" + topics.taxels("thumb"): (TaxelArray, press_msg(3), topics.STREAM_QOS),
         "/" + topics.spikes("thumb"): (AfferentSpikes, spikes, topics.STREAM_QOS),
         "/" + topics.GRIP_COMMAND: (GripCommand, GripCommand(tick=3), topics.COMMAND_QOS)}
+    rec = ros.add(RecorderNode(context=ros.context, parameter_overrides=[
+        Parameter("output", value=str(bag)), Parameter("discovery_period_s", value=0.05),
+        Parameter("topics", value=list(streams)),        # these only (not /rosout)
+        Parameter("chunk_size", value=1 << 20), Parameter("flush_period_s", value=0.2)]))
+    peer = ros.add(Node("fuzz_rec_peer", context=ros.context))
     pubs = {t: peer.create_publisher(cls, t, qos) for t, (cls, _b, qos) in streams.items()}
     # what DDS delivered, as a second raw reader got it (CDR padding bytes are not the
     # message's: serialize_message leaves old buffer bytes there, a publisher zeroes them)
@@ -47,7 +48,7 @@ def test_hostile_streams_are_recorded_byte_for_byte_with_bounded_memory(ros, tmp
     for t, (cls, _b, _q) in streams.items():                        # as the recorder's (1000)
         peer.create_subscription(cls, t, lambda data, t=t: sent[t].append(digest(data)), deep,
                                  raw=True)
-    assert ros.spin_until(lambda: set(streams) <= set(rec._recording)
+    assert ros.spin_until(lambda: set(streams) == set(rec._recording)
                           and all(p.get_subscription_count() == 2 for p in pubs.values()), 20.0)
     fuzzer = Fuzzer(seed=31, max_len=20_000)
     for _ in range(10):                                  # the recorder's buffers at their largest
