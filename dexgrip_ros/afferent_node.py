@@ -34,7 +34,7 @@ from std_msgs.msg import Header
 from dexgrip_ros import topics
 from dexgrip_ros.afferents.model import AfferentPopulation
 from dexgrip_ros.afferents.params import CLASS_NAMES, AfferentParams
-from dexgrip_ros.core.sensing import TaxelBlock, UnitTable
+from dexgrip_ros.core.sensing import TaxelBlock, UnitTable, repair_dead_taxels
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.faults import MAX_LATENCY_TICKS, MAX_NOISE_SCALE, SpikeChannel, parse_silence
 from dexgrip_ros.msgconv import seconds, spikes_to_msg, taxels_from_msg
@@ -184,7 +184,7 @@ class AfferentNode(Node):
         try:
             if msg.digit != digit:
                 raise UserError(f"message for digit '{msg.digit}' on the {digit} topic")
-            taxels = taxels_from_msg(msg)
+            taxels = repair_dead_taxels(taxels_from_msg(msg))
             pop, new = self._population(index, taxels)
             channel = self._channel(index) if new else self._channels[digit]
             block = channel.encode(pop, taxels.normal_n, taxels.shear_x_n, taxels.shear_y_n,

@@ -91,7 +91,7 @@ from dexgrip_ros.control.baselines import Truth
 from dexgrip_ros.control.preload import PreloadWindow
 from dexgrip_ros.control.registry import CONTROLLERS, make_controller
 from dexgrip_ros.core.constants import DIGITS
-from dexgrip_ros.core.sensing import ObjectPercept
+from dexgrip_ros.core.sensing import ObjectPercept, repair_dead_taxels
 from dexgrip_ros.core.state import GraspState
 from dexgrip_ros.errors import UserError, echo
 from dexgrip_ros.lockstep import AFFERENT_NODE, CLIENT, SIM_NODE, Hop, ReadinessProbe
@@ -373,7 +373,7 @@ class ControllerNode(Node):
         """Tick k's taxel block of digit d, decoded once (the window and the observation)."""
         block = run.decoded.get((d, k))
         if block is None:
-            block = run.decoded[(d, k)] = taxels_from_msg(run.taxels[d][k])
+            block = run.decoded[(d, k)] = repair_dead_taxels(taxels_from_msg(run.taxels[d][k]))
         return block
 
     def _complete(self, run: _Run, k: int) -> bool:

@@ -40,6 +40,7 @@ from std_msgs.msg import Header
 
 from dexgrip_ros import topics
 from dexgrip_ros.core import estimates
+from dexgrip_ros.core.sensing import repair_dead_taxels
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.msgconv import (
     friction_to_msg,
@@ -133,7 +134,7 @@ class EstimatorNode(Node):
         try:
             if msg.digit != digit:
                 raise UserError(f"message for digit '{msg.digit}' on the {digit} topic")
-            out = self.core.add_taxels(taxels_from_msg(msg))
+            out = self.core.add_taxels(repair_dead_taxels(taxels_from_msg(msg)))
         except UserError as exc:
             self._drop(digit, "taxel message", exc)
             return

@@ -40,7 +40,7 @@ from dexgrip_ros.control.api import (
 from dexgrip_ros.control.scoring import LiftTrace, TraceBuilder
 from dexgrip_ros.core.constants import DIGITS
 from dexgrip_ros.core.objects import ObjectSpec
-from dexgrip_ros.core.sensing import ObjectPercept, UnitTable
+from dexgrip_ros.core.sensing import ObjectPercept, UnitTable, repair_dead_taxels
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.faults import FaultSpec, TaxelFaults, spike_channels
 from dexgrip_ros.sim.skin import SENSOR_NOISE_N, SkinConfig
@@ -158,7 +158,9 @@ def run_lift(controller: Controller, spec: ObjectSpec, goal: LiftGoal | None = N
                 break
             ran = cmd
             state = samples.run(ran)
-            blocks = dead.apply_all(samples.taxel_blocks(k))
+            # the sensor's dead taxels (a fault), then the readers' repair of them
+            blocks = {d: repair_dead_taxels(b)
+                      for d, b in dead.apply_all(samples.taxel_blocks(k)).items()}
             wrench = state.wrench
             spikes, out = {}, []
             for d in DIGITS:

@@ -16,7 +16,7 @@ Estimators, controllers, the afferent model and the simulator exchange these;
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -230,3 +230,45 @@ class ObjectPercept:
         object.__setattr__(self, "position_m", pos)
         object.__setattr__(self, "surface_angle_rad",
                            finite_number(self.surface_angle_rad, "percept: surface_angle_rad"))
+
+
+def repair_dead_taxels(block: TaxelBlock) -> TaxelBlock:
+    """``block`` with its dead taxels filled in from their live neighbours.
+
+    A real tactile array has dead elements (broken traces, saturated or unplugged
+    cells), and its readers mask them out (a calibration map); here they are found
+    from the data: a taxel whose normal and both shear channels read exactly 0.0 in
+    every sample of the block is dead, because a live element's reading always carries
+    the sensor's noise (the simulator's 0.2 mN, never clipped: ``sim/kernels.py``).
+    Each dead taxel gets, per sample and channel, the mean of its live 8-neighbours
+    (0 where it has none). Only trusted on a noisy pad: when half the pad or more reads
+    exactly zero the block is a noise-free simulation's (out of contact is exactly 0
+    there), and it is returned unchanged, as is any block without a dead taxel, so a
+    healthy sensor's data are untouched bit for bit (the estimators' datasets, the
+    committed models' test sets).
+    """
+    n, sx, sy = block.normal_n, block.shear_x_n, block.shear_y_n
+    dead = ~(n.any(axis=0) | sx.any(axis=0) | sy.any(axis=0))
+    k = int(np.count_nonzero(dead))
+    if k == 0 or 2 * k >= dead.size:
+        return block
+    live = (~dead).astype(np.float32)
+    rows, cols = dead.shape
+
+    def neighbours(a: np.ndarray) -> np.ndarray:
+        p = np.pad(a, [(0, 0)] * (a.ndim - 2) + [(1, 1), (1, 1)])
+        out = np.zeros_like(a)
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                if dr or dc:
+                    out += p[..., 1 + dr:1 + dr + rows, 1 + dc:1 + dc + cols]
+        return out
+
+    count = neighbours(live)
+    safe = np.where(count > 0, count, 1.0)
+    filled = {}
+    for name, a in (("normal_n", n), ("shear_x_n", sx), ("shear_y_n", sy)):
+        a = np.asarray(a, dtype=np.float32)
+        est = neighbours(a * live) / safe
+        filled[name] = np.where(dead & (count > 0), est, a).astype(np.float32)
+    return replace(block, **filled)

@@ -122,6 +122,31 @@ def test_dead_taxels_read_zero_and_the_others_are_untouched():
     assert TaxelFaults(0.0).apply(b) is b
 
 
+def test_readers_repair_dead_taxels_from_their_live_neighbours():
+    from dexgrip_ros.core.sensing import repair_dead_taxels
+
+    # a smooth pressure field (a plane), so a neighbour mean is close to the truth
+    r, c = np.meshgrid(np.arange(5), np.arange(9), indexing="ij")
+    field = (0.05 + 0.01 * r + 0.005 * c).astype(np.float32)
+    rng = np.random.default_rng(1)
+    n = (field[None] + rng.normal(0, 2e-4, (10, 5, 9))).astype(np.float32)
+    sx, sy = (0.3 * n).astype(np.float32), (0.1 * n).astype(np.float32)
+    b = TaxelBlock("thumb", 0, 0.0, 1e-3, 1e-3, n, sx, sy)
+    assert repair_dead_taxels(b) is b, "a healthy pad is untouched (the same block)"
+    f = TaxelFaults(0.1, seed=3)
+    m = f.mask("thumb", 5, 9)
+    fixed = repair_dead_taxels(f.apply(b))
+    for name, scale in (("normal_n", 1.0), ("shear_x_n", 0.3), ("shear_y_n", 0.1)):
+        a = getattr(fixed, name)
+        assert np.array_equal(a[:, ~m], getattr(b, name)[:, ~m]), name
+        assert np.all(np.abs(a[:, m] - scale * field[m]) < scale * 0.01), name
+    # a noise-free pad (half of it or more exactly 0: out of contact) is left alone
+    z = np.zeros((10, 5, 9), np.float32)
+    z[:, 2, 2:5] = 1.0
+    q = TaxelBlock("thumb", 0, 0.0, 1e-3, 1e-3, z, z.copy(), z.copy())
+    assert repair_dead_taxels(q) is q
+
+
 def _pop(seed=0):
     from dexgrip_ros.afferents.model import AfferentPopulation
 
