@@ -34,6 +34,12 @@ FIGURES: dict[str, list[str]] = {
     "estimation_slip_histogram.png": ["experiment", "slip-histogram", "--plot"],
     "bag_scripted_lift.png": ["plot", "bags/scripted_lift", "--at", "0.3,1.0", "-o"],
     "graph_ticks.png": ["bench", "graph", "--rounds", "2", "--plot"],
+    "robustness_faults.png": ["suite", "config/suites/standard.yaml", "--faults",
+                              "config/faults/partial_failure.yaml", "--in-process", "--jobs",
+                              "2", "--plot"],
+    "robustness_sweep.png": ["suite", "config/suites/sweep12.yaml", "--faults",
+                             "config/faults/sensitivity.yaml", "--in-process", "--jobs", "2",
+                             "--plot"],
 }
 
 
