@@ -66,7 +66,11 @@ def plain():
     return lift()
 
 
-def test_dead_taxels_reach_the_controller_as_zeros(plain):
+def test_dead_taxels_reach_the_controller_repaired_from_their_neighbours(plain):
+    # the sensor's dead taxels read 0 (sim_node's fault); the readers repair them
+    # (core.sensing.repair_dead_taxels): the controller sees the neighbour fill, never 0
+    from dexgrip_ros.core.sensing import repair_dead_taxels
+
     f = FaultSpec(dead_taxels=0.3, dead_taxel_seed=5)
     rec = lift(f)
     masks = TaxelFaults(0.3, 5)
@@ -76,9 +80,12 @@ def test_dead_taxels_reach_the_controller_as_zeros(plain):
         assert m.sum() > 0
         for o in rec.obs:
             t = o.digits[d].taxels
-            assert np.all(t.normal_n[:, m] == 0) and np.all(t.shear_x_n[:, m] == 0)
+            assert np.all(t.normal_n[:, m] != 0), "a dead taxel reaches the controller as 0"
+            # the dead ones are the fill of their live neighbours
+            want = repair_dead_taxels(masks.apply(t))
+            assert np.array_equal(t.normal_n, want.normal_n)
+            assert np.array_equal(t.shear_x_n, want.shear_x_n)
         ref = plain.obs[-1].digits[d].taxels
-        assert np.any(ref.normal_n[:, m] != 0), "those taxels read force when alive"
         assert np.array_equal(last.normal_n[:, ~m], ref.normal_n[:, ~m])
 
 
