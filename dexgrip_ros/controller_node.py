@@ -95,7 +95,6 @@ from dexgrip_ros.core.sensing import ObjectPercept, repair_dead_taxels
 from dexgrip_ros.core.state import GraspState
 from dexgrip_ros.errors import UserError, echo
 from dexgrip_ros.lockstep import AFFERENT_NODE, CLIENT, SIM_NODE, Hop, ReadinessProbe
-from dexgrip_ros.memory import LastObject, MaterialRecord
 from dexgrip_ros.msgconv import (
     command_to_msg,
     friction_from_msg,
@@ -668,50 +667,36 @@ class ControllerNode(Node):
 
     async def _prior(self, percept: ObjectPercept) -> MemoryPrior:
         """What memory knows of the percept's material and the last object."""
-        kw: dict[str, Any] = {}
+        rec = last = None
         if percept.material != "unknown":
             res = await self._call("lookup", LookupMaterial.Request(material=percept.material))
             if res is not None and res.found:
                 try:
                     rec = record_from_msg(res.record)
-                    kw.update(density_kg_m3=rec.density_kg_m3, force_ratio=rec.force_ratio,
-                              friction=rec.friction, lift_count=int(rec.lift_count))
                 except UserError as exc:
                     self.get_logger().warning(f"memory record ignored: {exc}")
         res = await self._call("get_last", GetLastObject.Request())
         if res is not None and res.found:
             try:
                 last = last_object_from_msg(res.last_object)
-                kw.update(last_visual_id=last.visual_id,
-                          last_force_ratio=(last.force_ratio_thumb, last.force_ratio_finger),
-                          last_weight_n=last.weight_n)
             except UserError as exc:
                 self.get_logger().warning(f"last object ignored: {exc}")
-        return MemoryPrior(**kw)
+        return MemoryPrior.from_memory(rec, last)
 
     async def _remember(self, report: LiftReport) -> None:
         """Fold what the lift measured into memory (nothing for the baselines)."""
         stored: dict[str, Any] = {}
         if report.memory:
-            m = report.memory
             try:
-                rec = MaterialRecord(material=str(m["material"]),
-                                     density_kg_m3=float(m["density_kg_m3"]),
-                                     force_ratio=float(m["force_ratio"]),
-                                     friction=float(m["friction"]), lift_count=0,
-                                     last_update=0.0)
+                rec = report.material_record()
                 res = await self._call("update", UpdateMaterial.Request(
                     observed=record_to_msg(rec)))
                 stored["material"] = bool(res is not None and res.success)
             except (KeyError, TypeError, ValueError, UserError) as exc:
                 self.get_logger().warning(f"memory update skipped: {exc}")
         if report.last_object:
-            o = report.last_object
             try:
-                obj = LastObject(visual_id=str(o["visual_id"]), material=str(o["material"]),
-                                 force_ratio_thumb=float(o["force_ratio_thumb"]),
-                                 force_ratio_finger=float(o["force_ratio_finger"]),
-                                 weight_n=float(o["weight_n"]), stamp=0.0)
+                obj = report.last_object_record()
                 res = await self._call("set_last", SetLastObject.Request(
                     last_object=last_object_to_msg(obj)))
                 stored["last_object"] = bool(res is not None and res.success)

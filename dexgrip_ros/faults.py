@@ -324,19 +324,10 @@ def sweep_conditions(constants: Sequence[str], factors: Sequence[float]) -> list
 
 def load_faults(path: str | Path) -> list[FaultSpec]:
     """The conditions of a faults file (module docstring); UserError (one line) on a problem."""
-    import yaml
+    from dexgrip_ros.paths import read_yaml
 
     p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text())
-    except OSError as exc:
-        raise UserError(f"faults {p}: {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise UserError(f"faults {p}: not UTF-8 text") from None
-    except yaml.YAMLError as exc:
-        raise UserError(f"faults {p}: not YAML ({str(exc).splitlines()[0]})") from None
-    except RecursionError:
-        raise UserError(f"faults {p}: nested too deeply") from None
+    data = read_yaml(p, "faults")
     if not isinstance(data, Mapping) or not (data.get("conditions") or data.get("sweep")):
         raise UserError(f"faults {p}: needs a 'conditions' list or a 'sweep' mapping")
     bad = sorted(str(k)[:40] for k in set(data) - {"conditions", "sweep"})

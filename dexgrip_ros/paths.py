@@ -24,3 +24,26 @@ def config_dir() -> Path:
     if source.is_dir():
         return source
     return Path(sys.prefix) / "share" / "dexgrip_ros" / "config"
+
+
+def read_yaml(path: str | Path, what: str):
+    """The YAML document of a data file, parsed as data (``yaml.safe_load``).
+
+    Any problem is one UserError line naming ``what`` and the path: unreadable, not
+    UTF-8, not YAML, nested too deeply.
+    """
+    import yaml
+
+    from dexgrip_ros.errors import UserError
+
+    p = Path(path)
+    try:
+        return yaml.safe_load(p.read_text())
+    except OSError as exc:
+        raise UserError(f"{what} {p}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise UserError(f"{what} {p}: not UTF-8 text") from None
+    except yaml.YAMLError as exc:
+        raise UserError(f"{what} {p}: not YAML ({str(exc).splitlines()[0]})") from None
+    except RecursionError:
+        raise UserError(f"{what} {p}: nested too deeply") from None

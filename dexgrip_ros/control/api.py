@@ -91,6 +91,25 @@ class MemoryPrior:
     last_force_ratio: tuple[float, float] | None = None   # thumb, finger
     last_weight_n: float | None = None
 
+    @classmethod
+    def from_memory(cls, record: Any = None, last: Any = None) -> MemoryPrior:
+        """The prior from memory's record of the material and its last object.
+
+        ``record``: a :class:`dexgrip_ros.memory.MaterialRecord` (None: the material is
+        unknown or not stored); ``last``: a :class:`dexgrip_ros.memory.LastObject` or None.
+        What controller_node builds from memory_node's two lookups, and the in-process
+        suites from a MemoryStore.
+        """
+        kw: dict[str, Any] = {}
+        if record is not None:
+            kw.update(density_kg_m3=record.density_kg_m3, force_ratio=record.force_ratio,
+                      friction=record.friction, lift_count=int(record.lift_count))
+        if last is not None:
+            kw.update(last_visual_id=last.visual_id,
+                      last_force_ratio=(last.force_ratio_thumb, last.force_ratio_finger),
+                      last_weight_n=last.weight_n)
+        return cls(**kw)
+
 
 @dataclass(frozen=True)
 class DigitSense:
@@ -156,6 +175,33 @@ class LiftReport:
     @property
     def success(self) -> bool:
         return self.outcome == RELEASED
+
+    def material_record(self):
+        """``memory`` as a MaterialRecord to store (None: nothing learned).
+
+        Raises KeyError, TypeError, ValueError or UserError on a malformed entry.
+        """
+        if not self.memory:
+            return None
+        from dexgrip_ros.memory import MaterialRecord
+
+        m = self.memory
+        return MaterialRecord(material=str(m["material"]),
+                              density_kg_m3=float(m["density_kg_m3"]),
+                              force_ratio=float(m["force_ratio"]),
+                              friction=float(m["friction"]), lift_count=0, last_update=0.0)
+
+    def last_object_record(self):
+        """``last_object`` as a LastObject to store (None: none); errors as above."""
+        if not self.last_object:
+            return None
+        from dexgrip_ros.memory import LastObject
+
+        o = self.last_object
+        return LastObject(visual_id=str(o["visual_id"]), material=str(o["material"]),
+                          force_ratio_thumb=float(o["force_ratio_thumb"]),
+                          force_ratio_finger=float(o["force_ratio_finger"]),
+                          weight_n=float(o["weight_n"]), stamp=0.0)
 
 
 class Controller(Protocol):

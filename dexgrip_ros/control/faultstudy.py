@@ -21,7 +21,6 @@ prints them; :func:`plot_study` draws success and margin per condition.
 from __future__ import annotations
 
 import json
-import math
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -37,45 +36,22 @@ def prior_from_store(store, percept):
     """The MemoryPrior controller_node builds from memory_node's two lookups."""
     from dexgrip_ros.control.api import MemoryPrior
 
-    kw: dict[str, Any] = {}
-    if percept.material != "unknown":
-        rec = store.lookup(percept.material)
-        if rec is not None:
-            kw.update(density_kg_m3=rec.density_kg_m3, force_ratio=rec.force_ratio,
-                      friction=rec.friction, lift_count=int(rec.lift_count))
-    last = store.last_object()
-    if last is not None:
-        kw.update(last_visual_id=last.visual_id,
-                  last_force_ratio=(last.force_ratio_thumb, last.force_ratio_finger),
-                  last_weight_n=last.weight_n)
-    return MemoryPrior(**kw)
+    rec = store.lookup(percept.material) if percept.material != "unknown" else None
+    return MemoryPrior.from_memory(rec, store.last_object())
 
 
 def remember(store, report) -> None:
     """Fold a lift's report into memory, as controller_node does after a lift."""
     from dexgrip_ros.control.api import ABORTED
-    from dexgrip_ros.memory import LastObject, MaterialRecord
 
     if report.outcome == ABORTED:
         return
-    if report.memory:
-        m = report.memory
+    for build, put in ((report.material_record, store.update),
+                       (report.last_object_record, store.set_last_object)):
         try:
-            store.update(MaterialRecord(material=str(m["material"]),
-                                        density_kg_m3=float(m["density_kg_m3"]),
-                                        force_ratio=float(m["force_ratio"]),
-                                        friction=float(m["friction"]), lift_count=0,
-                                        last_update=0.0))
-        except (KeyError, TypeError, ValueError, UserError):
-            pass
-    if report.last_object:
-        o = report.last_object
-        try:
-            store.set_last_object(LastObject(
-                visual_id=str(o["visual_id"]), material=str(o["material"]),
-                force_ratio_thumb=float(o["force_ratio_thumb"]),
-                force_ratio_finger=float(o["force_ratio_finger"]),
-                weight_n=float(o["weight_n"]), stamp=0.0))
+            rec = build()
+            if rec is not None:
+                put(rec)
         except (KeyError, TypeError, ValueError, UserError):
             pass
 
@@ -101,10 +77,9 @@ def _run_condition(job) -> tuple[int, list[dict[str, Any]]]:
     out = run_suite(suite_path, ["phase"], goal, seed=seed, limit=limit, verbose=False,
                     faults=cond)
     rows = [{"condition": cond.name, **r} for r in out["results"]]
-    ok = sum(bool(r["released"]) and not r["dropped"] for r in rows)
     s = summarise_conditions(rows)[cond.name]
-    print(f"fault condition {cond.name}: {ok}/{len(rows)} released without a drop, "
-          f"{sum(bool(r['dropped']) for r in rows)} dropped, "
+    print(f"fault condition {cond.name}: {s['success']}/{len(rows)} released without a drop, "
+          f"{s['drops']} dropped, "
           f"{sum(r['wall_s'] for r in rows):.0f} s | {json.dumps(s)}", file=sys.stderr,
           flush=True)
     return k, rows
@@ -124,29 +99,14 @@ def run_in_process(conditions: Sequence, suite_path: str | Path, *, limit: int |
 
 
 # -- summary ------------------------------------------------------------------------------
-def _median(values) -> float | None:
-    v = [x for x in values if x is not None and math.isfinite(x)]
-    return float(np.median(v)) if v else None
-
-
 def summarise_conditions(rows: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, Any]]:
     """Per condition (in order of appearance): success, drops, median margin, ..."""
-    out: dict[str, dict[str, Any]] = {}
-    for c in dict.fromkeys(r["condition"] for r in rows):
-        rs = [r for r in rows if r["condition"] == c]
-        out[c] = {
-            "lifts": len(rs),
-            "success": sum(bool(r.get("released")) and not r.get("dropped") for r in rs),
-            "drops": sum(bool(r.get("dropped")) for r in rs),
-            "not_lifted": sum(not r.get("lifted") for r in rs),
-            "median_hold_safety_margin": _median([r.get("hold_safety_margin") for r in rs]),
-            "median_peak_grip_force_n": _median([r.get("peak_grip_force_n") for r in rs]),
-            "slip_events": sum(int(r.get("slip_events") or 0) for r in rs),
-            "failed": [r["object"] for r in rs if not (r.get("released")
-                                                       and not r.get("dropped"))],
-            "dropped": [r["object"] for r in rs if r.get("dropped")],
-        }
-    return out
+    from dexgrip_ros.control.suite import group_rows, lift_summary, succeeded
+
+    return {c: {**lift_summary(rs),
+                "failed": [r["object"] for r in rs if not succeeded(r)],
+                "dropped": [r["object"] for r in rs if r.get("dropped")]}
+            for c, rs in group_rows(rows, "condition").items()}
 
 
 def study_table(summary: Mapping[str, Mapping[str, Any]], descriptions: Mapping[str, str]

@@ -91,15 +91,10 @@ def object_from_dict(d: Mapping[str, Any], materials: Mapping[str, Material] | N
 
 def load_suite(path: str | Path) -> tuple[str, list[SuiteObject]]:
     """The suite's name and objects; UserError (one line) on any problem."""
-    import yaml
+    from dexgrip_ros.paths import read_yaml
 
     p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text())
-    except OSError as exc:
-        raise UserError(f"suite {p}: {exc.strerror or exc}") from None
-    except yaml.YAMLError as exc:
-        raise UserError(f"suite {p}: not YAML ({str(exc).splitlines()[0]})") from None
+    data = read_yaml(p, "suite")
     if not isinstance(data, Mapping) or not isinstance(data.get("objects"), list) \
             or not data["objects"]:
         raise UserError(f"suite {p}: needs a non-empty 'objects' list")
@@ -128,22 +123,38 @@ def _median(values: Sequence[float | None]) -> float | None:
     return float(np.median(v)) if v else None
 
 
+def succeeded(row: Mapping[str, Any]) -> bool:
+    """A lift's success: released by the truth and not dropped."""
+    return bool(row.get("released")) and not row.get("dropped")
+
+
+def group_rows(rows: Sequence[Mapping[str, Any]], key: str
+               ) -> dict[str, list[Mapping[str, Any]]]:
+    """The rows per value of ``key``, in order of first appearance."""
+    out: dict[str, list[Mapping[str, Any]]] = {}
+    for r in rows:
+        out.setdefault(r[key], []).append(r)
+    return out
+
+
+def lift_summary(rs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Success, drops, not lifted, median margin and peak grip, slip events of lifts."""
+    return {
+        "lifts": len(rs),
+        "success": sum(succeeded(r) for r in rs),
+        "drops": sum(bool(r.get("dropped")) for r in rs),
+        "not_lifted": sum(not r.get("lifted") for r in rs),
+        "median_hold_safety_margin": _median([r.get("hold_safety_margin") for r in rs]),
+        "median_peak_grip_force_n": _median([r.get("peak_grip_force_n") for r in rs]),
+        "slip_events": sum(int(r.get("slip_events") or 0) for r in rs),
+    }
+
+
 def summarise(results: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, Any]]:
     """Per controller: success, drops, median safety margin, peak grip, slips, lift-off."""
-    out: dict[str, dict[str, Any]] = {}
-    for ctl in dict.fromkeys(r["controller"] for r in results):
-        rs = [r for r in results if r["controller"] == ctl]
-        out[ctl] = {
-            "lifts": len(rs),
-            "success": sum(bool(r.get("released")) and not r.get("dropped") for r in rs),
-            "drops": sum(bool(r.get("dropped")) for r in rs),
-            "not_lifted": sum(not r.get("lifted") for r in rs),
-            "median_hold_safety_margin": _median([r.get("hold_safety_margin") for r in rs]),
-            "median_peak_grip_force_n": _median([r.get("peak_grip_force_n") for r in rs]),
-            "slip_events": sum(int(r.get("slip_events") or 0) for r in rs),
-            "median_time_to_liftoff_s": _median([r.get("time_to_liftoff_s") for r in rs]),
-        }
-    return out
+    return {ctl: {**lift_summary(rs),
+                  "median_time_to_liftoff_s": _median([r.get("time_to_liftoff_s") for r in rs])}
+            for ctl, rs in group_rows(results, "controller").items()}
 
 
 def summary_table(summary: Mapping[str, Mapping[str, Any]]) -> str:
