@@ -66,6 +66,8 @@ class GraphOptions:
     timing: bool = False                # stamp arrivals (bench loop)
     log_dir: Path | None = None
     stall_timeout_s: float = 5.0
+    #: how long the constructor waits for every hop matched and the action server
+    ready_timeout_s: float = 90.0
     #: taxel sensor noise (N): the 0.2 mN sensor the slip and friction models were
     #: trained on (as control/closedloop.LoopConfig), not sim_node's 10 nN default
     sensor_noise_n: float = 2e-4
@@ -168,7 +170,7 @@ class LiftGraph:
                 self.composed = compose(specs, self.context)
                 self.executor = self.composed.executor
             self._client_node()
-            self.wait_ready()
+            self.wait_ready(opts.ready_timeout_s)
             if self.recorder is not None:
                 self._wait_recording()
         except BaseException:

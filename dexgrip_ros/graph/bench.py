@@ -10,8 +10,12 @@ lift (``identical``). ``cpu_ms_per_tick`` is the CPU the whole graph (this proce
 and the node processes) spends per tick: unlike wall time, it hardly depends on
 what else the machine runs.
 
-``starts``: N consecutive multi-process starts, each to a few ticks; a start that
-times out (peers never matched, a tick never complete) is a hang.
+``starts``: N consecutive multi-process starts, each to a few ticks, of the scripted
+lockstep graph (sim, afferent, memory) or of the whole lift graph (with estimator and
+controller, one short Lift goal of the phase controller to its end); then every
+process is stopped and none may be left. A start that times out (peers never
+matched, a service, a tick or the goal never answered) is a hang; one with a node
+that exits, needs more than SIGINT to stop or leaves a process, a failure.
 """
 
 from __future__ import annotations
@@ -184,27 +188,175 @@ def plot_graph_bench(res: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def bench_starts(starts: int = 100, ticks: int = 5, ready_timeout: float = 30.0) -> dict:
-    """``starts`` consecutive multi-process starts to ``ticks`` ticks; hangs counted."""
-    from dexgrip_ros.cliutil import progress
+#: The graphs ``dexgrip bench starts --graph`` brings up.
+STARTS_GRAPHS = ("scripted", "lift")
+#: The Lift goal of a lift-graph start: short (5 mm up, no hold), a whole lift all the
+#: same (approach, grip, load, lift-off, replace, release; memory updated at the end):
+#: about 220 ticks, 3 s of wall time as processes at a load average of 4.
+START_GOAL = (0.005, 0.0)
+#: Default start-up bound per graph (s): the lift graph's six processes took 26.5 s to
+#: match under a load average of 9 (docs/ROBUSTNESS.md, the closed-loop soak).
+READY_TIMEOUT_S = {"scripted": 30.0, "lift": 90.0}
+#: Phrases of the errors that are a timeout, i.e. a hang (besides LockstepTimeout).
+HANG_PHRASES = ("not ready after", "did not answer", "did not end within", "stalled",
+                "is not available", "no percept after")
+
+
+def leftover_processes(sessions=()) -> list[str]:
+    """Processes this one started that still exist, as ``name (pid …, state)``.
+
+    Its children (running, or exited and not reaped), and any process in one of the
+    session ids ``sessions``: a node process leads its own session, so whatever it
+    started has its pid as session id, also once reparented.
+    """
+    me, left = os.getpid(), []
+    sessions = set(sessions)
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit() or int(d.name) == me:
+            continue
+        try:
+            comm, rest = (d / "stat").read_text().rsplit(")", 1)
+        except OSError:
+            continue
+        f = rest.split()      # state, ppid, pgrp, session, ...
+        if int(f[1]) == me or int(f[3]) in sessions:
+            left.append(f"{comm.split('(', 1)[1]} (pid {d.name}, {f[0]})")
+    return left
+
+
+def _start_scripted(record: dict, ticks: int, ready_timeout: float, log_dir) -> None:
+    """One start of the scripted lockstep graph: reset, peers matched, ``ticks`` ticks."""
     from dexgrip_ros.lockstep import scene_request, scripted_lift
 
     req, spec = scene_request()
-    startup, failures = [], []
-    for i in progress(range(starts), total=starts, desc="starts"):
+    t0 = time.monotonic()
+    with lockstep_session("processes", log_dir=log_dir) as client:
+        record["children"] = list(client.processes.children)
+        res = client.reset_scene(req)
+        if not res.success:
+            raise UserError(f"reset_scene failed: {res.message}")
+        client.wait_ready(ready_timeout)
+        record["startup_s"] = time.monotonic() - t0
+        record["ticks"] = scripted_lift(client, spec, SAMPLES_PER_TICK, DT_S, ticks=ticks,
+                                        show_progress=False)
+        record["closing"] = time.monotonic()
+
+
+def _start_lift(record: dict, ticks: int | None, ready_timeout: float, log_dir) -> None:
+    """One start of the lift graph: every node up and matched, one short Lift goal.
+
+    The goal (:data:`START_GOAL`, the phase controller) must end without aborting,
+    after at least ``ticks`` ticks.
+    """
+    from dexgrip_ros.control.api import LiftGoal
+    from dexgrip_ros.liftgraph import GraphOptions, LiftGraph
+    from dexgrip_ros.lockstep import scene_request
+
+    _, spec = scene_request()
+    with LiftGraph(GraphOptions(processes=True, log_dir=log_dir, controller="phase",
+                                ready_timeout_s=ready_timeout)) as graph:
+        record["children"] = list(graph.procs.children)
+        record["startup_s"] = graph.startup_s
+        res = graph.lift(spec, "phase", LiftGoal(*START_GOAL), timeout=120.0)
+        r = res.report
+        record.update({"ticks": res.ticks, "outcome": r.outcome, "goal_s": res.wall_s})
+        if r.outcome == "aborted":
+            raise UserError(f"the goal aborted at tick {res.ticks}: {r.reason}")
+        if res.ticks < (ticks or 1):
+            raise UserError(f"the goal ended {r.outcome} after {res.ticks} tick(s), "
+                            f"fewer than {ticks}")
+        record["closing"] = time.monotonic()
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if isinstance(exc, UserError) else f"{type(exc).__name__}: {text}"
+
+
+def bench_starts(starts: int = 100, ticks: int = 5, ready_timeout: float | None = None,
+                 graph: str = "scripted", log_dir: Path | None = None) -> dict:
+    """``starts`` consecutive multi-process starts of ``graph``; hangs and failures counted.
+
+    ``scripted``: sim, afferent and memory nodes, the scene reset, peers matched,
+    ``ticks`` lockstep ticks of the scripted lift. ``lift``: the whole lift graph
+    (:class:`~dexgrip_ros.liftgraph.LiftGraph` as processes: memory, sim in lockstep,
+    afferent, estimator, controller), every hop matched and the Lift action server
+    up, then one short goal (:data:`START_GOAL`) of the phase controller to its end
+    (its percept from sim_node, its prior from memory_node, memory updated at the
+    end); it must not abort and must run at least ``ticks`` ticks. Each start ends with
+    every process stopped (SIGINT, escalating) and checked: a node that needed SIGTERM
+    or SIGKILL, or any process left, fails the start. A failure is a *hang* when
+    something did not come in time (readiness, a service, a tick, the goal), else a
+    *failure*; each has a one-line reason. ``ready_timeout``: the bound of start-up
+    (default :data:`READY_TIMEOUT_S` of the graph). ``log_dir``: each start's node logs in
+    ``log_dir/start-<i>/`` (kept for the failed starts only).
+    """
+    import shutil
+
+    from dexgrip_ros.cliutil import progress
+    from dexgrip_ros.lockstep import LockstepTimeout
+
+    if graph not in STARTS_GRAPHS:
+        raise UserError(f"graph must be one of {', '.join(STARTS_GRAPHS)}, got {graph!r}")
+    run = _start_scripted if graph == "scripted" else _start_lift
+    ready_timeout = READY_TIMEOUT_S[graph] if ready_timeout is None else ready_timeout
+    load0 = os.getloadavg()
+    startup, shutdown, failures, outcomes = [], [], [], {}
+    goal_ticks, goal_s = [], []
+    for i in progress(range(starts), total=starts, desc=f"{graph} starts"):
+        logs = None
+        if log_dir is not None:
+            logs = Path(log_dir) / f"start-{i}"
+            logs.mkdir(parents=True, exist_ok=True)
+        record: dict = {}
         t0 = time.monotonic()
+        problem = kind = None
         try:
-            with lockstep_session("processes") as client:
-                res = client.reset_scene(req)
-                if not res.success:
-                    raise UserError(f"reset_scene failed: {res.message}")
-                client.wait_ready(ready_timeout)
-                startup.append(time.monotonic() - t0)
-                scripted_lift(client, spec, SAMPLES_PER_TICK, DT_S, ticks=ticks,
-                              show_progress=False)
-        except UserError as exc:
-            failures.append({"start": i, "after_s": time.monotonic() - t0, "error": str(exc)})
-    s = np.asarray(startup, float)
-    return {"starts": starts, "ticks": ticks, "hangs": len(failures), "failures": failures,
-            "startup_s": {"median": float(np.median(s)) if s.size else None,
-                          "max": float(s.max()) if s.size else None}}
+            run(record, ticks, ready_timeout, logs)
+        except Exception as exc:      # counted, one line each; the next start goes on
+            problem = _one_line(exc)
+            kind = "hang" if isinstance(exc, LockstepTimeout) or any(
+                p in problem for p in HANG_PHRASES) else "failure"
+        if "startup_s" in record:
+            startup.append(record["startup_s"])
+        if "closing" in record:
+            shutdown.append(time.monotonic() - record["closing"])
+        if "outcome" in record:
+            outcomes[record["outcome"]] = outcomes.get(record["outcome"], 0) + 1
+            goal_ticks.append(record["ticks"])
+            goal_s.append(record["goal_s"])
+        children = record.get("children", [])
+        unclean = [f"{c.name} exited {c.proc.returncode}" for c in children
+                   if c.proc is not None and c.proc.returncode not in (0, None)]
+        left = leftover_processes(c.proc.pid for c in children if c.proc is not None)
+        after = ([f"not stopped by SIGINT: {', '.join(unclean)}"] if unclean else []) \
+            + ([f"process(es) left: {', '.join(left)}"] if left else [])
+        if after:
+            kind = kind or "failure"
+            problem = "; ".join([problem] * (problem is not None) + after)
+        if problem is not None:
+            failures.append({"start": i, "kind": kind, "after_s": time.monotonic() - t0,
+                             "error": problem, "ticks": record.get("ticks"),
+                             "logs": str(logs) if logs else None})
+        elif logs is not None:
+            shutil.rmtree(logs, ignore_errors=True)
+    s, d = np.asarray(startup, float), np.asarray(shutdown, float)
+
+    def stats(a):
+        return {"median": float(np.median(a)) if a.size else None,
+                "max": float(a.max()) if a.size else None}
+
+    out = {"graph": graph, "starts": starts, "ticks": ticks, "ready_timeout_s": ready_timeout,
+           "clean": starts - len(failures),
+           "hangs": sum(f["kind"] == "hang" for f in failures),
+           "failed": sum(f["kind"] == "failure" for f in failures),
+           "failures": failures, "startup_s": stats(s), "shutdown_s": stats(d),
+           "load_average": {"start": list(load0), "end": list(os.getloadavg())},
+           "cpus": os.cpu_count()}
+    if graph == "lift":
+        goal_s = np.asarray(goal_s, float)
+        out.update({"goal": {"target_height_m": START_GOAL[0],
+                             "hold_duration_s": START_GOAL[1]},
+                    "outcomes": outcomes, "goal_ticks": stats(np.asarray(goal_ticks, float)),
+                    "goal_s": stats(goal_s)})
+    return out

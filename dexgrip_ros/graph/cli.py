@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from dexgrip_ros.cliutil import add_output_args, emit, plot_path
 from dexgrip_ros.errors import UserError
@@ -46,14 +47,30 @@ def _bench_starts(args: argparse.Namespace) -> int:
         raise UserError(f"--starts must be in [1, 10000], got {args.starts}")
     if not (1 <= args.ticks <= 250):
         raise UserError(f"--ticks must be in [1, 250], got {args.ticks}")
-    res = bench_starts(starts=args.starts, ticks=args.ticks)
-    su = res["startup_s"]
-    lines = [f"bench starts: {res['starts']} multi-process starts to {res['ticks']} ticks: "
-             f"{res['hangs']} hang(s); start-up median {su['median'] or float('nan'):.1f} s, "
-             f"max {su['max'] or float('nan'):.1f} s"]
-    lines += [f"  start {f['start']}: {f['error']}" for f in res["failures"]]
+    res = bench_starts(starts=args.starts, ticks=args.ticks, graph=args.graph,
+                       ready_timeout=args.ready_timeout, log_dir=args.log_dir)
+    su, sd, la = res["startup_s"], res["shutdown_s"], res["load_average"]
+    what = f"{res['ticks']} ticks"
+    if res["graph"] == "lift":
+        g = res["goal"]
+        what = (f"one Lift goal ({g['target_height_m'] * 1e3:g} mm, hold "
+                f"{g['hold_duration_s']:g} s) to its end, at least {res['ticks']} ticks")
+    nan = float("nan")
+    lines = [f"bench starts ({res['graph']} graph): {res['starts']} multi-process starts to "
+             f"{what}: {res['clean']} clean, {res['hangs']} hang(s), {res['failed']} other "
+             f"failure(s)",
+             f"  start-up median {su['median'] or nan:.1f} s, max {su['max'] or nan:.1f} s; "
+             f"shutdown median {sd['median'] or nan:.1f} s, max {sd['max'] or nan:.1f} s; "
+             f"load average {la['start'][0]:.2f} at start, {la['end'][0]:.2f} at end"]
+    if res.get("outcomes"):
+        gt, gs = res["goal_ticks"], res["goal_s"]
+        lines.append("  goal outcomes: " + ", ".join(f"{k} {v}" for k, v in
+                                                     sorted(res["outcomes"].items()))
+                     + f"; {gt['median']:.0f} ticks in {gs['median']:.1f} s median "
+                       f"(max {gs['max']:.1f} s)")
+    lines += [f"  start {f['start']} ({f['kind']}): {f['error']}" for f in res["failures"]]
     emit(args, res, "\n".join(lines))
-    return 0 if res["hangs"] == 0 else 1
+    return 0 if res["clean"] == res["starts"] else 1
 
 
 def _soak(args: argparse.Namespace) -> int:
@@ -144,6 +161,8 @@ def register_commands(sub) -> None:
 
 def register_benches(subparsers) -> None:
     """Add ``graph`` and ``starts`` to ``dexgrip bench``."""
+    from dexgrip_ros.cliutil import bounded
+    from dexgrip_ros.graph.bench import STARTS_GRAPHS
     p = subparsers.add_parser("graph", help="tick time of the lockstep lift, composed and "
                                             "as processes")
     p.add_argument("--rounds", type=int, default=3,
@@ -154,9 +173,30 @@ def register_benches(subparsers) -> None:
                    help="include every tick's time in the JSON (tick_ms_series)")
     add_output_args(p)
     p.set_defaults(func=_bench_graph)
-    p = subparsers.add_parser("starts", help="soak: consecutive multi-process starts, "
-                                             "hangs counted")
+    p = subparsers.add_parser(
+        "starts", help="soak: consecutive multi-process starts, hangs counted",
+        description="Start a graph as one process per node again and again, each start "
+                    "to a few ticks, then stop every process and check none is left. "
+                    "--graph scripted (the default): sim_node, afferent_node, memory_node "
+                    "and --ticks ticks of the scripted lockstep lift; --graph lift: the "
+                    "whole lift graph (memory, sim in lockstep, afferent, estimator, "
+                    "controller nodes) and one short Lift goal of the phase controller "
+                    "(5 mm up, no hold) to its end, which must not abort and must run "
+                    "at least --ticks ticks. A start that does not come up, tick or end "
+                    "in time is a hang; one with a node that exits, needs more than "
+                    "SIGINT to stop or leaves a process is a failure. Exit 1 unless "
+                    "every start is clean.")
+    p.add_argument("--graph", choices=STARTS_GRAPHS, default="scripted",
+                   help="which graph to start (default scripted)")
     p.add_argument("--starts", type=int, default=100, help="starts (default 100)")
-    p.add_argument("--ticks", type=int, default=5, help="ticks run after each start (default 5)")
+    p.add_argument("--ticks", type=int, default=5,
+                   help="ticks run after each start; lift: the least the goal must "
+                        "run (default 5)")
+    p.add_argument("--ready-timeout", type=bounded(float, 0.0, 3600.0, lo_open=True),
+                   default=None, metavar="SECONDS",
+                   help="start-up bound: processes up to peers matched (default 30 s "
+                        "scripted, 90 s lift)")
+    p.add_argument("--log-dir", type=Path, default=None,
+                   help="keep the node logs of each failed start in DIR/start-<i>/")
     add_output_args(p, plot=False)
     p.set_defaults(func=_bench_starts)
