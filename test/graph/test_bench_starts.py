@@ -41,7 +41,8 @@ def test_leftover_processes_names_a_child_and_anything_in_its_session():
     # a grandchild in the child's session, its parent gone: not our child any more
     orphan = subprocess.run(
         [sys.executable, "-c", "import os, subprocess, sys; os.setsid(); print(subprocess.Popen("
-         "[sys.executable, '-c', 'import time; time.sleep(60)']).pid)"],
+         "[sys.executable, '-c', 'import time; time.sleep(60)'], "
+         "stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL).pid)"],
         capture_output=True, text=True, check=True)
     grandchild = int(orphan.stdout)
     try:
