@@ -92,6 +92,7 @@ from dexgrip_ros.control.api import (
     TickOutput,
 )
 from dexgrip_ros.control.preload import FAILED, Preload, PreloadParams, contact_force
+from dexgrip_ros.control.slide import SlideDetector, SlideParams
 from dexgrip_ros.core.command import MAX_FORCE_N, GripCommand
 from dexgrip_ros.core.constants import DIGITS, GRAVITY_MPS2
 from dexgrip_ros.core.sensing import ObjectPercept
@@ -314,6 +315,28 @@ class PhaseParams:
     #: correction latency (ticks): 0 (a robot need not wait; humans take ~70 ms,
     #: Johansson & Westling 1984)
     slip_delay_ticks: int = 0
+    # -- the in-grasp slide (control/slide.py): the object rolling in the grasp, sensed
+    #: from where the contacts sit on the pads (the fingertip wrenches' moment)
+    #: the pad's radius (m): the hand's own fingertip (docs/SIM.md, SkinConfig.radius_m)
+    pad_radius_m: float = 0.025
+    #: differential contact shift on the pads that is a slide (m), its confirmation
+    #: ticks and the further growth that is another slide event: design (0.3 mm is a
+    #: 0.7 degree roll; the standard suite's upright holds stay below 0.01 mm; the soak's
+    #: drop passes it 0.35 s before the object rolls out, docs/CONTROL.md)
+    slide_shift_m: float = 3e-4
+    slide_confirm_ticks: int = 2
+    slide_step_m: float = 3e-4
+    #: on a slide, the digits' loads part by slide_gain x grip x the sensed roll (rad)
+    #: (thumb minus finger: a couple that turns the object back upright) for the rest of
+    #: the hold. The squeeze's own couple on a rolled object is about 3.7 x grip x roll
+    #: (2 (w/2 + R) / (w/2) for a 57 mm block); the contacts' tangential stiffness adds
+    #: to it. Design: measured on the soak's drop, the roll stays below 1 degree for
+    #: 0.5-5.5 x grip per rad; 11 oscillates (docs/CONTROL.md). 0: no servo
+    slide_gain: float = 2.0
+    #: a slide whose differential contact shift passed this (m) is reported in the
+    #: result's reason and keeps the lift out of memory (its held weight was measured on
+    #: a moving object): design, 1 mm = a 2.3 degree roll
+    slide_report_m: float = 1e-3
     # -- timing
     tick_s: float = 0.010
     #: a lift that has not lifted off this long after contact gives up (s)
@@ -525,7 +548,13 @@ class PhaseController:
         mu = tuple(1.0 / d.ratio_slip for d in self.dig) if self.dig else (math.nan,) * 2
         memory = None
         last = None
-        if self.lifted and self._outcome in (RELEASED,) and self.weight_meas:
+        sd = getattr(self, "slide", None)
+        slid = sd is not None and sd.max_differential_m >= p.slide_report_m
+        reason = self._reason
+        if slid and self._outcome == RELEASED:
+            reason = (f"slid in the grasp: the contacts moved {1e3 * sd.max_differential_m:.1f}"
+                      f" mm apart on the pads (a roll of {math.degrees(sd.max_roll_rad):.1f} deg)")
+        if self.lifted and self._outcome in (RELEASED,) and self.weight_meas and not slid:
             material = getattr(self.percept, "material", "unknown")
             vol = float(np.prod(self.percept.size_m))
             # the probes' increments are not the material's: memory gets ratio_mem
@@ -549,9 +578,12 @@ class PhaseController:
                    "probe_slips": getattr(self, "probe_slips", 0),
                    "memory_ignored": getattr(self, "memory_ignored", False),
                    "mu_estimate": list(getattr(self, "mu_ann", (math.nan, math.nan))),
-                   "safety_margin": p.safety_margin}
+                   "safety_margin": p.safety_margin,
+                   "slide_events": sd.events if sd else 0,
+                   "slide_shift_mm": 1e3 * sd.max_differential_m if sd else 0.0,
+                   "slide_roll_deg": math.degrees(sd.max_roll_rad) if sd else 0.0}
         return LiftReport(
-            outcome=self._outcome, reason=self._reason, lifted=self.lifted,
+            outcome=self._outcome, reason=reason, lifted=self.lifted,
             released=self._outcome == RELEASED,
             duration_s=(self.t + p.tick_s) if self.t is not None else 0.0,
             time_to_liftoff_s=self.t_liftoff if self.t_liftoff is not None else math.nan,
@@ -604,6 +636,10 @@ class PhaseController:
         self.fa2_n = 0
         self.arm: _ArmMove | None = None
         self.t_preload_end = 0.0
+        self.slide = SlideDetector(SlideParams(
+            pad_radius_m=p.pad_radius_m, shift_threshold_m=p.slide_shift_m,
+            confirm_ticks=p.slide_confirm_ticks, step_m=p.slide_step_m))
+        self.slide_engaged = False
 
     def _finish(self, outcome: str, reason: str = "") -> None:
         self._outcome = outcome
@@ -965,6 +1001,7 @@ class PhaseController:
     def _hold_step(self, obs: Observation, sense: dict) -> None:
         p = self.params
         self._servo_load(sense)
+        self._slide_step(obs)
         v = self.translate.velocity()
         self.vel = (v * self.dir[0], v * self.dir[1], 0.0)
         span = self.hold_end - self.t_hold0
@@ -981,6 +1018,30 @@ class PhaseController:
             self.table_ticks = 0
             self.vel = (0.0, 0.0, self.arm.velocity())
             self.events.append("replace")
+
+    def _slide_step(self, obs: Observation) -> None:
+        """The hold's in-grasp slide (control/slide.py): sensed, corrected, remembered.
+
+        The reference is the hold's first tick. On a slide event (the contacts moving
+        apart on the pads: the object rolls) the Slip Correction restores the margin
+        (stops the hold's search for the slip ratio) and the digits' loads part by
+        ``slide_gain`` x grip x the sensed roll for the rest of the hold, a couple that
+        turns the object back; the grip law follows the more loaded digit.
+        """
+        p = self.params
+        rd = self.slide.update({d: obs.digits[d].wrench for d in DIGITS})
+        if not self.slide.started:
+            self.slide.start()
+            return
+        if rd.slide:
+            self.slide_engaged = True
+            self.margin_now = p.safety_margin
+            self.events.append("slide")
+        if self.slide_engaged and p.slide_gain > 0:
+            total = self.loads[0] + self.loads[1]
+            half = 0.5 * p.slide_gain * self.grip * rd.roll_rad
+            half = min(max(half, -0.45 * total), 0.45 * total)
+            self.loads = [self.loads[0] + half, self.loads[1] - half]
 
     def _replace_step(self, obs: Observation, sense: dict) -> None:
         p = self.params

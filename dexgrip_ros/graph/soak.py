@@ -131,6 +131,20 @@ def random_object(rng: np.random.Generator, materials) -> object:
     raise UserError("soak: no grippable random object in 100 draws")
 
 
+def object_sequence(seed: int, materials):
+    """The soak's lifts in order: ``(spec, lift seed)`` for lift 0, 1, 2, ... (endless).
+
+    One generator seeded with ``seed`` draws the first object, then per lift its seed,
+    then the next object: :func:`run_soak`'s sequence, and the in-process replay of it
+    (``control/soakdrop.py``).
+    """
+    rng = np.random.default_rng(seed)
+    spec = random_object(rng, materials)
+    while True:
+        yield spec, int(rng.integers(2**31 - 1))
+        spec = random_object(rng, materials)
+
+
 # -- /proc sampling ------------------------------------------------------------------
 
 def proc_sample(pid: int) -> tuple[float, float] | None:
@@ -362,7 +376,7 @@ def run_soak(duration_s: float, mode: str = "processes", seed: int = 0,
         driver = scripted_driver
     warm_s = min(60.0, duration_s / 10) if warm_s is None else warm_s
     materials = load_materials()
-    rng = np.random.default_rng(seed)
+    sequence = object_sequence(seed, materials)
     load0 = os.getloadavg()
     lifts: list[dict] = []
     errors: list[dict] = []
@@ -372,7 +386,7 @@ def run_soak(duration_s: float, mode: str = "processes", seed: int = 0,
         procs = soak.procs
         pids = soak.pids
         # start-up apart (its bound is not a tick's): the first object, peers matched
-        first = random_object(rng, materials)
+        first, first_seed = next(sequence)
         soak.start(first, seed, materials, startup_timeout_s)
         startup_s = time.monotonic() - t_start
         freeze_startup_objects()
@@ -383,8 +397,7 @@ def run_soak(duration_s: float, mode: str = "processes", seed: int = 0,
             while time.monotonic() - t_start < duration_s and (max_lifts is None
                                                                or len(lifts) < max_lifts):
                 i = len(lifts)
-                spec = first if i == 0 else random_object(rng, materials)
-                lift_seed = int(rng.integers(2**31 - 1))
+                spec, lift_seed = (first, first_seed) if i == 0 else next(sequence)
                 t_lift = time.monotonic() - t_start
                 record = {"lift": i, "t_s": t_lift, "material": spec.material.name,
                           "mass_kg": spec.mass, "size_m": list(spec.size_m),
