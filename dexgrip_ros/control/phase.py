@@ -39,6 +39,11 @@ and friction estimates, the percept and memory). Phases (``TickOutput.phase``):
     weight is measured from the load in the static part. In the steady hold the margin
     decays from ``safety_margin`` toward ``hold_margin_min`` (``hold_margin_decay_s``)
     until a slip restores it: the grip settles toward the slip ratio, as people's does.
+    From the rise (transitional) on, an in-grasp roll (:mod:`dexgrip_ros.control.slide`:
+    the two contacts moving apart on the pads, read from the fingertip wrenches' moment)
+    is a slide: the margin is restored and the digits' loads part by ``slide_gain`` x
+    grip x the sensed roll, a couple that turns the object back; a slide past
+    ``slide_report_m`` is named in the result's reason and the lift is not remembered.
 ``replace``
     Algorithm 8: the arm goes down at ``replace_speed_mps`` until the table is
     sensed: the measured load drops by ``table_drop`` of the held weight (or by half
@@ -67,8 +72,8 @@ loading probes' increments (``_Digit.ratio_mem``). In loading the load also paus
 (thesis §4.9: grip rate up, load rate down).
 
 Torque loads (§4.3): not modelled apart from the slip loop (a rotational slip slides
-the taxels and is corrected like a linear one). Fail-safe: :meth:`abort` keeps the
-grip (never opens). Outcomes in :mod:`dexgrip_ros.control.api`.
+the taxels and is corrected like a linear one) and the roll correction above.
+Fail-safe: :meth:`abort` keeps the grip (never opens). Outcomes in :mod:`dexgrip_ros.control.api`.
 """
 
 from __future__ import annotations
@@ -328,7 +333,7 @@ class PhaseParams:
     slide_step_m: float = 3e-4
     #: on a slide, the digits' loads part by slide_gain x grip x the sensed roll (rad)
     #: (thumb minus finger: a couple that turns the object back upright) for the rest of
-    #: the hold. The squeeze's own couple on a rolled object is about 3.7 x grip x roll
+    #: the rise and hold. The squeeze's own couple on a rolled object is about 3.7 x grip x roll
     #: (2 (w/2 + R) / (w/2) for a 57 mm block); the contacts' tangential stiffness adds
     #: to it. Design: measured on the soak's drop, the roll stays below 1 degree for
     #: 0.5-5.5 x grip per rad; 11 oscillates (docs/CONTROL.md). 0: no servo
@@ -983,6 +988,8 @@ class PhaseController:
     def _transitional_step(self, obs: Observation, sense: dict) -> None:
         p = self.params
         self._servo_load(sense)
+        if not self.arm.finished:
+            self._slide_step(obs)          # (the hold's first tick runs it in _hold_step)
         if self.arm.finished:
             self.phase = HOLD
             self.t_hold0 = obs.t
@@ -1020,13 +1027,15 @@ class PhaseController:
             self.events.append("replace")
 
     def _slide_step(self, obs: Observation) -> None:
-        """The hold's in-grasp slide (control/slide.py): sensed, corrected, remembered.
+        """The in-grasp slide (control/slide.py) once lifted: sensed and corrected.
 
-        The reference is the hold's first tick. On a slide event (the contacts moving
-        apart on the pads: the object rolls) the Slip Correction restores the margin
-        (stops the hold's search for the slip ratio) and the digits' loads part by
-        ``slide_gain`` x grip x the sensed roll for the rest of the hold, a couple that
-        turns the object back; the grip law follows the more loaded digit.
+        The reference is the first tick of the rise (transitional) with both contacts
+        read. On a slide event (the contacts moving apart on the pads: the object
+        rolls) the Slip Correction restores the margin (stops the hold's search for the
+        slip ratio) and the digits' loads part by ``slide_gain`` x grip x the sensed
+        roll for the rest of the rise and hold, a couple that turns the object back;
+        the grip law follows the more loaded digit. :meth:`report` names a slide past
+        ``slide_report_m``.
         """
         p = self.params
         rd = self.slide.update({d: obs.digits[d].wrench for d in DIGITS})

@@ -16,7 +16,7 @@ import pytest
 
 from dexgrip_ros.afferents.model import SpikeBlock
 from dexgrip_ros.control.api import RELEASED, DigitSense, LiftGoal, MemoryPrior, Observation
-from dexgrip_ros.control.phase import HOLD, PhaseController, PhaseParams
+from dexgrip_ros.control.phase import HOLD, TRANSITIONAL, PhaseController, PhaseParams
 from dexgrip_ros.control.slide import PAD_RADIUS_M
 from dexgrip_ros.core.constants import DIGITS
 from dexgrip_ros.core.sensing import ObjectPercept, TaxelBlock, UnitTable, Wrench
@@ -37,8 +37,10 @@ def _wrench(digit: str, z: float, grip: float, load: float) -> Wrench:
 class RollingPlant:
     """Contact from tick 3; lifted once the load exceeds the weight; table at the end."""
 
-    def __init__(self, roll_mm=lambda t: 0.0, weight_n: float = 2.0) -> None:
+    def __init__(self, roll_mm=lambda t: 0.0, weight_n: float = 2.0,
+                 start_phase: str = HOLD) -> None:
         self.w = weight_n
+        self.start_phase = start_phase
         self.roll_mm = roll_mm
         self.z_hand = 0.0
         self.lifted = False
@@ -55,7 +57,7 @@ class RollingPlant:
             self.w = 0.3 * self.w
         load = min(total, self.w)
         fn = cmd.grip_force_n if tick >= 3 and cmd.grip_force_n > 0.01 else 0.0
-        if phase == HOLD and self.t_hold0 is None:
+        if phase == self.start_phase and self.t_hold0 is None:
             self.t_hold0 = t
         dz = 1e-3 * self.roll_mm(t - self.t_hold0) if self.t_hold0 is not None else 0.0
         digits = {}
@@ -68,9 +70,9 @@ class RollingPlant:
         return Observation(tick, t, digits)
 
 
-def run(params: PhaseParams | None = None, roll_mm=lambda t: 0.0):
+def run(params: PhaseParams | None = None, roll_mm=lambda t: 0.0, start_phase: str = HOLD):
     ctl = PhaseController(params)
-    plant = RollingPlant(roll_mm)
+    plant = RollingPlant(roll_mm, start_phase=start_phase)
     cmd = ctl.start(GOAL, PERCEPT, MemoryPrior())
     ticks = []
     for k in range(3000):
@@ -134,3 +136,12 @@ def test_without_the_servo_the_slide_is_sensed_but_the_loads_stay_equal():
     assert ctl.report().metrics["slide_events"] >= 1
     assert all(o.command.load_force_thumb_n == pytest.approx(o.command.load_force_finger_n)
                for ph, o, *_ in ticks if ph == HOLD)
+
+
+def test_a_roll_during_the_rise_is_sensed_and_corrected_from_lift_off():
+    """The reference is the rise's first tick: a roll as the arm lifts is a slide too."""
+    ctl, ticks = run(PhaseParams(), ramp(0.6, t0=0.05, rate_mm_s=10.0), TRANSITIONAL)
+    first = next(k for k, (ph, o, *_) in enumerate(ticks) if "slide" in o.events)
+    assert ticks[first][0] == TRANSITIONAL
+    c = [o for ph, o, *_ in ticks if ph == HOLD][-1].command
+    assert c.load_force_thumb_n < c.load_force_finger_n
