@@ -326,8 +326,9 @@ class PhaseParams:
     pad_radius_m: float = 0.025
     #: differential contact shift on the pads that is a slide (m), its confirmation
     #: ticks and the further growth that is another slide event: design (0.3 mm is a
-    #: 0.7 degree roll; the standard suite's upright holds stay below 0.01 mm; the soak's
-    #: drop passes it 0.35 s before the object rolls out, docs/CONTROL.md)
+    #: 0.7 degree roll; holds that do not roll stay below 0.01 mm, the mu 0.25 cup at
+    #: 0.19 mm; the soak's drop passes it 0.35 s before the object rolls out,
+    #: docs/CONTROL.md)
     slide_shift_m: float = 3e-4
     slide_confirm_ticks: int = 2
     slide_step_m: float = 3e-4

@@ -58,9 +58,10 @@ class SlideParams:
     #: below this normal force (N) a digit's contact height is not read (no contact)
     min_normal_n: float = 0.5
     #: differential contact shift that says the object rolls (m): design. 0.3 mm on a
-    #: 25 mm pad is a roll of 0.7 degrees; in the standard suite's steady holds the
-    #: differential shift stays below 0.1 mm (measured, docs/CONTROL.md), in the soak's
-    #: drop it passes 0.3 mm 0.35 s before the object rolls out (at ~2.5 degrees)
+    #: 25 mm pad is a roll of 0.7 degrees; in the standard suite's holds of objects that
+    #: do not roll the differential shift stays below 0.01 mm (the mu 0.25 cup: 0.19 mm;
+    #: measured, docs/CONTROL.md), in the soak's drop it passes 0.3 mm 0.35 s before the
+    #: object rolls out
     shift_threshold_m: float = 3e-4
     #: ticks the shift must stay at or above the threshold
     confirm_ticks: int = 2
