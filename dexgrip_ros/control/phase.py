@@ -140,6 +140,21 @@ class PhaseParams:
     #: not fused: a look-alike of another friction (same visual id) or a ratcheted record;
     #: the estimate of this very object wins (design)
     memory_disagree_factor: float = 1.5
+    #: on a face narrowing upward the shaped-ratio cap (ratio_cap_factor x the
+    #: estimate's shaped ratio) is also at least the shaped ratio of a face this share
+    #: slipperier than the estimate: near the friction cone (tan alpha close to mu) the
+    #: shaped ratio grows steeply with 1/mu, so 1.5 x it is a mu error of a few per cent
+    #: (silk at +15 deg: mu 0.352 for the estimate 0.382, the true mu 0.35), less than
+    #: the estimate's own error (docs/CONTROL.md: -35..+9 % intact, +14..+23 % with
+    #: doubled afferent noise). Design; flat and widening faces are unaffected
+    taper_cap_mu_error: float = 0.2
+    #: an in-grasp estimate below this mu is taken as this mu: the committed network was
+    #: trained on faces of mu 0.10-1.30 (docs/ESTIMATION.md, the grasp protocol's grid),
+    #: so an output below 0.10 is an extrapolation of a regression, not a measurement
+    #: (measured: with 10 % dead taxels and doubled afferent noise the finger of a
+    #: mu 0.2 block read 0.068, the grip law asked 45 N for a 0.5 kg block and the
+    #: object twisted out of the grasp at lift-off; docs/CONTROL.md)
+    mu_estimate_min: float = 0.10
     # -- loading (Algorithm 4)
     #: load shared between the digits by their faces' friction (1: LF_d proportional to
     #: mu_d, thesis Alg. 4's per-digit ratios; 0: equal halves). With equal halves the
@@ -199,6 +214,20 @@ class PhaseParams:
     probe_gain: float = 0.3
     probe_ticks: int = 4
     probe_follow: float = 0.3
+    #: ... and only if the measured load did not fall, relative to itself, by more than
+    #: probe_drop_gain x the grip's relative rise: a lifted object in the digits is in
+    #: static equilibrium, so the vertical forces of the two wrenches sum to its weight
+    #: whatever the grip (the pads' compliance lets it dip a little as they flatten); a
+    #: load that falls faster than the grip rises while the command is held means the
+    #: pads move along the faces (on a face narrowing upward a harder grip squeezes them
+    #: up it, the wedge): a slip. Measured over the standard suite (docs/CONTROL.md):
+    #: true lift-offs dl/dg -0.5..0 (taper -20 deg, the mu 0.2 blocks the lowest); the
+    #: +15 deg silk taper's false lift-offs -10.5 and -3.8, a +20 deg taper's under
+    #: doubled noise -3.1. Design value between
+    probe_drop_gain: float = 1.0
+    #: the grip's relative rise the band assumes at least (a grip at the actuators'
+    #: limit cannot rise): design
+    probe_dg_floor: float = 0.01
     #: ticks of deficit that start a probe
     liftoff_ticks: int = 1
     #: a deficit also exceeds this many ticks of the command's rise (the measured load
@@ -330,6 +359,8 @@ class PhaseParams:
             raise UserError("phase controller: k_ann must be in [0, 1] and k_mec in (0, 1]")
         if self.load_share_by_friction > 1.0:
             raise UserError("phase controller: load_share_by_friction must be in [0, 1]")
+        if self.taper_cap_mu_error >= 1.0:
+            raise UserError("phase controller: taper_cap_mu_error must be in [0, 1)")
         if self.prior_mu <= 0 or self.tick_s <= 0 or self.lift_speed_mps <= 0 \
                 or self.replace_speed_mps <= 0:
             raise UserError("phase controller: prior_mu, tick_s and speeds must be > 0")
@@ -593,6 +624,7 @@ class PhaseController:
         self.probe: dict | None = None
         self.probe_target = 0.0
         self.probe_slips = 0
+        self.deficit_offset = 0.0
         self.memory_ignored = False
         self.giving_up = False
         self.shares = (0.5, 0.5)
@@ -795,6 +827,7 @@ class PhaseController:
             self.probing = False
             self.prev_total = 0.0
             self.deficit_ticks = 0
+            self.deficit_offset = 0.0
             self.events.append("preload_done")
 
     def _fuse_ratio(self) -> None:
@@ -802,7 +835,7 @@ class PhaseController:
         mu = getattr(self, "mu_ann", None)
         ann = None
         if mu is not None and all(math.isfinite(m) and m > 0 for m in mu):
-            ann = tuple(1.0 / m for m in mu)
+            ann = tuple(1.0 / max(m, p.mu_estimate_min) for m in mu)
         mem = self.ratio_memory
         if ann is not None and mem is not None and any(
                 max(m / a, a / m) > p.memory_disagree_factor for a, m in zip(ann, mem,
@@ -826,10 +859,15 @@ class PhaseController:
             dg.cap = min(p.max_ratio, p.ratio_cap_factor * ann[j]) if ann is not None \
                 else p.max_ratio
             # ... and the tapered-face ratio (§4.4) at most ratio_cap_factor x the
-            # estimate's: near cot(alpha) the flat ratio's cap alone allows the 20 cap
+            # estimate's: near cot(alpha) the flat ratio's cap alone allows the 20 cap;
+            # but never below the shaped ratio of a face taper_cap_mu_error slipperier
+            # than the estimate (near the friction cone 1.5 x the shaped ratio is a
+            # mu error of a few per cent)
             alpha = self.percept.surface_angle_rad
-            dg.cap_shaped = min(p.max_ratio, p.ratio_cap_factor * shape_ratio(
-                ann[j], alpha, p.max_ratio)) if ann is not None else p.max_ratio
+            dg.cap_shaped = min(p.max_ratio, max(
+                p.ratio_cap_factor * shape_ratio(ann[j], alpha, p.max_ratio),
+                shape_ratio(ann[j] / (1.0 - p.taper_cap_mu_error), alpha, p.max_ratio))) \
+                if ann is not None else p.max_ratio
             dg.ratio_slip = min(dg.cap, max(r, 1.0 / 3.0))
             dg.ratio_mem = dg.ratio_base = dg.ratio_slip
 
@@ -858,11 +896,16 @@ class PhaseController:
             pr, self.probe = self.probe, None
             dl = (sense["load"] - pr["load"]) / max(pr["load"], 1e-3)
             dg = (self.grip - pr["grip"]) / max(pr["grip"], 1e-3)
-            if deficit > need and dl < p.probe_follow * dg:
+            follows = dl >= p.probe_follow * dg
+            falls = dl < -p.probe_drop_gain * max(dg, p.probe_dg_floor)
+            if deficit > need and not follows and not falls:
                 self.liftoff_cue = "load+probe+fa2" if pr["fa2"] else "load+probe"
                 self._liftoff(obs, sense)
             else:
                 self.probe_slips += 1
+                # the deficit this probe found to be sliding pads (their lag behind the
+                # command) is explained: the next probe needs a deficit beyond it
+                self.deficit_offset = max(deficit, 0.0)
                 # it slid: the ratio that holds is at least the probe's grip over the load
                 for j, dgt in enumerate(self.dig):
                     held = self.grip / max(self.loads[j], 1e-6) / (1.0 + p.safety_margin)
@@ -879,7 +922,10 @@ class PhaseController:
         # tapered faces and lets the pads' shear relax: no deficit is read then
         h = self.grip_hist[-(p.gate_ticks + 1):]
         falling = len(h) > 1 and h[0] - h[-1] > p.gate_rate_nps * p.tick_s * (len(h) - 1)
-        self.deficit_ticks = self.deficit_ticks + 1 if deficit > need and not falling else 0
+        self.deficit_ticks = self.deficit_ticks + 1 if deficit > need + self.deficit_offset \
+            and not falling else 0
+        # ... and the explained part shrinks with the deficit (the pads stopped sliding)
+        self.deficit_offset = min(self.deficit_offset, max(deficit, 0.0))
         if self.deficit_ticks >= 1 and total > 0:
             self.probe = {"ticks": 0, "load": max(sense["load"], 1e-3), "grip": self.grip,
                           "fa2": fa2}

@@ -394,3 +394,116 @@ def test_probe_increments_are_not_stored_to_memory():
     assert rep.outcome == RELEASED and rep.metrics["probe_slips"] >= 1
     assert min(1.0 / f for f in rep.friction) > 1.0            # the lift's own ratio rose
     assert rep.memory["force_ratio"] == pytest.approx(1.0)     # memory: not the probes'
+
+
+def test_an_estimate_below_the_networks_training_range_is_not_extrapolated():
+    # the finger's estimate 0.03 (below the network's mu 0.10-1.30 grid): taken as 0.10
+    p = PhaseParams()
+    ctl = PhaseController(p)
+    outs = run(ctl, ToyPlant(), friction={"thumb": 0.5, "finger": 0.03})
+    load = [o for o in outs if o.phase == LOADING][-1]
+    assert load.force_ratio == pytest.approx(((1 + p.safety_margin) * 2.0,
+                                              (1 + p.safety_margin) / p.mu_estimate_min))
+    assert ctl.report().outcome == RELEASED
+
+
+class UpwardWedgePlant(ToyPlant):
+    """Pads on faces narrowing upward, on the table: the measured load lags the command
+    by ``lag`` N, and a grip that rises while the load command is held squeezes the
+    pads up the faces (the measured load falls 10 % a tick). Lifted (total > weight),
+    the object is in equilibrium in the digits: the measured load is its weight."""
+
+    def __init__(self, weight_n: float = 2.0, lag: float = 0.1):
+        super().__init__(weight_n=weight_n)
+        self.lag = lag
+        self.prev = None
+        self.squeeze = 1.0
+        self.false_liftoffs = 0
+
+    def observe(self, tick: int, cmd) -> Observation:
+        total = cmd.load_force_thumb_n + cmd.load_force_finger_n
+        obs = super().observe(tick, cmd)
+        if not self.lifted:
+            if self.prev is not None and abs(total - self.prev[0]) < 1e-9 \
+                    and cmd.grip_force_n > self.prev[1] + 1e-9:
+                self.squeeze *= 0.9
+            elif abs(total - (self.prev or (0.0,))[0]) > 1e-9:
+                self.squeeze = 1.0
+            load = max(total - self.lag, 0.0) * self.squeeze if total > 0.2 else total
+            for d in DIGITS:
+                obs.digits[d].wrench.force[2] = -load / 2
+        self.prev = (total, cmd.grip_force_n)
+        return obs
+
+
+def test_a_load_that_falls_during_the_grip_probe_is_not_a_liftoff():
+    # the +15 deg silk taper's false lift-off: the probe's harder grip squeezed the pads
+    # up the faces, the measured load fell, and "it did not follow the grip" read lifted
+    plant = UpwardWedgePlant(weight_n=2.0)
+
+    def hook(k, ctl, plant):
+        if "liftoff" in (ctl.events or []) and not plant.lifted:
+            plant.false_liftoffs += 1
+
+    ctl = PhaseController()
+    run(ctl, plant, friction={"thumb": 0.5, "finger": 0.5}, hook=hook)
+    rep = ctl.report()
+    assert plant.false_liftoffs == 0
+    assert rep.metrics["probe_slips"] >= 1 and rep.outcome == RELEASED and rep.lifted
+
+
+class LaggingPlant(ToyPlant):
+    """On the table the pads slide along the faces: the measured load is ``f`` of the
+    command (their lag), and a harder grip with the load held makes it follow (the
+    sliding digits' friction grows with the grip): a probe reads slip every time."""
+
+    def __init__(self, weight_n: float = 2.0, f: float = 0.83):
+        super().__init__(weight_n=weight_n)
+        self.f0 = f
+        self.f = f
+        self.prev = None
+
+    def observe(self, tick: int, cmd) -> Observation:
+        total = cmd.load_force_thumb_n + cmd.load_force_finger_n
+        obs = super().observe(tick, cmd)
+        if self.prev is not None and abs(total - self.prev[0]) < 1e-9 \
+                and cmd.grip_force_n > self.prev[1]:
+            self.f = min(1.0, self.f * (1 + 0.5 * (cmd.grip_force_n / self.prev[1] - 1)))
+        elif self.prev is not None and abs(total - self.prev[0]) > 1e-9:
+            self.f = self.f0
+        if not self.lifted:
+            for d in DIGITS:
+                obs.digits[d].wrench.force[2] = -self.f * total / 2
+        self.prev = (total, cmd.grip_force_n)
+        return obs
+
+
+def test_a_lag_the_probe_found_to_be_sliding_does_not_stall_the_loading():
+    # a +20 deg taper under doubled noise: a steady 17 % lag of the measured load, each
+    # probe found the digits sliding, the next tick's deficit started the next probe and
+    # the load never rose again (62 probes, then a false lift-off)
+    ctl = PhaseController(PhaseParams(loading_timeout_s=3.0))
+    run(ctl, LaggingPlant(weight_n=2.0), friction={"thumb": 0.5, "finger": 0.5})
+    rep = ctl.report()
+    assert rep.metrics["probe_slips"] >= 1
+    assert rep.outcome == RELEASED and rep.lifted
+
+
+def test_the_taper_cap_allows_the_estimates_error_near_the_friction_cone():
+    # mu 0.45 estimated on a face narrowing upward at 15 deg (tan 0.27): 1.5 x the
+    # estimate's shaped ratio would be the ratio of mu 0.43, a 5 % error; the cap is at
+    # least the shaped ratio of a face taper_cap_mu_error slipperier (mu 0.36)
+    p = PhaseParams()
+    a = math.radians(15)
+    caps = {}
+    for alpha in (a, 0.0):
+        ctl = PhaseController(p)
+        pc = ObjectPercept("box", "plastic", (0.05, 0.04, 0.08), alpha, (0.0, 0.0, 0.04))
+        ctl.start(LiftGoal(0.02, 0.5), pc, MemoryPrior())
+        ctl.mu_ann = (0.45, 0.45)
+        ctl._fuse_ratio()
+        caps[alpha] = ctl.dig[0].cap_shaped
+    want = shape_ratio(1 / (0.45 * (1 - p.taper_cap_mu_error)), a, p.max_ratio)
+    assert want > 1.2 * p.ratio_cap_factor * shape_ratio(1 / 0.45, a, p.max_ratio)
+    assert caps[a] == pytest.approx(want)
+    assert caps[0.0] == pytest.approx(p.ratio_cap_factor / 0.45)     # flat faces: as before
