@@ -29,6 +29,11 @@ and friction estimates, the percept and memory). Phases (``TickOutput.phase``):
     the digits: the excess goes into the actuators' damping), confirmed over
     ``liftoff_ticks``; an FA-II burst on both digits shortens the confirmation. A
     slip at the same time vetoes it (a digit sliding on the object also loses load).
+    The grip probe tells them apart: with the load held and the grip raised, a lifted
+    object's measured load stays at its weight; a sliding digit's follows the grip
+    (``probe_follow``), and on a face narrowing upward the pads squeezed up it make it
+    fall (``probe_drop_gain``): both are slips, and the deficit they explain does not
+    start the next probe.
 ``transitional``
     Algorithm 6: the arm rises at ``lift_speed_mps`` (raised-cosine start and stop)
     to the goal's height; the grip is raised by ``k_stop`` while the arm decelerates,
