@@ -40,6 +40,8 @@ FIGURES: dict[str, list[str]] = {
     "robustness_sweep.png": ["suite", "config/suites/sweep12.yaml", "--faults",
                              "config/faults/sensitivity.yaml", "--in-process", "--jobs", "2",
                              "--plot"],
+    "robustness_soak.png": ["soak", "--driver", "closed-loop", "--minutes", "30",
+                            "--sample-s", "10", "--plot"],
 }
 
 
