@@ -56,3 +56,10 @@ def test_leftover_processes_names_a_child_and_anything_in_its_session():
         child.wait()
         subprocess.run(["kill", str(grandchild)], check=False)
     assert not any(f"pid {child.pid}," in x for x in leftover_processes())
+
+
+def test_the_scripted_graph_is_still_the_default_and_starts_clean():
+    res = bench_starts(starts=1, ticks=3)
+    assert res["graph"] == "scripted" and res["clean"] == 1, res["failures"]
+    assert "outcomes" not in res and res["startup_s"]["max"] < res["ready_timeout_s"] == 30.0
+    assert leftover_processes() == []
