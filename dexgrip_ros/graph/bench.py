@@ -242,7 +242,7 @@ def _start_scripted(record: dict, ticks: int, ready_timeout: float, log_dir) -> 
         record["closing"] = time.monotonic()
 
 
-def _start_lift(record: dict, ticks: int | None, ready_timeout: float, log_dir) -> None:
+def _start_lift(record: dict, ticks: int, ready_timeout: float, log_dir) -> None:
     """One start of the lift graph: every node up and matched, one short Lift goal.
 
     The goal (:data:`START_GOAL`, the phase controller) must end without aborting,
@@ -262,7 +262,7 @@ def _start_lift(record: dict, ticks: int | None, ready_timeout: float, log_dir) 
         record.update({"ticks": res.ticks, "outcome": r.outcome, "goal_s": res.wall_s})
         if r.outcome == "aborted":
             raise UserError(f"the goal aborted at tick {res.ticks}: {r.reason}")
-        if res.ticks < (ticks or 1):
+        if res.ticks < ticks:
             raise UserError(f"the goal ended {r.outcome} after {res.ticks} tick(s), "
                             f"fewer than {ticks}")
         record["closing"] = time.monotonic()
