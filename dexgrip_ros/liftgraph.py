@@ -461,7 +461,9 @@ class LiftGraph:
                    contact_normal_n=tuple(last(t.contact_normal_n) for t in tt),
                    contact_tangential_n=tuple((last(t.tangential_x_n), last(t.tangential_y_n))
                                               for t in tt),
-                   events=list(st.events))
+                   events=list(st.events),
+                   object_orientation=(o.pose.orientation.x, o.pose.orientation.y,
+                                       o.pose.orientation.z, o.pose.orientation.w))
         def num(x: float) -> float | None:
             return float(x) if math.isfinite(x) else None
 

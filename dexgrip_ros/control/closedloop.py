@@ -194,7 +194,7 @@ def run_lift(controller: Controller, spec: ObjectSpec, goal: LiftGoal | None = N
                    true_slip_share=tuple(state.slip_fraction[d] for d in DIGITS),
                    contact_normal_n=tuple(state.contact_normal_n[d] for d in DIGITS),
                    contact_tangential_n=tuple(tuple(tang[d]) for d in DIGITS),
-                   events=out.events)
+                   events=out.events, object_orientation=state.object_orientation)
             cmd = out.command
             k += 1
         wall = time.perf_counter() - wall0

@@ -73,6 +73,14 @@ RELEASE_PHASES = ("unloading", "release", "done")
 PRELOAD_PHASES = ("init", "approach", "preload")
 #: Phases that come after the hold: a table contact before them is a drop.
 REPLACE_PHASES = ("replace", "unloading", "release", "done")
+#: Rotation of the object in the hold, from its resting orientation at the lift's
+#: first tick (deg), past which the hold is scored ``tilted``. A box between two round,
+#: force-controlled pads can roll in the grasp (docs/CONTROL.md, "The in-grasp roll")
+#: and be carried wedged on an edge, up to 90 deg turned, without touching the table:
+#: not a hold anyone would call one. 15 deg: about twice the largest roll the phase
+#: controller leaves in the standard suite (the mu 0.2, 1 kg block at the grip limit,
+#: 7-9 deg).
+TILT_MAX_DEG = 15.0
 
 
 def load_per_grip(mu: float, alpha_rad: float) -> float:
@@ -107,7 +115,8 @@ class LiftTrace:
       ``object_z_m`` object centre height; ``table_contact`` bool;
       ``true_slip_share`` (T, 2) slipping share of contact taxels at the tick's end;
       ``contact_normal_n`` (T, 2) and ``contact_tangential_n`` (T, 2, 2: x, y in the
-      taxel frame) true contact forces at the tick's end.
+      taxel frame) true contact forces at the tick's end; ``object_tilt_rad`` (T,)
+      the object's rotation from its orientation at the first tick (NaN: not known).
     Per lift: ``mu_true`` per face (static), ``mass_kg``, ``surface_angle_rad`` (true),
     ``mu_estimate`` the friction estimate the controller received per digit (nan: none),
     ``tick_s``, ``target_height_m``, ``events`` (tick, name) the controller reported,
@@ -137,6 +146,7 @@ class LiftTrace:
     target_height_m: float = math.nan
     events: list[tuple[int, str]] = field(default_factory=list)
     report: dict[str, Any] | None = None
+    object_tilt_rad: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.validate()
@@ -157,6 +167,12 @@ class LiftTrace:
             if a.shape != shape:
                 raise UserError(f"lift trace: {name} has shape {a.shape}, expected {shape}")
             setattr(self, name, a)
+        tilt = np.full(n, np.nan) if self.object_tilt_rad is None else \
+            np.asarray(self.object_tilt_rad, np.float64)
+        if tilt.shape != (n,):
+            raise UserError(f"lift trace: object_tilt_rad has shape {tilt.shape}, "
+                            f"expected {(n,)}")
+        self.object_tilt_rad = tilt
         self.mu_true = tuple(float(m) for m in self.mu_true)
         self.mu_estimate = tuple(float(m) for m in self.mu_estimate)
         if len(self.mu_true) != 2 or min(self.mu_true) <= 0:
@@ -196,7 +212,8 @@ class TraceBuilder:
         self.rows: dict[str, list] = {k: [] for k in (
             "t", "phase", "grip_force_n", "load_force_n", "arm_velocity_mps", "slip_share",
             "slip_onset", "object_z_m", "table_contact", "true_slip_share",
-            "contact_normal_n", "contact_tangential_n")}
+            "contact_normal_n", "contact_tangential_n", "object_tilt_rad")}
+        self.q0: np.ndarray | None = None
         self.events: list[tuple[int, str]] = []
         self.mu_estimate = (math.nan, math.nan)
 
@@ -206,9 +223,21 @@ class TraceBuilder:
             object_z_m: float, table_contact: bool, true_slip_share: tuple[float, float],
             contact_normal_n: tuple[float, float],
             contact_tangential_n: tuple[tuple[float, float], tuple[float, float]],
-            events: list[str] | None = None) -> None:
-        """One tick: the command it ran, the phase after it, its estimate and truth."""
+            events: list[str] | None = None,
+            object_orientation: Any = None) -> None:
+        """One tick: the command it ran, the phase after it, its estimate and truth.
+
+        ``object_orientation``: the object's quaternion (x, y, z, w) at the tick's end;
+        the tilt is its rotation from the first tick's (NaN without one).
+        """
         r = self.rows
+        tilt = math.nan
+        if object_orientation is not None:
+            q = np.asarray(object_orientation, np.float64).reshape(4)
+            if self.q0 is None:
+                self.q0 = q
+            tilt = rotation_angle_rad(self.q0, q)
+        r["object_tilt_rad"].append(tilt)
         r["t"].append(t)
         r["phase"].append(phase)
         r["grip_force_n"].append(grip_force_n)
@@ -241,8 +270,21 @@ class TraceBuilder:
             true_slip_share=arr("true_slip_share", (2,)),
             contact_normal_n=arr("contact_normal_n", (2,)),
             contact_tangential_n=arr("contact_tangential_n", (2, 2)),
-            mu_estimate=self.mu_estimate, events=list(self.events), report=report,
+            object_tilt_rad=arr("object_tilt_rad", ()), mu_estimate=self.mu_estimate, events=list(self.events), report=report,
             **self.meta)
+
+
+def rotation_angle_rad(q0: Any, q1: Any) -> float:
+    """Angle (rad, 0..pi) of the rotation from unit quaternion ``q0`` to ``q1`` (x, y, z, w).
+
+    NaN if either is not a finite, non-zero quaternion.
+    """
+    a, b = np.asarray(q0, np.float64), np.asarray(q1, np.float64)
+    na, nb = float(np.linalg.norm(a)), float(np.linalg.norm(b))
+    if not (math.isfinite(na) and math.isfinite(nb) and na > 0 and nb > 0):
+        return math.nan
+    c = abs(float(a @ b)) / (na * nb)
+    return 2.0 * math.acos(min(1.0, c))
 
 
 def _liftoff_tick(tr: LiftTrace) -> int | None:
@@ -319,6 +361,9 @@ def score(trace: LiftTrace, spec: Any = None) -> dict[str, Any]:
     margin = float(np.median(tr.grip_force_n[hold] / gf_min - 1.0)) \
         if hold.any() and math.isfinite(gf_min) else math.nan
     t_start = float(tr.t[0]) - tr.tick_s if T else 0.0
+    tilts = tr.object_tilt_rad[hold]
+    tilt = float(np.degrees(tilts.max())) if tilts.size and np.isfinite(tilts).all() \
+        else math.nan
     out: dict[str, Any] = {
         "lifted": bool(lifted), "dropped": bool(dropped), "released": released,
         "slip_events": int(slip_events), "max_slip_fraction": max_slip,
@@ -334,6 +379,8 @@ def score(trace: LiftTrace, spec: Any = None) -> dict[str, Any]:
         "max_lift_m": float(tr.object_z_m.max() - tr.object_z_m[0]) if T else 0.0,
         "drop_t_s": _nan_to_none(float(tr.t[drop_tick]) if drop_tick is not None else math.nan),
         "duration_s": float(tr.t[-1] - t_start) if T else 0.0,
+        "hold_max_tilt_deg": _nan_to_none(tilt),
+        "tilted": bool(tilt > TILT_MAX_DEG),
     }
     if tr.report is not None:
         out["controller"] = {k: tr.report.get(k) for k in ("outcome", "reason", "slip_events",

@@ -124,7 +124,12 @@ def _median(values: Sequence[float | None]) -> float | None:
 
 
 def succeeded(row: Mapping[str, Any]) -> bool:
-    """A lift's success: released by the truth and not dropped."""
+    """A lift's success: released by the truth and not dropped.
+
+    A hold that carried the object turned past ``scoring.TILT_MAX_DEG`` (``tilted``) is
+    counted apart (``lift_summary``'s ``tilted``), not taken out of the successes: the
+    figures recorded before the tilt was scored stay comparable.
+    """
     return bool(row.get("released")) and not row.get("dropped")
 
 
@@ -144,6 +149,7 @@ def lift_summary(rs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "success": sum(succeeded(r) for r in rs),
         "drops": sum(bool(r.get("dropped")) for r in rs),
         "not_lifted": sum(not r.get("lifted") for r in rs),
+        "tilted": sum(bool(r.get("tilted")) for r in rs),
         "median_hold_safety_margin": _median([r.get("hold_safety_margin") for r in rs]),
         "median_peak_grip_force_n": _median([r.get("peak_grip_force_n") for r in rs]),
         "slip_events": sum(int(r.get("slip_events") or 0) for r in rs),
@@ -162,10 +168,11 @@ def summary_table(summary: Mapping[str, Mapping[str, Any]]) -> str:
     def f(x, fmt):
         return "-" if x is None else format(x, fmt)
 
-    lines = [f"{'controller':<11} {'success':>9} {'drops':>5} {'margin':>7} {'peak GF':>8} "
-             f"{'slips':>5} {'liftoff':>8}"]
+    lines = [f"{'controller':<11} {'success':>9} {'drops':>5} {'tilted':>6} {'margin':>7} "
+             f"{'peak GF':>8} {'slips':>5} {'liftoff':>8}"]
     for name, s in summary.items():
         lines.append(f"{name:<11} {s['success']:>4}/{s['lifts']:<4} {s['drops']:>5} "
+                     f"{s.get('tilted', 0):>6} "
                      f"{f(s['median_hold_safety_margin'], '.2f'):>7} "
                      f"{f(s['median_peak_grip_force_n'], '.1f'):>6} N "
                      f"{s['slip_events']:>5} {f(s['median_time_to_liftoff_s'], '.2f'):>6} s")

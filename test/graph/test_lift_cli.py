@@ -41,6 +41,11 @@ def test_lift_json_has_the_keys_and_plots(tmp_path, check_png, capfd):
     assert out["peak_grip_force_n"] == pytest.approx(30.0)
     assert [p["name"] for p in out["phases"]][:2] == ["preload", "load"]
     assert out["controller"]["name"] == "fixed_high"
+    # the ground truth's orientation reaches the scorer through the graph: 30 N on a
+    # 200 g box rolls it between the round pads (the squeeze's couple grows with the
+    # grip; in process the same lift turns it 76 deg): released, but scored tilted
+    assert out["hold_max_tilt_deg"] is not None and out["hold_max_tilt_deg"] > 15.0
+    assert out["tilted"]
     check_png(png, 900, 1200, min_ink=0.05)
 
 

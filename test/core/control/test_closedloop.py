@@ -51,6 +51,9 @@ def test_lifts_holds_replaces_releases(mu, mass, taper):
     assert s["lifted"] and s["released"] and not s["dropped"]
     assert s["max_lift_m"] > 0.015
     assert 0.1 <= s["hold_safety_margin"] <= 0.4, s["hold_safety_margin"]
+    # the world's orientation reaches the scorer: held upright, not carried turned
+    assert s["hold_max_tilt_deg"] is not None and s["hold_max_tilt_deg"] < 5.0
+    assert not s["tilted"]
 
 
 def test_light_grippy_object(light_grippy):

@@ -9,12 +9,15 @@ import pytest
 
 from dexgrip_ros.control.scoring import (
     SCORE_KEYS,
+    TILT_MAX_DEG,
     LiftTrace,
     TraceBuilder,
     load_per_grip,
     min_grip_force,
+    rotation_angle_rad,
     score,
 )
+from dexgrip_ros.control.suite import lift_summary, succeeded
 from dexgrip_ros.core.constants import GRAVITY_MPS2
 from dexgrip_ros.errors import UserError
 
@@ -86,3 +89,59 @@ def test_a_malformed_trace_is_refused():
     tr = lift()
     with pytest.raises(UserError):
         LiftTrace(**{**tr.__dict__, "grip_force_n": tr.grip_force_n[:-1]})
+
+
+def quat_about_x(deg):
+    h = math.radians(deg) / 2.0
+    return (math.sin(h), 0.0, 0.0, math.cos(h))
+
+
+def tilted_lift(roll_deg_in_hold):
+    """lift() with the object's orientation: upright, rolled ``roll_deg_in_hold`` in the hold."""
+    tr = lift()
+    tb = TraceBuilder(mu_true=tr.mu_true, mass_kg=tr.mass_kg)
+    for i in range(len(tr)):
+        roll = roll_deg_in_hold if tr.phase[i] == "hold" and i > 40 else 0.0
+        tb.add(t=float(tr.t[i]), phase=str(tr.phase[i]), grip_force_n=2.0,
+               load_force_n=(1.0, 1.0), arm_velocity_mps=(0, 0, 0), slip_share=(0.0, 0.0),
+               slip_onset=(False, False), object_z_m=float(tr.object_z_m[i]),
+               table_contact=bool(tr.table_contact[i]), true_slip_share=(0.0, 0.0),
+               contact_normal_n=tuple(tr.contact_normal_n[i]),
+               contact_tangential_n=((0.0, 0.0), (0.0, 0.0)),
+               # a resting orientation that is not the identity: the tilt is relative
+               object_orientation=_compose(quat_about_x(roll), (0.0, 0.0, 0.3826834, 0.9238795)))
+    return tb.build()
+
+
+def _compose(a, b):
+    """Quaternion product a * b (x, y, z, w)."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz)
+
+
+def test_rotation_angle():
+    assert rotation_angle_rad(quat_about_x(0), quat_about_x(30)) == pytest.approx(math.radians(30))
+    # q and -q are one orientation
+    q = quat_about_x(20)
+    assert rotation_angle_rad(q, tuple(-c for c in q)) == pytest.approx(0.0, abs=1e-7)
+    assert math.isnan(rotation_angle_rad((0, 0, 0, 0), q))
+
+
+def test_a_block_carried_turned_in_the_hold_is_tilted():
+    upright, rolled = score(tilted_lift(3.0)), score(tilted_lift(40.0))
+    assert upright["hold_max_tilt_deg"] == pytest.approx(3.0, abs=1e-6)
+    assert not upright["tilted"] and succeeded(upright)
+    # released on the table and not dropped, but carried wedged: counted apart
+    assert rolled["released"] and not rolled["dropped"]
+    assert rolled["hold_max_tilt_deg"] == pytest.approx(40.0, abs=1e-6)
+    assert rolled["hold_max_tilt_deg"] > TILT_MAX_DEG
+    assert rolled["tilted"]
+    summary = lift_summary([upright, rolled])
+    assert summary["tilted"] == 1 and summary["success"] == 2
+
+
+def test_no_orientation_no_tilt_claimed():
+    s = score(lift())
+    assert s["hold_max_tilt_deg"] is None and not s["tilted"]
