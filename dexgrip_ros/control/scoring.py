@@ -270,7 +270,8 @@ class TraceBuilder:
             true_slip_share=arr("true_slip_share", (2,)),
             contact_normal_n=arr("contact_normal_n", (2,)),
             contact_tangential_n=arr("contact_tangential_n", (2, 2)),
-            object_tilt_rad=arr("object_tilt_rad", ()), mu_estimate=self.mu_estimate, events=list(self.events), report=report,
+            object_tilt_rad=arr("object_tilt_rad", ()), mu_estimate=self.mu_estimate,
+            events=list(self.events), report=report,
             **self.meta)
 
 
