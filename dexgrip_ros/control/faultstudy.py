@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from dexgrip_ros.control.suite import ROW_KEYS
 from dexgrip_ros.errors import UserError
 
 
@@ -57,10 +58,6 @@ def remember(store, report) -> None:
 
 
 # -- one row per lift ------------------------------------------------------------------
-ROW_KEYS = ("lifted", "dropped", "released", "slip_events", "max_slip_fraction",
-            "hold_safety_margin", "peak_grip_force_n", "time_to_liftoff_s")
-
-
 def row_of(condition: str, obj_name: str, score: Mapping[str, Any], outcome: str,
            reason: str) -> dict[str, Any]:
     return {"condition": condition, "controller": "phase", "object": obj_name,

@@ -27,7 +27,7 @@ from dexgrip_ros.control.closedloop import LoopConfig, percept_of, run_lift
 from dexgrip_ros.control.faultstudy import prior_from_store, remember
 from dexgrip_ros.control.registry import make_controller
 from dexgrip_ros.control.scoring import score
-from dexgrip_ros.control.suite import load_suite, summarise, summary_table
+from dexgrip_ros.control.suite import ROW_KEYS, load_suite, summarise, summary_table
 from dexgrip_ros.memory import MemoryStore
 from dexgrip_ros.sim.skin import SkinConfig
 from dexgrip_ros.sim.world import GripperWorld
@@ -81,10 +81,7 @@ def run_suite(path: str | Path, controllers: list[str], goal: LiftGoal | None = 
                 m = res.report.metrics
                 row = {"object": obj.name, "controller": ctl, "outcome": res.report.outcome,
                        "reason": res.report.reason,
-                       **{k: _num(s.get(k)) for k in (
-                           "lifted", "dropped", "released", "slip_events",
-                           "max_slip_fraction", "hold_safety_margin", "peak_grip_force_n",
-                           "time_to_liftoff_s")},
+                       **{k: _num(s.get(k)) for k in ROW_KEYS},
                        "corrections": m.get("slip_corrections"),
                        "hold_corrections": m.get("slip_corrections_hold"),
                        "probe_slips": m.get("probe_slips"),

@@ -123,6 +123,13 @@ def _median(values: Sequence[float | None]) -> float | None:
     return float(np.median(v)) if v else None
 
 
+#: The score's keys a suite's row keeps (``dexgrip suite``'s results in process and in
+#: the fault study; the graph suite keeps the whole lift JSON).
+ROW_KEYS = ("lifted", "dropped", "released", "slip_events", "max_slip_fraction",
+            "hold_safety_margin", "peak_grip_force_n", "time_to_liftoff_s",
+            "hold_max_tilt_deg", "tilted")
+
+
 def succeeded(row: Mapping[str, Any]) -> bool:
     """A lift's success: released by the truth and not dropped.
 
