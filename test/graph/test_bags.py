@@ -221,9 +221,10 @@ def _replay_into(lift, streams: list[str], ns: str, got: dict) -> None:
     # at half the recorded pace, which the nodes kept up with while recording (a replay
     # has no flow control: a subscriber stalled for 100 messages loses the oldest);
     # --delay: the subscriber's side of the match settles too (0.5 s lost the first
-    # message once under load)
+    # message once under load; 2 s lost the first ticks once at load average 6-8 with a
+    # soak and a suite alongside)
     player = subprocess.Popen([*DEXGRIP, "replay", str(lift["dir"]), "--start", f"{skip_s}",
-                               "--rate", "0.5", "--delay", "2.0", "--topics", *streams,
+                               "--rate", "0.5", "--delay", "5.0", "--topics", *streams,
                                "--remap", *(f"{t}:={ns}{t}" for t in streams),
                                "--wait-for-subscribers", "30"],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,

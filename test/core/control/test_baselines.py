@@ -135,9 +135,10 @@ def test_summary_per_controller():
              "time_to_liftoff_s": 0.7},
             {"controller": "b", "released": True, "dropped": False, "lifted": True,
              "hold_safety_margin": 3.0, "peak_grip_force_n": 30.0, "slip_events": 0,
-             "time_to_liftoff_s": 0.6}]
+             "time_to_liftoff_s": 0.6, "tilted": True}]
     s = summarise(rows)
-    assert s["a"] == {"lifts": 2, "success": 1, "drops": 1, "not_lifted": 0,
+    assert s["a"] == {"lifts": 2, "success": 1, "drops": 1, "not_lifted": 0, "tilted": 0,
                       "median_hold_safety_margin": 0.2, "median_peak_grip_force_n": 4.0,
                       "slip_events": 3, "median_time_to_liftoff_s": 0.6}
     assert s["b"]["success"] == 1 and s["b"]["median_hold_safety_margin"] == 3.0
+    assert s["b"]["tilted"] == 1       # counted apart, still a success
