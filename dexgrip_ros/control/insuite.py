@@ -19,6 +19,7 @@ import math
 import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 from dexgrip_ros.control.api import LiftGoal, MemoryPrior
@@ -37,6 +38,28 @@ def _num(x):
     return None if x is None or (isinstance(x, float) and not math.isfinite(x)) else x
 
 
+@contextmanager
+def loop_session(seed: int = 0):
+    """One world and one empty memory for lifts in a row, as a graph keeps them.
+
+    sim_node's world (its skin's sensor noise and physics step as the loop's
+    :class:`LoopConfig`, seeded with ``seed``) and memory_node's SQLite store, in a
+    temporary directory: yields ``(store, world)``, closes both.
+    """
+    cfg = LoopConfig()
+    with tempfile.TemporaryDirectory() as tmp:
+        store = MemoryStore(Path(tmp) / "memory.sqlite3")
+        try:
+            world = GripperWorld(skin=SkinConfig(noise_n=cfg.sensor_noise_n), dt=cfg.dt,
+                                 seed=seed)
+            try:
+                yield store, world
+            finally:
+                world.close()
+        finally:
+            store.close()
+
+
 def run_suite(path: str | Path, controllers: list[str], goal: LiftGoal | None = None,
               seed: int = 0, limit: int | None = None, only: list[str] | None = None,
               verbose: bool = True, keep: dict | None = None, faults=None) -> dict:
@@ -53,55 +76,48 @@ def run_suite(path: str | Path, controllers: list[str], goal: LiftGoal | None = 
     goal = (goal or LiftGoal()).validate()
     runs = [(o, c) for o in objects for c in controllers]
     rows = []
-    with tempfile.TemporaryDirectory() as tmp:
-        store = MemoryStore(Path(tmp) / "memory.sqlite3")
+    with loop_session(seed) as (store, world):
         params = None
         if faults is not None:
             faults.seed_memory(store)
             params = faults.phase_params()
-        world = GripperWorld(skin=SkinConfig(noise_n=LoopConfig().sensor_noise_n),
-                             dt=LoopConfig().dt, seed=seed)
-        try:
-            for i, (obj, ctl) in enumerate(runs):
-                if only and obj.name not in only:
-                    continue
-                truth = truth_of(obj.spec) if ctl != "phase" else None
-                controller = make_controller(ctl, truth, params if ctl == "phase" else None)
-                cfg = LoopConfig(recognize_material=not obj.unknown)
-                pc = percept_of(obj.spec, world.reset(obj.spec), cfg.recognize_material)
-                if faults is not None:
-                    pc = faults.percept(pc)         # what memory is asked for (as the graph)
-                prior = prior_from_store(store, pc) if ctl == "phase" else MemoryPrior()
-                t0 = time.perf_counter()
-                res = run_lift(controller, obj.spec, goal, prior, seed=seed + i, config=cfg,
-                               world=world, faults=faults)
-                s = score(res.trace)
-                if ctl == "phase":
-                    remember(store, res.report)
-                m = res.report.metrics
-                row = {"object": obj.name, "controller": ctl, "outcome": res.report.outcome,
-                       "reason": res.report.reason,
-                       **{k: _num(s.get(k)) for k in ROW_KEYS},
-                       "corrections": m.get("slip_corrections"),
-                       "hold_corrections": m.get("slip_corrections_hold"),
-                       "probe_slips": m.get("probe_slips"),
-                       "friction": [_num(f) for f in res.report.friction],
-                       "mu_estimate": m.get("mu_estimate"),
-                       "wall_s": time.perf_counter() - t0}
-                rows.append(row)
-                if keep is not None:
-                    keep[(obj.name, ctl)] = res
-                if verbose:
-                    hm = row["hold_safety_margin"]
-                    print(f"{i:3d} {ctl:<10} {obj.name:<24} {row['outcome']:<10} "
-                          f"lifted={int(bool(row['lifted']))} drop={int(bool(row['dropped']))} "
-                          f"rel={int(bool(row['released']))} margin="
-                          f"{'-' if hm is None else format(hm, '.2f')} "
-                          f"peak={row['peak_grip_force_n']:.1f} probes={row['probe_slips']} "
-                          f"{row['reason']}", file=sys.stderr, flush=True)
-        finally:
-            store.close()
-            world.close()
+        for i, (obj, ctl) in enumerate(runs):
+            if only and obj.name not in only:
+                continue
+            truth = truth_of(obj.spec) if ctl != "phase" else None
+            controller = make_controller(ctl, truth, params if ctl == "phase" else None)
+            cfg = LoopConfig(recognize_material=not obj.unknown)
+            pc = percept_of(obj.spec, world.reset(obj.spec), cfg.recognize_material)
+            if faults is not None:
+                pc = faults.percept(pc)         # what memory is asked for (as the graph)
+            prior = prior_from_store(store, pc) if ctl == "phase" else MemoryPrior()
+            t0 = time.perf_counter()
+            res = run_lift(controller, obj.spec, goal, prior, seed=seed + i, config=cfg,
+                           world=world, faults=faults)
+            s = score(res.trace)
+            if ctl == "phase":
+                remember(store, res.report)
+            m = res.report.metrics
+            row = {"object": obj.name, "controller": ctl, "outcome": res.report.outcome,
+                   "reason": res.report.reason,
+                   **{k: _num(s.get(k)) for k in ROW_KEYS},
+                   "corrections": m.get("slip_corrections"),
+                   "hold_corrections": m.get("slip_corrections_hold"),
+                   "probe_slips": m.get("probe_slips"),
+                   "friction": [_num(f) for f in res.report.friction],
+                   "mu_estimate": m.get("mu_estimate"),
+                   "wall_s": time.perf_counter() - t0}
+            rows.append(row)
+            if keep is not None:
+                keep[(obj.name, ctl)] = res
+            if verbose:
+                hm = row["hold_safety_margin"]
+                print(f"{i:3d} {ctl:<10} {obj.name:<24} {row['outcome']:<10} "
+                      f"lifted={int(bool(row['lifted']))} drop={int(bool(row['dropped']))} "
+                      f"rel={int(bool(row['released']))} margin="
+                      f"{'-' if hm is None else format(hm, '.2f')} "
+                      f"peak={row['peak_grip_force_n']:.1f} probes={row['probe_slips']} "
+                      f"{row['reason']}", file=sys.stderr, flush=True)
     return {"suite": name, "file": str(path), "objects": len(objects),
             "controllers": controllers, "results": rows, "summary": summarise(rows)}
 

@@ -102,7 +102,7 @@ from dexgrip_ros.control.api import (
     TickOutput,
 )
 from dexgrip_ros.control.preload import FAILED, Preload, PreloadParams, contact_force
-from dexgrip_ros.control.slide import SlideDetector, SlideParams
+from dexgrip_ros.control.slide import PAD_RADIUS_M, SlideDetector, SlideParams
 from dexgrip_ros.core.command import MAX_FORCE_N, GripCommand
 from dexgrip_ros.core.constants import DIGITS, GRAVITY_MPS2
 from dexgrip_ros.core.sensing import ObjectPercept
@@ -357,7 +357,7 @@ class PhaseParams:
     # -- the in-grasp slide (control/slide.py): the object rolling in the grasp, sensed
     #: from where the contacts sit on the pads (the fingertip wrenches' moment)
     #: the pad's radius (m): the hand's own fingertip (docs/SIM.md, SkinConfig.radius_m)
-    pad_radius_m: float = 0.025
+    pad_radius_m: float = PAD_RADIUS_M
     #: differential contact shift on the pads that is a slide (m), its confirmation
     #: ticks and the further growth that is another slide event: design (0.3 mm is a
     #: 0.7 degree roll; holds that do not roll stay below 0.01 mm, the mu 0.25 cup at

@@ -129,7 +129,6 @@ class SlideDetector:
         self.next_m = self.params.shift_threshold_m
         self.events = 0
         self.max_differential_m = 0.0
-        self.max_shift_m = 0.0
         self.max_roll_rad = 0.0
         self._last: tuple[tuple[float | None, float | None], float | None] = ((None, None),
                                                                               None)
@@ -175,7 +174,6 @@ class SlideDetector:
             else 0.0
         diff = 0.5 * abs(shift[0] - shift[1])
         self.max_differential_m = max(self.max_differential_m, diff)
-        self.max_shift_m = max(self.max_shift_m, abs(shift[0]), abs(shift[1]))
         self.max_roll_rad = max(self.max_roll_rad, abs(roll))
         self.above = self.above + 1 if diff >= p.shift_threshold_m else 0
         slide = self.above >= p.confirm_ticks and diff >= self.next_m

@@ -24,8 +24,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
-from pathlib import Path
 
 from dexgrip_ros.control.api import LiftGoal, MemoryPrior
 
@@ -76,40 +74,31 @@ def replay_sequence(seed: int = 0, lifts: int = 39, make_controller=None, log=No
     ``make_controller()`` makes each lift's controller (default PhaseController);
     ``log(line)`` gets one line per lift.
     """
-    from dexgrip_ros.control.closedloop import LoopConfig, percept_of, run_lift
+    from dexgrip_ros.control.closedloop import percept_of, run_lift
     from dexgrip_ros.control.faultstudy import prior_from_store, remember
+    from dexgrip_ros.control.insuite import loop_session
     from dexgrip_ros.control.phase import PhaseController
     from dexgrip_ros.control.scoring import score
     from dexgrip_ros.core.materials import load_materials
     from dexgrip_ros.graph.soak import object_sequence
-    from dexgrip_ros.memory import MemoryStore
-    from dexgrip_ros.sim.skin import SkinConfig
-    from dexgrip_ros.sim.world import GripperWorld
 
     make_controller = make_controller or PhaseController
     out = []
     seq = object_sequence(seed, load_materials())
-    cfg = LoopConfig()
-    with tempfile.TemporaryDirectory() as tmp:
-        store = MemoryStore(Path(tmp) / "memory.sqlite3")
-        world = GripperWorld(skin=SkinConfig(noise_n=cfg.sensor_noise_n), dt=cfg.dt, seed=seed)
-        try:
-            for i in range(lifts):
-                spec, lift_seed = next(seq)
-                prior = prior_from_store(store, percept_of(spec, world.reset(spec)))
-                res = run_lift(make_controller(), spec, LiftGoal(), prior, seed=lift_seed,
-                               world=world)
-                remember(store, res.report)
-                out.append((i, spec, lift_seed, prior, res))
-                if log is not None:
-                    s = score(res.trace)
-                    log(f"{i:3d} {spec.material.name:<10} {spec.mass * 1e3:4.0f} g "
-                        f"{spec.surface_angle_deg:+5.1f} deg  {res.report.outcome:<10} "
-                        f"scorer: dropped={int(bool(s['dropped']))} "
-                        f"released={int(bool(s['released']))}  {res.report.reason}")
-        finally:
-            store.close()
-            world.close()
+    with loop_session(seed) as (store, world):
+        for i in range(lifts):
+            spec, lift_seed = next(seq)
+            prior = prior_from_store(store, percept_of(spec, world.reset(spec)))
+            res = run_lift(make_controller(), spec, LiftGoal(), prior, seed=lift_seed,
+                           world=world)
+            remember(store, res.report)
+            out.append((i, spec, lift_seed, prior, res))
+            if log is not None:
+                s = score(res.trace)
+                log(f"{i:3d} {spec.material.name:<10} {spec.mass * 1e3:4.0f} g "
+                    f"{spec.surface_angle_deg:+5.1f} deg  {res.report.outcome:<10} "
+                    f"scorer: dropped={int(bool(s['dropped']))} "
+                    f"released={int(bool(s['released']))}  {res.report.reason}")
     return out
 
 

@@ -127,3 +127,11 @@ def test_params_are_validated():
         SlideParams(shift_threshold_m=-1.0).validate()
     with pytest.raises(UserError, match="pad_radius_m"):
         SlideDetector(SlideParams(pad_radius_m=0.0))
+
+
+def test_the_pad_radius_is_the_simulated_fingertips():
+    """The detector's and the controller's pad radius are the hand's own (SkinConfig)."""
+    from dexgrip_ros.control.phase import PhaseParams
+    from dexgrip_ros.sim.skin import SkinConfig
+
+    assert PAD_RADIUS_M == SkinConfig().radius_m == PhaseParams().pad_radius_m
