@@ -423,7 +423,7 @@ class LiftGraph:
     def trace(self, spec: ObjectSpec, goal: LiftGoal, report: LiftReport):
         """The lift's :class:`LiftTrace` from the collected messages, tick by tick."""
         from dexgrip_ros.control.scoring import TraceBuilder
-        from dexgrip_ros.msgconv import from_field
+        from dexgrip_ros.msgconv import from_field, pose_from_msg
 
         c = self.col.by_tick
         states, objs, cmds = c.get("state", {}), c.get("object_truth", {}), c.get("command", {})
@@ -443,6 +443,7 @@ class LiftGraph:
         tb.mu_estimate = est
         for k in ticks:
             st, o, cmd = states[k], objs[k], cmds[k]
+            pose = pose_from_msg(o.pose)
             tt = [truth[d][k] for d in DIGITS]
             se = [slip[d].get(k) for d in DIGITS]
 
@@ -456,14 +457,12 @@ class LiftGraph:
                                      cmd.arm_velocity_mps.z),
                    slip_share=tuple(s.slip_share if s else 0.0 for s in se),
                    slip_onset=tuple(bool(s.onset) if s else False for s in se),
-                   object_z_m=o.pose.position.z, table_contact=o.table_contact,
+                   object_z_m=float(pose.position[2]), table_contact=o.table_contact,
                    true_slip_share=tuple(last(t.slip_share, np.float32) for t in tt),
                    contact_normal_n=tuple(last(t.contact_normal_n) for t in tt),
                    contact_tangential_n=tuple((last(t.tangential_x_n), last(t.tangential_y_n))
                                               for t in tt),
-                   events=list(st.events),
-                   object_orientation=(o.pose.orientation.x, o.pose.orientation.y,
-                                       o.pose.orientation.z, o.pose.orientation.w))
+                   events=list(st.events), object_orientation=pose.orientation)
         def num(x: float) -> float | None:
             return float(x) if math.isfinite(x) else None
 
