@@ -20,6 +20,7 @@ from dexgrip_ros.estimation.loopdata import (
     PROTOCOL,
     default_params,
     force_features,
+    force_head,
     get,
     n_channels,
     n_features,
@@ -30,7 +31,7 @@ from dexgrip_ros.estimation.loopdata import (
 from dexgrip_ros.estimation.models import ModelFileError, load_model, save_model
 from dexgrip_ros.estimation.training import TrainConfig, train
 
-TRAIN = TrainConfig(hidden=6, l2=1e-5, restarts=2, max_iter=2000)
+TRAIN = TrainConfig(hidden=16, l2=1e-5, restarts=1, max_iter=1500)
 THRESHOLD = 0.1          # slip onset: ground truth and estimate crossing this share
 ONSET_EARLY_TICKS = 3    # an estimate crossing up to 30 ms before the truth counts
 ONSET_MAX_TICKS = 10     # ... and up to 100 ms after; later is a miss
@@ -153,7 +154,7 @@ def model_paths(directory: Path | None = None) -> dict[str, Path]:
 def feature_params(params: dict[str, Any]) -> dict[str, Any]:
     """The parameters that define the inputs (not the trial grid)."""
     keys = ("task", "protocol", "tick_s", "window_s", "halves", "regions_mm", "afferents",
-            "taxel_forces", "sensor_noise_n", "contact_n", "ratio_levels")
+            "taxel_forces", "sensor_noise_n", "contact_n", "ratio_levels", "memory_ticks")
     return {k: params[k] for k in keys if k in params}
 
 
@@ -315,6 +316,10 @@ class LoopSlipEstimator:
             raise ModelFileError(f"loop slip model: expects {meta['n_inputs']} inputs, its "
                                  f"features give {n_features(feats)}")
         self.uses_forces = bool(feats.get("taxel_forces"))
+        #: the force memory's longest window (ticks); 0: the model has no memory
+        self._memory = max((int(w) for w in feats.get("memory_ticks") or ()), default=0) \
+            if self.uses_forces else 0
+        self._windows = np.array([int(w) for w in feats.get("memory_ticks") or ()], int)
         #: share above which the digit is taken to slip (chosen on the training lifts)
         self.threshold = float(meta.get("onset_threshold", THRESHOLD))
         if hasattr(units, "unit_class"):
@@ -351,6 +356,12 @@ class LoopSlipEstimator:
         self.onset = False
         self._bins = 0
         self._recent: list[tuple[int, float]] = []     # (end bin, share) of past updates
+        # force memory: P, |Q|/P at the last tick ends (loopdata.memory_features), the
+        # largest of those that fell out of the window, the taxel samples seen
+        self._hist = np.zeros((self._memory + 1, 2))
+        self._n = 0
+        self._top: np.ndarray | None = None
+        self._samples = 0
 
     def update(self, block, taxels=None) -> float:
         """Add a spike block's bins to the window; the share at the block's end.
@@ -379,10 +390,60 @@ class LoopSlipEstimator:
                                 "needs the digit's latest taxel block")
             f = force_features(taxels.normal_n[-1:], taxels.shear_x_n[-1:],
                                taxels.shear_y_n[-1:], self.params)[0]
-            x = np.concatenate([x, f])
+            x = np.concatenate([x, f, self._remember(taxels, f)] if self._memory else [x, f])
         self.share = float(self._net(x))
         self._alarm(nb)
         return self.share
+
+    def _remember(self, taxels, f: np.ndarray) -> np.ndarray:
+        """The force memory's features after this taxel block.
+
+        :func:`loopdata.memory_features` of the ticks since the reset, kept incrementally
+        (the last ``max(memory_ticks) + 1`` tick ends and the largest values since the
+        reset; tested equal to the dataset's). The memory holds P and |Q|/P at every tick
+        end (the sample that ends each ``tick_s``, counted in taxel samples since the
+        reset), whatever the block size; between tick ends the block's last sample is the
+        current row. ``f``: :func:`force_features` of the block's last sample (its P and
+        |Q|/P are that sample's :func:`force_head`).
+        """
+        n = int(taxels.normal_n.shape[0])
+        start, tb = self._samples, self._tick_bins
+        self._samples += n
+        first = (tb - 1 - start) % tb                 # this block's first tick-end sample
+        last_is_end = (n - 1 - first) % tb == 0 and first < n
+        now = f[[0, 2]]
+        if first < n:
+            if first == n - 1:                          # the node's case: one tick per block
+                heads, top = now[None, :], now
+            else:
+                ends = np.arange(first, n, tb)
+                heads = force_head(taxels.normal_n[ends], taxels.shear_x_n[ends],
+                                   taxels.shear_y_n[ends], self.params)
+                top = heads.max(axis=0)
+            self._top = top if self._top is None else np.maximum(self._top, top)
+            buf, W1 = self._hist, self._memory + 1
+            k = min(len(heads), W1)
+            if self._n + k <= W1:
+                buf[self._n:self._n + k] = heads[-k:]
+                self._n += k
+            else:
+                keep = W1 - k
+                buf[:keep] = buf[self._n - keep:self._n]
+                buf[keep:] = heads[-k:]
+                self._n = W1
+        top = self._top
+        if last_is_end:
+            rows = self._hist[self._n - 1::-1]          # newest first
+        else:
+            rows = np.concatenate([now[None, :], self._hist[self._n - 1::-1]]) \
+                if self._n else now[None, :]
+            top = now if top is None else np.maximum(top, now)
+        hi = np.maximum.accumulate(rows, axis=0)       # extremes of the newest w + 1 rows
+        lo = np.minimum.accumulate(rows, axis=0)
+        at = np.minimum(self._windows, len(rows) - 1)
+        # per window: P, |Q|/P less their max, then less their min (memory_features' order)
+        return np.concatenate([now - top, top[1:],
+                               np.concatenate([now - hi[at], now - lo[at]], axis=1).ravel()])
 
     def _alarm(self, n_bins: int) -> None:
         """Advance the slip alarm by :func:`alarm_series`'s rule.

@@ -6,9 +6,11 @@ central line (whose spikes hold almost nothing at a slow load, docs/ESTIMATION.m
 every unit of the digit, counted per class (FA-I, SA-I, FA-II, SA-II) and per
 radius region from the pad's apex (centre < 3 mm, 3-6 mm, periphery >= 6 mm), in
 the two 10 ms halves of a 20 ms window: 4 x 3 x 2 = 24 counts, log1p-compressed
-(a slip's FA-I burst is hundreds of spikes, the hold's background 0-3). Taxel
-forces are not used: the spikes alone meet the targets measured here, and the
-node then needs one subscription per digit.
+(a slip's FA-I burst is hundreds of spikes, the hold's background 0-3). With them
+the digit's taxel forces at the tick's end (:func:`force_features`: totals and the
+shares of taxels near the largest |q|/p) and a memory of the total force over the
+last ticks (:func:`memory_features`: P and |Q|/P against their extremes over 5, 15
+and 50 ticks and since the reset; the slip annulus is history-dependent).
 
 Trials (:func:`loop_trial`) are scripted lifts of the simulator world driven by
 the profile of :mod:`dexgrip_ros.control.scripted` (``lift_command``) with, per
@@ -19,8 +21,8 @@ random time); the spikes come from :class:`AfferentPopulation`. Target = the
 ground-truth slipping share (slipping / contact taxels of the digit) at the
 tick's last step; the simulator's flags are read only there.
 
-The same :func:`unit_channels`, :func:`window_features` and :func:`force_features`
-make the network's input in the dataset and in
+The same :func:`unit_channels`, :func:`window_features`, :func:`force_features` and
+:func:`memory_features` make the network's input in the dataset and in
 :class:`dexgrip_ros.estimation.loop.LoopSlipEstimator`, the run-time core of the
 estimator node. The cache's code version is the datasets' plus this module's
 source (the model, metrics and estimator live in ``loop.py``).
@@ -59,6 +61,9 @@ LOOP: dict[str, Any] = {
     # the digit's taxel forces at the tick's last sample, read by a 0.2 mN sensor
     "taxel_forces": True, "sensor_noise_n": 2e-4, "contact_n": 5e-3,
     "ratio_levels": [0.98, 0.95, 0.9, 0.8, 0.6],
+    # a memory of the digit's total force: P and |Q|/P at the ends of the ticks since the
+    # reset, read against their extremes over the last w ticks (memory_features)
+    "memory_ticks": [5, 15, 50],
 }
 N_CLASSES = 4
 
@@ -129,6 +134,52 @@ def force_features(normal: np.ndarray, shear_x: np.ndarray, shear_y: np.ndarray,
     return np.concatenate([head, near / np.maximum(nc, 1)[:, None]], axis=1)
 
 
+def force_head(normal: np.ndarray, shear_x: np.ndarray, shear_y: np.ndarray,
+               params: dict[str, Any]) -> np.ndarray:
+    """The digit's total P and |Q|/P of taxel frames [K, rows, cols]: [K, 2].
+
+    The same P and |Q|/P as :func:`force_features` (its first and third columns).
+    """
+    K = normal.shape[0]
+    P = np.maximum(normal.reshape(K, -1).astype(np.float64), 0.0).sum(axis=1)
+    Q = np.hypot(shear_x.reshape(K, -1).astype(np.float64).sum(axis=1),
+                 shear_y.reshape(K, -1).astype(np.float64).sum(axis=1))
+    return np.stack([P, Q / np.maximum(P, params["contact_n"])], axis=1)
+
+
+def memory_features(heads: np.ndarray, params: dict[str, Any],
+                    current: np.ndarray | None = None) -> np.ndarray:
+    """A memory of the total force: features at every row of ``heads`` [K, 2].
+
+    ``heads``: :func:`force_head` at the ends of consecutive ticks from the reset on
+    (oldest first). Row k: P and |Q|/P of tick k less their largest value since the
+    reset; the largest |Q|/P since the reset; and for every w of ``memory_ticks``, P and
+    |Q|/P less their largest and their smallest value over ticks k - w .. k. Why: the
+    slip annulus is history-dependent (Mindlin-Deresiewicz): a grip or a load that fell
+    and came back leaves the contact sticking at the same P and Q at which a monotonic
+    load leaves an annulus slipping. With ``current`` [2] (a frame between tick ends):
+    the features of that frame after all the ticks of ``heads`` -- one row.
+    """
+    h = np.asarray(heads, np.float64).reshape(-1, 2)
+    if current is not None:
+        h = np.concatenate([h, np.asarray(current, np.float64).reshape(1, 2)])
+    K = h.shape[0]
+    top = np.maximum.accumulate(h, axis=0) if K else h
+    cols = [h - top, top[:, 1:2]]
+    for w in params["memory_ticks"]:
+        w = int(w)
+        # extremes over the last w + 1 rows (those available): pad with the first row
+        pad = np.concatenate([np.repeat(h[:1], w, axis=0), h]) if K else h
+        win = np.lib.stride_tricks.sliding_window_view(pad, w + 1, axis=0)   # [K, 2, w+1]
+        cols += [h - win.max(axis=2), h - win.min(axis=2)]
+    out = np.concatenate(cols, axis=1)
+    return out[-1:] if current is not None else out
+
+
+def n_memory(params: dict[str, Any]) -> int:
+    return 3 + 4 * len(params.get("memory_ticks") or ()) if params.get("memory_ticks") else 0
+
+
 def feature_names(params: dict[str, Any]) -> list[str]:
     from dexgrip_ros.afferents.model import CLASS_NAMES
 
@@ -139,12 +190,19 @@ def feature_names(params: dict[str, Any]) -> list[str]:
     if params.get("taxel_forces"):
         names += ["P", "|Q|", "|Q|/P", "max |q|/p", "log1p contact taxels"]
         names += [f"share |q|/p >= {f:g} max" for f in params["ratio_levels"]]
+    if params.get("memory_ticks"):
+        names += ["P - max P", "|Q|/P - max |Q|/P", "max |Q|/P"]
+        for w in params["memory_ticks"]:
+            names += [f"P - max{w} P", f"|Q|/P - max{w} |Q|/P",
+                      f"P - min{w} P", f"|Q|/P - min{w} |Q|/P"]
     return names
 
 
 def n_features(params: dict[str, Any]) -> int:
     n = params["halves"] * n_channels(params)
-    return n + (5 + len(params["ratio_levels"]) if params.get("taxel_forces") else 0)
+    if not params.get("taxel_forces"):
+        return n
+    return n + 5 + len(params["ratio_levels"]) + n_memory(params)
 
 
 # ------------------------------------------------------------------ trials
@@ -277,7 +335,11 @@ def loop_trial(params: dict[str, Any], k: int) -> dict[str, Any]:
         X = features_from_forces(fz, fx, fy, dt, cfg.pitch_m, cond["afferent_seed"] + j,
                                  ends, params)
         if params.get("taxel_forces"):
-            X = np.concatenate([X, force_features(fz[ends], fx[ends], fy[ends], params)], 1)
+            parts = [X, force_features(fz[ends], fx[ends], fy[ends], params)]
+            if params.get("memory_ticks"):      # every tick from the start, then kept
+                parts.append(memory_features(force_head(fz[ends], fx[ends], fy[ends],
+                                                        params), params))
+            X = np.concatenate(parts, 1)
         con = flags[ends, 0, j]
         c = con.sum(axis=1)
         s = (con & flags[ends, 1, j]).sum(axis=1)

@@ -161,13 +161,38 @@ def test_estimator_window_at_any_block_end(short):
                            TaxelBlock("thumb", s, s * dt, cfg.pitch_m, dt, fz[sl], fx[sl],
                                       fy[sl]))
         end = s + 6
+        # the force memory: P, |Q|/P at the tick ends up to here, then this sample
+        ticks = np.arange(9, end + 1, 10)
+        heads = LD.force_head(fz[ticks], fx[ticks], fy[ticks], params) if ticks.size \
+            else np.zeros((0, 2))
+        now = None if (end + 1) % 10 == 0 else \
+            LD.force_head(fz[end:end + 1], fx[end:end + 1], fy[end:end + 1], params)[0]
         x = np.concatenate([LD.window_features(bins, np.array([end]), 20, 2)[0],
                             LD.force_features(fz[end:end + 1], fx[end:end + 1],
-                                              fy[end:end + 1], params)[0]])
+                                              fy[end:end + 1], params)[0],
+                            LD.memory_features(heads, params, now)[-1]])
         got.append(share)
         want.append(float(model.predict(x[None])[0]))
     assert np.ptp(want) > 0.3                  # the drop is in it
     np.testing.assert_allclose(got, want, atol=1e-9)
+
+
+def test_force_memory_reads_the_history_not_only_the_frame():
+    """Equal P and |Q|/P now, other pasts: a load that fell and came back is remembered."""
+    params = {**LD.default_params(), "memory_ticks": [2, 5]}
+    rise = np.array([[1.0, 0.1], [2.0, 0.2], [3.0, 0.3], [3.0, 0.4], [3.0, 0.4], [3.0, 0.4]])
+    back = rise.copy()
+    back[3:5, 1] = [0.7, 0.2]                 # a slip peak, then the load fell back
+    a, b = LD.memory_features(rise, params), LD.memory_features(back, params)
+    assert a.shape == (6, LD.n_memory(params)) == (6, 11)
+    np.testing.assert_allclose(a[-1], [0, 0, 0.4, 0, 0, 0, 0, 0, 0, 2.0, 0.3])
+    # P, QP less their max, max QP; w = 2: P, QP less max, P, QP less min; w = 5: the same
+    np.testing.assert_allclose(b[-1], [0, -0.3, 0.7, 0, -0.3, 0, 0.2, 0, -0.3, 2.0, 0.3])
+    assert np.array_equal(a[:3], b[:3])       # the same past, the same memory
+    # one row with a current frame between tick ends = the row it would be at a tick end
+    np.testing.assert_allclose(LD.memory_features(back[:-1], params, back[-1])[0], b[-1])
+    # before the window is full, the extremes are over the ticks there are
+    np.testing.assert_allclose(a[0], [0, 0, 0.1, 0, 0, 0, 0, 0, 0, 0, 0])
 
 
 def test_alarm_onset_rule_ignores_a_plateau_dithering_at_the_threshold():
