@@ -32,6 +32,10 @@ from dexgrip_ros.estimation.models import ModelFileError, load_model, save_model
 from dexgrip_ros.estimation.training import TrainConfig, train
 
 TRAIN = TrainConfig(hidden=16, l2=1e-5, restarts=1, max_iter=1500)
+#: the fit reads every FIT_STRIDE-th tick of the training lifts (neighbouring 10 ms ticks
+#: are nearly the same pattern; halves the fit time to stay under 2 min of one core); the
+#: threshold and the training metrics use every tick
+FIT_STRIDE = 2
 THRESHOLD = 0.1          # slip onset: ground truth and estimate crossing this share
 ONSET_EARLY_TICKS = 3    # an estimate crossing up to 30 ms before the truth counts
 ONSET_MAX_TICKS = 10     # ... and up to 100 ms after; later is a miss
@@ -217,9 +221,13 @@ def train_loop(directory: Path | None = None, cfg: TrainConfig | None = None,
     arrays: dict[str, np.ndarray] = {}
     for split in ("trial", "pattern"):
         tr, te = split_masks(ds, split)
-        t0 = time.perf_counter()
-        model, report = train(ds.X[tr], ds.y[tr], "logistic", cfg)
+        fit = tr & (ds.extra["tick"] % FIT_STRIDE == 0)
+        t0, c0 = time.perf_counter(), time.process_time()
+        model, report = train(ds.X[fit], ds.y[fit], "logistic", cfg)
         report["train_time_s"] = time.perf_counter() - t0
+        report["train_cpu_s"] = time.process_time() - c0
+        report["fit_tick_stride"] = FIT_STRIDE
+        report["fit_patterns"] = int(fit.sum())
         out_tr = model.predict(ds.X[tr])
         th, rows = choose_threshold(out_tr, ds.y[tr], _side(ds, tr), params["tick_s"])
         report["threshold_search_train"] = rows

@@ -14,10 +14,14 @@ and 50 ticks and since the reset; the slip annulus is history-dependent).
 
 Trials (:func:`loop_trial`) are scripted lifts of the simulator world driven by
 the profile of :mod:`dexgrip_ros.control.scripted` (``lift_command``) with, per
-trial, a random mu (0.3-1.2, mu_d <= mu_s), mass, load rate (the script's clock
+trial, a random mu (0.2-1.2, mu_d <= mu_s), mass, load rate (the script's clock
 runs 0.6-1.6 x during the load ramp) and a grip drop in the hold (none, a partial
 drop to 40-95 % of the slip limit, or a gross slip to 10-40 %; 20-80 ms, at a
-random time); the spikes come from :class:`AfferentPopulation`. Target = the
+random time); and, in a share of the lifts, the phase controller's way of holding
+(:func:`controller_grip`: the preload's 6 N press, the grip law (1 + margin) x load /
+mu_s with the hold's margin settling toward a drawn 5-60 %), which the script's
+lift never shows and the controller runs the estimator on. The spikes come from
+:class:`AfferentPopulation`. Target = the
 ground-truth slipping share (slipping / contact taxels of the digit) at the
 tick's last step; the simulator's flags are read only there.
 
@@ -48,12 +52,23 @@ PROTOCOL = "loop"
 LOOP: dict[str, Any] = {
     "task": "slip", "protocol": PROTOCOL,
     "n_trials": 300, "seed": 0,
-    "mu": [0.3, 1.2], "mu_dynamic_share": [0.8, 1.0], "mass_kg": [0.1, 0.5],
+    "mu": [0.2, 1.2], "mu_dynamic_share": [0.8, 1.0], "mass_kg": [0.1, 0.5],
     "load_rate_scale": [0.6, 1.6],
     # grip drop in the hold: kind probabilities (none, partial, gross), share of the
     # slip limit (hold load / mu_d) the grip drops to, duration, start (script clock)
     "drop_p": [0.25, 0.55, 0.20], "partial_share": [0.4, 0.95], "gross_share": [0.1, 0.4],
     "drop_s": [0.02, 0.08], "drop_start_s": [1.0, 1.4], "drop_fall_s": [0.0, 0.02],
+    # the phase controller's way of holding, which the script's does not have
+    # (docs/ESTIMATION.md, "The controller's lifts"): in a share of the lifts the
+    # preload's press (control/preload.py: to 6 N over 0.1 s, held 20 ms) from
+    # press_start_s (the digits touch at about 53 ms), relaxing onto the grip in
+    # press_relax_s (PhaseParams' preload_relax_s); in a share the controller's grip
+    # law (1 + margin) x load / mu_s from the load ramp on, its margin safety_margin
+    # (PhaseParams') until the arm stops, then settling toward m (drawn from
+    # hold_margin) with the time constant hold_decay_s (controller_grip)
+    "press_p": 0.5, "press_start_s": 0.06, "press_relax_s": 0.10,
+    "hold_margin_p": 0.6, "hold_margin": [0.05, 0.6], "hold_decay_s": 0.3,
+    "safety_margin": 0.2, "grip_floor_n": 0.3,
     "duration_s": 2.5,
     "tick_s": 0.010, "window_s": 0.020, "halves": 2,
     "regions_mm": [3.0, 6.0],
@@ -227,14 +242,19 @@ def trial_conditions(params: dict[str, Any], k: int) -> dict[str, Any]:
             continue
     kind = int(rng.choice(3, p=params["drop_p"]))
     share = u(params["partial_share"] if kind == 1 else params["gross_share"])
-    return {"k": int(k), "mu": mu, "mu_dynamic": mu_d, "mass_kg": mass,
+    cond = {"k": int(k), "mu": mu, "mu_dynamic": mu_d, "mass_kg": mass,
             "load_rate_scale": u(params["load_rate_scale"]),
             "drop": ("none", "partial", "gross")[kind], "drop_share": share,
             "drop_start_s": u(params["drop_start_s"]), "drop_s": u(params["drop_s"]),
             "drop_fall_s": u(params["drop_fall_s"]),
             "afferent_seed": datasets.trial_seed(mu, int(params["seed"]) * 100000 + k, 1),
             "sim_seed": datasets.trial_seed(mu, int(params["seed"]) * 100000 + k, 0),
-            "spec": spec}
+            "spec": spec, "params": params}
+    # drawn after the rest: a set without these keys draws the same lifts, with neither
+    cond["press"] = bool(params.get("press_p")) and bool(rng.random() < params["press_p"])
+    cond["hold_margin"] = u(params["hold_margin"]) if params.get("hold_margin_p") and \
+        rng.random() < params["hold_margin_p"] else None
+    return cond
 
 
 def script_clock(t: float, rate: float) -> float:
@@ -257,6 +277,8 @@ def trial_command(t: float, cond: dict[str, Any], profile) -> tuple[Any, float]:
 
     ts = script_clock(t, cond["load_rate_scale"])
     cmd = lift_command(ts, cond["spec"], False, profile)
+    if cond.get("press") or cond.get("hold_margin") is not None:
+        cmd = dataclasses.replace(cmd, grip_force_n=controller_grip(ts, cmd, cond, profile))
     if cond["drop"] != "none":
         t0, t1 = cond["drop_start_s"], cond["drop_start_s"] + cond["drop_s"]
         if t0 <= ts < t1:
@@ -267,6 +289,50 @@ def trial_command(t: float, cond: dict[str, Any], profile) -> tuple[Any, float]:
             g = cmd.grip_force_n + a * (low - cmd.grip_force_n)
             cmd = dataclasses.replace(cmd, grip_force_n=min(cmd.grip_force_n, g))
     return cmd, ts
+
+
+def controller_grip(ts: float, cmd, cond: dict[str, Any], profile) -> float:
+    """The grip at script time ``ts`` with the trial's hold margin and press.
+
+    Hold margin (``cond["hold_margin"]`` = m): from the load ramp's start until the
+    release, the phase controller's grip law instead of the script's: (1 + m(t)) x the
+    digit's load / mu_s, never below ``grip_floor_n``, the script's 0.8 N preload
+    relaxing onto it in ``press_relax_s``; m(t) = ``safety_margin`` until the arm stops,
+    then decaying toward m with the time constant ``hold_decay_s`` (the controller's
+    hold, whose grip settles toward the slip limit). Press (``cond["press"]``): the
+    preload's ramp to ``PreloadParams.peak_n`` from ``press_start_s`` over its
+    ``ramp_s``, held ``settle_s``, then relaxing linearly onto that grip in
+    ``press_relax_s``.
+    """
+    from dexgrip_ros.control.preload import PreloadParams
+    from dexgrip_ros.control.scripted import PRELOAD_N, T_HOLD, T_LOAD, T_RELEASE, UNLOAD_S
+
+    p = cond["params"]
+    g = cmd.grip_force_n
+    relax = p["press_relax_s"]
+    m = cond.get("hold_margin")
+    if m is not None and ts >= T_LOAD:
+        if ts < T_RELEASE + UNLOAD_S:
+            _W, mu, _mu_d = profile
+            lf = max(cmd.load_force_thumb_n, cmd.load_force_finger_n)
+            m0 = p["safety_margin"]
+            mt = m0 if ts < T_HOLD else m + (m0 - m) * math.exp(-(ts - T_HOLD) /
+                                                                p["hold_decay_s"])
+            g = max(p["grip_floor_n"], (1.0 + mt) * lf / mu,
+                    PRELOAD_N * (1.0 - min(1.0, (ts - T_LOAD) / relax)))
+        else:
+            g = min(g, p["grip_floor_n"])
+    if cond.get("press"):
+        pre = PreloadParams()
+        t0 = p["press_start_s"]
+        t1, t2 = t0 + pre.ramp_s, t0 + pre.ramp_s + pre.settle_s
+        if t0 <= ts < t1:
+            g = max(g, g + (pre.peak_n - g) * (ts - t0) / pre.ramp_s)
+        elif t1 <= ts < t2:
+            g = max(g, pre.peak_n)
+        elif t2 <= ts < t2 + relax:
+            g = max(g, pre.peak_n + (g - pre.peak_n) * (ts - t2) / relax)
+    return g
 
 
 def simulate(cond: dict[str, Any], duration_s: float, noise_n: float | None = None):
@@ -351,7 +417,7 @@ def loop_trial(params: dict[str, Any], k: int) -> dict[str, Any]:
         out["contact"].append(c[keep].astype(np.int16))
         out["hold"].append(hold[keep])
     res = {k_: np.concatenate(v) for k_, v in out.items()}
-    res["cond"] = {k_: v for k_, v in cond.items() if k_ != "spec"}
+    res["cond"] = {k_: v for k_, v in cond.items() if k_ not in ("spec", "params")}
     return res
 
 
@@ -382,7 +448,10 @@ def generate(params: dict[str, Any], jobs: int | None = None) -> datasets.Datase
               "protocol": np.array([PROTOCOL] * len(conds)),
               "drop": np.array([c["drop"] for c in conds]),
               "mass_kg": np.array([c["mass_kg"] for c in conds]),
-              "load_rate_scale": np.array([c["load_rate_scale"] for c in conds])}
+              "load_rate_scale": np.array([c["load_rate_scale"] for c in conds]),
+              "press": np.array([bool(c.get("press")) for c in conds]),
+              "hold_margin": np.array([np.nan if c.get("hold_margin") is None
+                                       else c["hold_margin"] for c in conds])}
     extra = {k_: np.concatenate([o[k_] for o in parts]) for k_ in
              ("digit", "tick", "contact", "hold")}
     return datasets.Dataset(np.concatenate([o["X"] for o in parts]).astype(np.float32),

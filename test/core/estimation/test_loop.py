@@ -195,6 +195,60 @@ def test_force_memory_reads_the_history_not_only_the_frame():
     np.testing.assert_allclose(a[0], [0, 0, 0.1, 0, 0, 0, 0, 0, 0, 0, 0])
 
 
+def test_controller_lifts_press_and_settle_the_hold_toward_the_slip_limit():
+    """The controller's way of holding in the lifts: the preload's 6 N press, its grip law
+    (1 + margin) x load / mu_s, the hold's margin settling toward the drawn m."""
+    from dexgrip_ros.control.preload import PreloadParams
+    from dexgrip_ros.control.scripted import (
+        T_HOLD,
+        T_LOAD,
+        T_REPLACE,
+        lift_command,
+        profile_params,
+    )
+
+    params = LD.default_params()
+    cond = {**LD.trial_conditions(params, K_TRIAL), "drop": "none", "press": True,
+            "hold_margin": 0.05, "load_rate_scale": 1.0}
+    prof = profile_params(cond["spec"])
+    _W, mu, _ = prof
+
+    def grip(t):
+        return LD.trial_command(t, cond, prof)[0].grip_force_n
+
+    def law(t, m):
+        c = lift_command(t, cond["spec"], False, prof)
+        return (1.0 + m) * c.load_force_thumb_n / mu
+
+    peak = params["press_start_s"] + PreloadParams().ramp_s + 0.01
+    assert grip(peak) == pytest.approx(PreloadParams().peak_n)
+    assert grip(0.02) == pytest.approx(lift_command(0.02, cond["spec"], False, prof)
+                                       .grip_force_n)             # closing as the script
+    t = T_LOAD + 0.3                                              # loading, press relaxed
+    assert grip(t) == pytest.approx(law(t, params["safety_margin"]))
+    late = T_REPLACE - 0.01                                       # 2 time constants on
+    m_late = 0.05 + 0.15 * np.exp(-(late - T_HOLD) / params["hold_decay_s"])
+    assert grip(late) == pytest.approx(law(late, m_late))
+    assert grip(late) < 1.1 * law(late, 0.0)                     # near the slip limit
+    # the script's lift (no press, no margin) is untouched
+    plain = {**cond, "press": False, "hold_margin": None}
+    for t in (0.1, 0.5, 1.2, 2.2):
+        assert LD.trial_command(t, plain, prof)[0].grip_force_n == \
+            lift_command(t, cond["spec"], False, prof).grip_force_n
+
+
+def test_lifts_without_the_controller_keys_draw_as_before():
+    """The press and hold margin are drawn after the rest: a set without them (the same
+    other keys) draws the same lifts, with neither."""
+    params = LD.default_params()
+    old = {k: v for k, v in params.items() if k not in ("press_p", "hold_margin_p")}
+    for k in range(5):
+        a, b = LD.trial_conditions(params, k), LD.trial_conditions(old, k)
+        assert b["press"] is False and b["hold_margin"] is None
+        for key in ("mu", "mu_dynamic", "mass_kg", "drop", "drop_share", "drop_start_s"):
+            assert a[key] == b[key]
+
+
 def test_alarm_onset_rule_ignores_a_plateau_dithering_at_the_threshold():
     """An estimate resting at the threshold is no alarm; a jump onto it is one."""
     est = np.array([0.09, 0.09, 0.11, 0.09, 0.12, 0.08, 0.11, 0.09, 0.02, 0.0, 0.2, 0.15, 0.05])
