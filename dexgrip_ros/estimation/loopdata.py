@@ -6,21 +6,27 @@ central line (whose spikes hold almost nothing at a slow load, docs/ESTIMATION.m
 every unit of the digit, counted per class (FA-I, SA-I, FA-II, SA-II) and per
 radius region from the pad's apex (centre < 3 mm, 3-6 mm, periphery >= 6 mm), in
 the two 10 ms halves of a 20 ms window: 4 x 3 x 2 = 24 counts, log1p-compressed
-(a slip's FA-I burst is hundreds of spikes, the hold's background 0-3). Taxel
-forces are not used: the spikes alone meet the targets measured here, and the
-node then needs one subscription per digit.
+(a slip's FA-I burst is hundreds of spikes, the hold's background 0-3). With them
+the digit's taxel forces at the tick's end (:func:`force_features`: totals and the
+shares of taxels near the largest |q|/p) and a memory of the total force over the
+last ticks (:func:`memory_features`: P and |Q|/P against their extremes over 5, 15
+and 50 ticks and since the reset; the slip annulus is history-dependent).
 
 Trials (:func:`loop_trial`) are scripted lifts of the simulator world driven by
 the profile of :mod:`dexgrip_ros.control.scripted` (``lift_command``) with, per
-trial, a random mu (0.3-1.2, mu_d <= mu_s), mass, load rate (the script's clock
+trial, a random mu (0.2-1.2, mu_d <= mu_s), mass, load rate (the script's clock
 runs 0.6-1.6 x during the load ramp) and a grip drop in the hold (none, a partial
 drop to 40-95 % of the slip limit, or a gross slip to 10-40 %; 20-80 ms, at a
-random time); the spikes come from :class:`AfferentPopulation`. Target = the
+random time); and, in a share of the lifts, the phase controller's way of holding
+(:func:`controller_grip`: the preload's 6 N press, the grip law (1 + margin) x load /
+mu_s with the hold's margin settling toward a drawn 5-60 %), which the script's
+lift never shows and the controller runs the estimator on. The spikes come from
+:class:`AfferentPopulation`. Target = the
 ground-truth slipping share (slipping / contact taxels of the digit) at the
 tick's last step; the simulator's flags are read only there.
 
-The same :func:`unit_channels`, :func:`window_features` and :func:`force_features`
-make the network's input in the dataset and in
+The same :func:`unit_channels`, :func:`window_features`, :func:`force_features` and
+:func:`memory_features` make the network's input in the dataset and in
 :class:`dexgrip_ros.estimation.loop.LoopSlipEstimator`, the run-time core of the
 estimator node. The cache's code version is the datasets' plus this module's
 source (the model, metrics and estimator live in ``loop.py``).
@@ -46,12 +52,23 @@ PROTOCOL = "loop"
 LOOP: dict[str, Any] = {
     "task": "slip", "protocol": PROTOCOL,
     "n_trials": 300, "seed": 0,
-    "mu": [0.3, 1.2], "mu_dynamic_share": [0.8, 1.0], "mass_kg": [0.1, 0.5],
+    "mu": [0.2, 1.2], "mu_dynamic_share": [0.8, 1.0], "mass_kg": [0.1, 0.5],
     "load_rate_scale": [0.6, 1.6],
     # grip drop in the hold: kind probabilities (none, partial, gross), share of the
     # slip limit (hold load / mu_d) the grip drops to, duration, start (script clock)
     "drop_p": [0.25, 0.55, 0.20], "partial_share": [0.4, 0.95], "gross_share": [0.1, 0.4],
     "drop_s": [0.02, 0.08], "drop_start_s": [1.0, 1.4], "drop_fall_s": [0.0, 0.02],
+    # the phase controller's way of holding, which the script's does not have
+    # (docs/ESTIMATION.md, "The controller's lifts"): in a share of the lifts the
+    # preload's press (control/preload.py: to 6 N over 0.1 s, held 20 ms) from
+    # press_start_s (the digits touch at about 53 ms), relaxing onto the grip in
+    # press_relax_s (PhaseParams' preload_relax_s); in a share the controller's grip
+    # law (1 + margin) x load / mu_s from the load ramp on, its margin safety_margin
+    # (PhaseParams') until the arm stops, then settling toward m (drawn from
+    # hold_margin) with the time constant hold_decay_s (controller_grip)
+    "press_p": 0.5, "press_start_s": 0.06, "press_relax_s": 0.10,
+    "hold_margin_p": 0.6, "hold_margin": [0.05, 0.6], "hold_decay_s": 0.3,
+    "safety_margin": 0.2, "grip_floor_n": 0.3,
     "duration_s": 2.5,
     "tick_s": 0.010, "window_s": 0.020, "halves": 2,
     "regions_mm": [3.0, 6.0],
@@ -59,6 +76,9 @@ LOOP: dict[str, Any] = {
     # the digit's taxel forces at the tick's last sample, read by a 0.2 mN sensor
     "taxel_forces": True, "sensor_noise_n": 2e-4, "contact_n": 5e-3,
     "ratio_levels": [0.98, 0.95, 0.9, 0.8, 0.6],
+    # a memory of the digit's total force: P and |Q|/P at the ends of the ticks since the
+    # reset, read against their extremes over the last w ticks (memory_features)
+    "memory_ticks": [5, 15, 50],
 }
 N_CLASSES = 4
 
@@ -129,6 +149,52 @@ def force_features(normal: np.ndarray, shear_x: np.ndarray, shear_y: np.ndarray,
     return np.concatenate([head, near / np.maximum(nc, 1)[:, None]], axis=1)
 
 
+def force_head(normal: np.ndarray, shear_x: np.ndarray, shear_y: np.ndarray,
+               params: dict[str, Any]) -> np.ndarray:
+    """The digit's total P and |Q|/P of taxel frames [K, rows, cols]: [K, 2].
+
+    The same P and |Q|/P as :func:`force_features` (its first and third columns).
+    """
+    K = normal.shape[0]
+    P = np.maximum(normal.reshape(K, -1).astype(np.float64), 0.0).sum(axis=1)
+    Q = np.hypot(shear_x.reshape(K, -1).astype(np.float64).sum(axis=1),
+                 shear_y.reshape(K, -1).astype(np.float64).sum(axis=1))
+    return np.stack([P, Q / np.maximum(P, params["contact_n"])], axis=1)
+
+
+def memory_features(heads: np.ndarray, params: dict[str, Any],
+                    current: np.ndarray | None = None) -> np.ndarray:
+    """A memory of the total force: features at every row of ``heads`` [K, 2].
+
+    ``heads``: :func:`force_head` at the ends of consecutive ticks from the reset on
+    (oldest first). Row k: P and |Q|/P of tick k less their largest value since the
+    reset; the largest |Q|/P since the reset; and for every w of ``memory_ticks``, P and
+    |Q|/P less their largest and their smallest value over ticks k - w .. k. Why: the
+    slip annulus is history-dependent (Mindlin-Deresiewicz): a grip or a load that fell
+    and came back leaves the contact sticking at the same P and Q at which a monotonic
+    load leaves an annulus slipping. With ``current`` [2] (a frame between tick ends):
+    the features of that frame after all the ticks of ``heads`` -- one row.
+    """
+    h = np.asarray(heads, np.float64).reshape(-1, 2)
+    if current is not None:
+        h = np.concatenate([h, np.asarray(current, np.float64).reshape(1, 2)])
+    K = h.shape[0]
+    top = np.maximum.accumulate(h, axis=0) if K else h
+    cols = [h - top, top[:, 1:2]]
+    for w in params["memory_ticks"]:
+        w = int(w)
+        # extremes over the last w + 1 rows (those available): pad with the first row
+        pad = np.concatenate([np.repeat(h[:1], w, axis=0), h]) if K else h
+        win = np.lib.stride_tricks.sliding_window_view(pad, w + 1, axis=0)   # [K, 2, w+1]
+        cols += [h - win.max(axis=2), h - win.min(axis=2)]
+    out = np.concatenate(cols, axis=1)
+    return out[-1:] if current is not None else out
+
+
+def n_memory(params: dict[str, Any]) -> int:
+    return 3 + 4 * len(params.get("memory_ticks") or ()) if params.get("memory_ticks") else 0
+
+
 def feature_names(params: dict[str, Any]) -> list[str]:
     from dexgrip_ros.afferents.model import CLASS_NAMES
 
@@ -139,12 +205,19 @@ def feature_names(params: dict[str, Any]) -> list[str]:
     if params.get("taxel_forces"):
         names += ["P", "|Q|", "|Q|/P", "max |q|/p", "log1p contact taxels"]
         names += [f"share |q|/p >= {f:g} max" for f in params["ratio_levels"]]
+    if params.get("memory_ticks"):
+        names += ["P - max P", "|Q|/P - max |Q|/P", "max |Q|/P"]
+        for w in params["memory_ticks"]:
+            names += [f"P - max{w} P", f"|Q|/P - max{w} |Q|/P",
+                      f"P - min{w} P", f"|Q|/P - min{w} |Q|/P"]
     return names
 
 
 def n_features(params: dict[str, Any]) -> int:
     n = params["halves"] * n_channels(params)
-    return n + (5 + len(params["ratio_levels"]) if params.get("taxel_forces") else 0)
+    if not params.get("taxel_forces"):
+        return n
+    return n + 5 + len(params["ratio_levels"]) + n_memory(params)
 
 
 # ------------------------------------------------------------------ trials
@@ -169,14 +242,19 @@ def trial_conditions(params: dict[str, Any], k: int) -> dict[str, Any]:
             continue
     kind = int(rng.choice(3, p=params["drop_p"]))
     share = u(params["partial_share"] if kind == 1 else params["gross_share"])
-    return {"k": int(k), "mu": mu, "mu_dynamic": mu_d, "mass_kg": mass,
+    cond = {"k": int(k), "mu": mu, "mu_dynamic": mu_d, "mass_kg": mass,
             "load_rate_scale": u(params["load_rate_scale"]),
             "drop": ("none", "partial", "gross")[kind], "drop_share": share,
             "drop_start_s": u(params["drop_start_s"]), "drop_s": u(params["drop_s"]),
             "drop_fall_s": u(params["drop_fall_s"]),
             "afferent_seed": datasets.trial_seed(mu, int(params["seed"]) * 100000 + k, 1),
             "sim_seed": datasets.trial_seed(mu, int(params["seed"]) * 100000 + k, 0),
-            "spec": spec}
+            "spec": spec, "params": params}
+    # drawn after the rest: a set without these keys draws the same lifts, with neither
+    cond["press"] = bool(params.get("press_p")) and bool(rng.random() < params["press_p"])
+    cond["hold_margin"] = u(params["hold_margin"]) if params.get("hold_margin_p") and \
+        rng.random() < params["hold_margin_p"] else None
+    return cond
 
 
 def script_clock(t: float, rate: float) -> float:
@@ -199,6 +277,8 @@ def trial_command(t: float, cond: dict[str, Any], profile) -> tuple[Any, float]:
 
     ts = script_clock(t, cond["load_rate_scale"])
     cmd = lift_command(ts, cond["spec"], False, profile)
+    if cond.get("press") or cond.get("hold_margin") is not None:
+        cmd = dataclasses.replace(cmd, grip_force_n=controller_grip(ts, cmd, cond, profile))
     if cond["drop"] != "none":
         t0, t1 = cond["drop_start_s"], cond["drop_start_s"] + cond["drop_s"]
         if t0 <= ts < t1:
@@ -209,6 +289,50 @@ def trial_command(t: float, cond: dict[str, Any], profile) -> tuple[Any, float]:
             g = cmd.grip_force_n + a * (low - cmd.grip_force_n)
             cmd = dataclasses.replace(cmd, grip_force_n=min(cmd.grip_force_n, g))
     return cmd, ts
+
+
+def controller_grip(ts: float, cmd, cond: dict[str, Any], profile) -> float:
+    """The grip at script time ``ts`` with the trial's hold margin and press.
+
+    Hold margin (``cond["hold_margin"]`` = m): from the load ramp's start until the
+    release, the phase controller's grip law instead of the script's: (1 + m(t)) x the
+    digit's load / mu_s, never below ``grip_floor_n``, the script's 0.8 N preload
+    relaxing onto it in ``press_relax_s``; m(t) = ``safety_margin`` until the arm stops,
+    then decaying toward m with the time constant ``hold_decay_s`` (the controller's
+    hold, whose grip settles toward the slip limit). Press (``cond["press"]``): the
+    preload's ramp to ``PreloadParams.peak_n`` from ``press_start_s`` over its
+    ``ramp_s``, held ``settle_s``, then relaxing linearly onto that grip in
+    ``press_relax_s``.
+    """
+    from dexgrip_ros.control.preload import PreloadParams
+    from dexgrip_ros.control.scripted import PRELOAD_N, T_HOLD, T_LOAD, T_RELEASE, UNLOAD_S
+
+    p = cond["params"]
+    g = cmd.grip_force_n
+    relax = p["press_relax_s"]
+    m = cond.get("hold_margin")
+    if m is not None and ts >= T_LOAD:
+        if ts < T_RELEASE + UNLOAD_S:
+            _W, mu, _mu_d = profile
+            lf = max(cmd.load_force_thumb_n, cmd.load_force_finger_n)
+            m0 = p["safety_margin"]
+            mt = m0 if ts < T_HOLD else m + (m0 - m) * math.exp(-(ts - T_HOLD) /
+                                                                p["hold_decay_s"])
+            g = max(p["grip_floor_n"], (1.0 + mt) * lf / mu,
+                    PRELOAD_N * (1.0 - min(1.0, (ts - T_LOAD) / relax)))
+        else:
+            g = min(g, p["grip_floor_n"])
+    if cond.get("press"):
+        pre = PreloadParams()
+        t0 = p["press_start_s"]
+        t1, t2 = t0 + pre.ramp_s, t0 + pre.ramp_s + pre.settle_s
+        if t0 <= ts < t1:
+            g = max(g, g + (pre.peak_n - g) * (ts - t0) / pre.ramp_s)
+        elif t1 <= ts < t2:
+            g = max(g, pre.peak_n)
+        elif t2 <= ts < t2 + relax:
+            g = max(g, pre.peak_n + (g - pre.peak_n) * (ts - t2) / relax)
+    return g
 
 
 def simulate(cond: dict[str, Any], duration_s: float, noise_n: float | None = None):
@@ -277,7 +401,11 @@ def loop_trial(params: dict[str, Any], k: int) -> dict[str, Any]:
         X = features_from_forces(fz, fx, fy, dt, cfg.pitch_m, cond["afferent_seed"] + j,
                                  ends, params)
         if params.get("taxel_forces"):
-            X = np.concatenate([X, force_features(fz[ends], fx[ends], fy[ends], params)], 1)
+            parts = [X, force_features(fz[ends], fx[ends], fy[ends], params)]
+            if params.get("memory_ticks"):      # every tick from the start, then kept
+                parts.append(memory_features(force_head(fz[ends], fx[ends], fy[ends],
+                                                        params), params))
+            X = np.concatenate(parts, 1)
         con = flags[ends, 0, j]
         c = con.sum(axis=1)
         s = (con & flags[ends, 1, j]).sum(axis=1)
@@ -289,7 +417,7 @@ def loop_trial(params: dict[str, Any], k: int) -> dict[str, Any]:
         out["contact"].append(c[keep].astype(np.int16))
         out["hold"].append(hold[keep])
     res = {k_: np.concatenate(v) for k_, v in out.items()}
-    res["cond"] = {k_: v for k_, v in cond.items() if k_ != "spec"}
+    res["cond"] = {k_: v for k_, v in cond.items() if k_ not in ("spec", "params")}
     return res
 
 
@@ -320,7 +448,10 @@ def generate(params: dict[str, Any], jobs: int | None = None) -> datasets.Datase
               "protocol": np.array([PROTOCOL] * len(conds)),
               "drop": np.array([c["drop"] for c in conds]),
               "mass_kg": np.array([c["mass_kg"] for c in conds]),
-              "load_rate_scale": np.array([c["load_rate_scale"] for c in conds])}
+              "load_rate_scale": np.array([c["load_rate_scale"] for c in conds]),
+              "press": np.array([bool(c.get("press")) for c in conds]),
+              "hold_margin": np.array([np.nan if c.get("hold_margin") is None
+                                       else c["hold_margin"] for c in conds])}
     extra = {k_: np.concatenate([o[k_] for o in parts]) for k_ in
              ("digit", "tick", "contact", "hold")}
     return datasets.Dataset(np.concatenate([o["X"] for o in parts]).astype(np.float32),
