@@ -63,18 +63,25 @@ giving up (no lift-off within the loading bounds)
     still carry it, and only when the measured load is gone (the table carries the
     object) does the hand open (``release``); outcome ``not_lifted``.
 
-Test Slip / Slip Correction (per digit, every grasping phase): a digit slips when its
-SlipEstimate share stays at or above the estimator's threshold for
-``slip_confirm_ticks`` ticks (the onset flag alone is too eager: the loop estimator
-raises 11 false alarms per 10 s of hold, docs/ESTIMATION.md), or reaches
-``slip_strong_share`` at once. The correction raises that digit's ratio by
-(1 + max(slip_gain x share, slip_step_min)) and bursts the grip by ``slip_burst_gain``
-for ``slip_burst_s`` (Fagergren et al. 2003, thesis Slip Correction); the digit is then
-refractory for ``slip_refractory_s``. Once lifted the increase is transient: it decays
-to the digit's base ratio in ``hold_relax_s``, and only ``slip_step_min`` stays (none
-for a slip found by the hold's margin decay). Memory is told the ratio without the
-loading probes' increments (``_Digit.ratio_mem``). In loading the load also pauses for that time
-(thesis §4.9: grip rate up, load rate down).
+Test Slip / Slip Correction (per digit, from the rise on; in loading the grip probe
+decides). A hold at a margin m slides a Cattaneo-Mindlin annulus of
+1 - (m/(1+m))^(2/3) of each pad (0.80 at m 0.1, 0.57 at 0.4): a share the controller's own
+margin explains is no slip. Each tick the controller expects the share
+:func:`mindlin_share` (u) of its utilisation u = the slip ratio it uses for the digit x
+the digit's tangential over grip-axis force (its fingertip wrench), and a slip is the
+SlipEstimate share above it by at least ``slip_threshold`` (steady hold) or
+``slip_threshold_moving`` of the stick zone the margin leaves, (share - expected) /
+(1 - expected), for ``slip_confirm_ticks`` ticks, or ``slip_strong_share`` of it at once.
+The correction raises that digit's ratio by the friction the controller over-estimated,
+u(share) / u(expected) with u(s) = 1 - (1 - s)^(3/2) (:func:`mindlin_utilisation`),
+between x (1 + slip_step_min) and x (1 + slip_gain); the digit is then refractory for
+``slip_refractory_s``. Once lifted the increase is transient: it decays to the digit's
+base ratio in ``hold_relax_s``, and only ``slip_step_min`` stays. The steady hold's
+margin search (the margin decaying toward ``hold_margin_min``) ends when the estimate
+reaches the share of ``hold_band_margin`` (0.80 at 0.1, the human band's lower edge): the
+margin steps up by ``hold_margin_step`` and stays (no ratio change). Memory is told the
+ratio without the loading probes' increments (``_Digit.ratio_mem``). In loading the load
+also pauses for that time (thesis §4.9: grip rate up, load rate down).
 
 Torque loads (§4.3): not modelled apart from the slip loop (a rotational slip slides
 the taxels and is corrected like a linear one) and the roll correction above.
@@ -301,27 +308,46 @@ class PhaseParams:
     #: vertical travel (sim/world.py Z_TRAVEL_M)
     giveup_descent_m: float = 0.03
     # -- Test Slip / Slip Correction
-    #: ticks the share must stay >= the phase's threshold: design, against the
-    #: loop estimator's false alarms (docs/ESTIMATION.md: 11 per 10 s at 0.10)
+    #: ticks the excess (below) must stay above the phase's threshold: design, against
+    #: the loop estimator's false alarms (docs/ESTIMATION.md)
     slip_confirm_ticks: int = 2
-    #: share that confirms a slip at once
-    slip_strong_share: float = 0.9
-    #: hold threshold: in a static hold nothing slides unless the grasp fails, so a
-    #: sustained share is a slip (the committed models/slip-loop.pt's onset threshold
-    #: is 0.10; design, three times that against its false alarms)
-    slip_threshold: float = 0.30
-    #: transitional threshold: the arm's accelerations change the load, and a changing
-    #: load at a 20 % margin slides a Cattaneo-Mindlin annulus of about 70 % of the
-    #: contact (1 - (m/(1+m))^(2/3)); design
+    #: an excess that confirms a slip at once: design (the estimate at its ceiling)
+    slip_strong_share: float = 0.97
+    #: The slip test reads the share *not explained by the margin the controller holds*.
+    #: A Hertzian contact loaded to a utilisation u = Q / (mu P) slides a Cattaneo-Mindlin
+    #: annulus of s(u) = 1 - (1 - u)^(2/3) of its area (mindlin_share): a margin m
+    #: (u = 1/(1+m)) *is* a share of 1 - (m/(1+m))^(2/3), 0.80 at m 0.1, 0.57 at 0.4.
+    #: Per digit the controller expects s(u) with u from what it has: its fingertip
+    #: wrench (tangential |(F_x, F_z)| over the grip-axis force |F_y|) times the slip
+    #: ratio it uses for the face (the friction estimate as corrected, shaped for the
+    #: surface angle: GF/LF at slip). The excess is the part of the stick zone that
+    #: margin leaves, 1 - s(u), that the estimate says slides: (share - s(u)) /
+    #: (1 - s(u)); a slip (mu lower than the controller believes) is an excess of at
+    #: least slip_threshold (steady hold) or slip_threshold_moving (rise, translation,
+    #: replacement). Relative to the stick zone because a gross slip (share 1) must
+    #: stand out of the held margin's annulus whatever the margin: at s(u) 0.6 the
+    #: alarm is a share of 0.9, at 0.8 (m 0.1) 0.95. Design: measured on the standard
+    #: suite with the in-loop model (docs/CONTROL.md, "The hold's slip rule"): 0.5 at s(u)
+    #: 0.6 (a share of 0.8) took the heavy blocks' held annulus for slips
+    slip_threshold: float = 0.75
     slip_threshold_moving: float = 0.75
+    #: the stick share the excess is relative to at least (a controller expecting its
+    #: whole contact to slide still alarms on an estimate above that): design
+    slip_stick_min: float = 0.05
     #: confirmation ticks while moving (design)
     slip_confirm_ticks_moving: int = 3
+    #: the steady hold's margin search ends when the estimate reaches the share of this
+    #: margin, s(1/(1 + m)) (0.80 at 0.10): the lower end of people's safety margins
+    #: (10-40 %, Johansson & Westling 1984; thesis §2.5). The skin then says the grip
+    #: is at the band's edge whatever the friction estimate believed; the hold keeps the
+    #: margin it had plus hold_margin_step and stops decaying (design)
+    hold_band_margin: float = 0.10
+    hold_margin_step: float = 0.05
     #: the hold counts as steady (slip_threshold) this long after the arm stopped and
     #: while it does not translate; before, slip_threshold_moving (design)
     hold_settle_s: float = 0.30
-    #: ratio increase of a correction: x (1 + max(slip_gain x share, slip_step_min));
-    #: thesis GF x (1 + intensity + margin); design, halved (the estimate reads the
-    #: annulus too)
+    #: largest ratio increase of one correction, x (1 + slip_gain) (the correction is
+    #: u(share) / u(expected), _correct; thesis GF x (1 + intensity + margin)): design
     slip_gain: float = 0.5
     #: the slip estimate is trusted only at grips of at least this (N): the lowest grip
     #: of its training lifts (the scripted lift's 0.8 N preload, estimation/loopdata.py);
@@ -393,12 +419,30 @@ class PhaseParams:
             raise UserError("phase controller: k_ann must be in [0, 1] and k_mec in (0, 1]")
         if self.load_share_by_friction > 1.0:
             raise UserError("phase controller: load_share_by_friction must be in [0, 1]")
+        if not 0.0 < self.slip_stick_min <= 1.0:
+            raise UserError("phase controller: slip_stick_min must be in (0, 1]")
         if self.taper_cap_mu_error >= 1.0:
             raise UserError("phase controller: taper_cap_mu_error must be in [0, 1)")
         if self.prior_mu <= 0 or self.tick_s <= 0 or self.lift_speed_mps <= 0 \
                 or self.replace_speed_mps <= 0:
             raise UserError("phase controller: prior_mu, tick_s and speeds must be > 0")
         return self
+
+
+def mindlin_share(u: float) -> float:
+    """Slipping share of a Hertzian contact at utilisation u = Q / (mu P) (Cattaneo-Mindlin).
+
+    s = 1 - (1 - u)^(2/3) for a monotonic tangential load (Johnson, Contact Mechanics
+    §7.2: the stick radius c = a (1 - u)^(1/3)); u clipped to [0, 1].
+    """
+    u = min(max(float(u), 0.0), 1.0)
+    return 1.0 - (1.0 - u) ** (2.0 / 3.0)
+
+
+def mindlin_utilisation(share: float) -> float:
+    """The utilisation Q / (mu P) at which a Hertzian contact slides ``share`` (inverse)."""
+    s = min(max(float(share), 0.0), 1.0)
+    return 1.0 - (1.0 - s) ** 1.5
 
 
 def ease(x: float) -> float:
@@ -476,9 +520,19 @@ class _Digit:
     #: slip_step_min per correction)
     ratio_base: float = 1.0 / 0.4
     above: int = 0
+    #: ticks the estimate has read the hold band's share (hold_band_margin)
+    at_band: int = 0
     refractory_until: float = -1.0
-    pending: list[tuple[int, float]] = field(default_factory=list)
+    pending: list[tuple[int, float, float]] = field(default_factory=list)
     slips: int = 0
+
+
+def _median_pair(rows: list[tuple[float, float]]) -> list[float] | None:
+    """Medians of (estimate, expected share) over the steady hold's ungated ticks."""
+    if not rows:
+        return None
+    a = np.asarray(rows, dtype=np.float64)
+    return [float(np.median(a[:, 0])), float(np.median(a[:, 1]))]
 
 
 class PhaseController:
@@ -617,6 +671,8 @@ class PhaseController:
                    "slip_corrections": [d.slips for d in self.dig] if self.dig else [0, 0],
                    "slip_corrections_hold": getattr(self, "hold_slips", 0),
                    "slip_gated_ticks": getattr(self, "gated_ticks", 0),
+                   "hold_margins_found": getattr(self, "margins_found", 0),
+                   "hold_share_median": _median_pair(getattr(self, "hold_seen", [])),
                    "probe_slips": getattr(self, "probe_slips", 0),
                    "memory_ignored": getattr(self, "memory_ignored", False),
                    "mu_estimate": list(getattr(self, "mu_ann", (math.nan, math.nan))),
@@ -672,6 +728,10 @@ class PhaseController:
         self.giving_up = False
         self.shares = (0.5, 0.5)
         self.margin_now = p.safety_margin
+        #: the steady hold's margin floor once the skin found the band (hold_band_margin)
+        self.hold_floor = 0.0
+        self.margins_found = 0
+        self.hold_seen: list[tuple[float, float]] = []
         self.arm_z = 0.0
         self.grip_hist: list[float] = []
         self.fa2_mean = [0.0, 0.0]
@@ -723,6 +783,7 @@ class PhaseController:
         contact = [f > self.preload_params.contact_n for f in fn]
         return {"fn": fn, "load": load, "fa2": fa2, "fa2_burst": burst, "share": share,
                 "th": th, "contact": contact,
+                "wrench": [obs.digits[d].wrench for d in DIGITS],
                 "taxels": {d: obs.digits[d].taxels for d in DIGITS}}
 
     def _shares(self) -> tuple[float, float]:
@@ -764,6 +825,27 @@ class PhaseController:
         return min(g, MAX_FORCE_N)
 
     # -- Test Slip and Slip Correction
+    def _expected_share(self, j: int, sense: dict) -> float:
+        """The share digit j slides at the margin the controller holds (Cattaneo-Mindlin).
+
+        u = the digit's tangential force over its grip-axis force (its fingertip wrench)
+        x the slip ratio the grip law uses for it (the estimate as corrected, shaped for
+        the surface angle): u = 1 at the slip the controller believes in; the expected
+        share :func:`mindlin_share` (u). Without a wrench (or under 0.5 N of grip-axis
+        force): the grip law's own u = 1 / (1 + margin).
+        """
+        p = self.params
+        dg = self.dig[j]
+        alpha = self.percept.surface_angle_rad if hasattr(self, "percept") else 0.0
+        ratio = min(shape_ratio(dg.ratio_slip, alpha, p.max_ratio), dg.cap_shaped)
+        w = sense["wrench"][j] if "wrench" in sense else None
+        if w is not None and abs(float(w.force[1])) >= 0.5:
+            u = ratio * math.hypot(float(w.force[0]), float(w.force[2])) / \
+                abs(float(w.force[1]))
+        else:
+            u = 1.0 / (1.0 + self.margin_now)
+        return mindlin_share(u)
+
     def _test_slip(self, sense: dict) -> None:
         p = self.params
         h = self.grip_hist[-(p.gate_ticks + 1):]
@@ -779,7 +861,7 @@ class PhaseController:
             self.t - (self.t_hold0 + self.translate.total) >= p.hold_settle_s
         th = p.slip_threshold if steady else p.slip_threshold_moving
         if steady and p.hold_margin_decay_s > 0:
-            m0 = min(p.hold_margin_min, p.safety_margin)
+            m0 = min(max(p.hold_margin_min, self.hold_floor), p.safety_margin)
             self.margin_now = m0 + (self.margin_now - m0) * math.exp(
                 -p.tick_s / p.hold_margin_decay_s)
         elif not steady:
@@ -789,33 +871,55 @@ class PhaseController:
             for dg in self.dig:
                 if self.t >= dg.refractory_until and dg.ratio_slip > dg.ratio_base:
                     dg.ratio_slip = dg.ratio_base + (dg.ratio_slip - dg.ratio_base) * a
+        band = mindlin_share(1.0 / (1.0 + p.hold_band_margin))
         for j, dg in enumerate(self.dig):
             s = sense["share"][j]
             if gated or not sense["contact"][j]:
                 s = 0.0
-            dg.above = dg.above + 1 if s >= th else 0
+            # the share the held margin explains is no slip: only the excess over it, as
+            # a part of the stick zone the margin should leave (1 - expect)
+            expect = self._expected_share(j, sense)
+            excess = (s - expect) / max(1.0 - expect, p.slip_stick_min)
+            if steady and not gated:
+                self.hold_seen.append((s, expect))
+            dg.above = dg.above + 1 if excess >= th else 0
+            dg.at_band = dg.at_band + 1 if steady and s >= band else 0
             if self.t < dg.refractory_until:
                 continue
             confirm = p.slip_confirm_ticks if steady else p.slip_confirm_ticks_moving
-            if dg.above >= confirm or s >= p.slip_strong_share:
-                dg.pending.append((self.tick + p.slip_delay_ticks, s))
+            if dg.above >= confirm or excess >= p.slip_strong_share:
+                dg.pending.append((self.tick + p.slip_delay_ticks, s, expect))
+                dg.refractory_until = self.t + p.slip_refractory_s
+            elif dg.at_band >= p.slip_confirm_ticks and self.margin_now < \
+                    p.safety_margin - 1e-9:
+                # the skin reads the band's lower edge: the margin search is over
+                self.margin_now = min(p.safety_margin, self.margin_now + p.hold_margin_step)
+                self.hold_floor = self.margin_now
+                self.margins_found += 1
+                self.events.append(f"margin_{DIGITS[j]}")
                 dg.refractory_until = self.t + p.slip_refractory_s
             due = [x for x in dg.pending if x[0] <= self.tick]
             dg.pending = [x for x in dg.pending if x[0] > self.tick]
-            for _, share in due:
-                self._correct(j, share)
+            for _, share, exp in due:
+                self._correct(j, share, exp)
 
-    def _correct(self, j: int, share: float) -> None:
+    def _correct(self, j: int, share: float, expect: float) -> None:
+        """Slip Correction of digit j: the estimate ``share`` against the ``expect``-ed one.
+
+        The slip says the face is slipperier than the ratio in use: by Cattaneo-Mindlin
+        the skin's share is a utilisation u(share) = 1 - (1 - share)^(3/2) where the
+        controller believed u(expect), so the ratio rises by u(share) / u(expect) (the
+        friction it over-estimated), at least x (1 + slip_step_min), at most
+        x (1 + slip_gain). Once lifted the rise is transient above the base
+        (hold_relax_s) and slip_step_min stays.
+        """
         p = self.params
         dg = self.dig[j]
-        # a slip found while the hold's margin decays is the grip reaching the slip
-        # ratio: the margin is restored, the ratio bump is transient, nothing persists
-        searching = self.phase == HOLD and self.margin_now < p.safety_margin - 1e-9
-        self.margin_now = p.safety_margin
-        step = 1.0 + max(p.slip_gain * share, p.slip_step_min)
+        step = mindlin_utilisation(share) / max(mindlin_utilisation(expect), 1e-3)
+        step = min(1.0 + p.slip_gain, max(1.0 + p.slip_step_min, step))
         dg.ratio_slip = min(dg.cap, dg.ratio_slip * step)
         if self.lifted:      # transient above the base (hold_relax_s); a small step stays
-            persist = 1.0 if searching else 1.0 + p.slip_step_min
+            persist = 1.0 + p.slip_step_min
             dg.ratio_base = min(dg.ratio_slip, dg.ratio_base * persist)
             dg.ratio_mem = min(dg.cap, dg.ratio_mem * persist)
         else:

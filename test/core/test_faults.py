@@ -269,5 +269,8 @@ def test_node_params_carry_every_fault():
     assert by["noise_x2"]["afferent_node"]["fault.noise_scale"] == 2.0
     assert by["vision_wrong"]["sim_node"]["fault.percept_material"] == "sandpaper"
     s = {c.name: c for c in load_faults(CONFIG / "sensitivity.yaml")}
+    # x 1.5 of the controller's own default (its value is PhaseParams', not this test's)
+    from dexgrip_ros.control.phase import PhaseParams
+
     assert s["slip_threshold x1.5"].node_params(2e-4)["controller_node"] == {
-        "phase.slip_threshold": pytest.approx(0.45)}
+        "phase.slip_threshold": pytest.approx(1.5 * PhaseParams().slip_threshold)}

@@ -30,9 +30,12 @@ from dexgrip_ros.control.phase import (
     PHASES,
     PhaseController,
     PhaseParams,
+    mindlin_share,
+    mindlin_utilisation,
     shape_ratio,
 )
 from dexgrip_ros.control.preload import PreloadParams
+from dexgrip_ros.control.slide import PAD_RADIUS_M
 from dexgrip_ros.core.constants import DIGITS, GRAVITY_MPS2
 from dexgrip_ros.core.sensing import ObjectPercept, TaxelBlock, UnitTable, Wrench
 
@@ -68,7 +71,10 @@ class ToyPlant:
             normal = np.zeros((10, 2, 2), np.float32)
             normal[:, 0, 0] = fn
             block = TaxelBlock(d, tick, tick * 0.01, 1e-3, 1e-3, normal, normal * 0, normal * 0)
-            wrench = Wrench(np.array([0.0, 0.0, -load / 2]), np.zeros(3))
+            # the grip along the grip axis (y) and half the load; the moment puts the
+            # contact at the pad's centre height (no roll)
+            wrench = Wrench(np.array([0.0, fn, -load / 2]),
+                            np.array([PAD_RADIUS_M * load / 2, 0.0, 0.0]))
             digits[d] = DigitSense(block, UNITS, NO_SPIKES, wrench, self.share[d],
                                    self.share[d] >= 0.1)
         return Observation(tick, (tick + 1) * 0.01, digits)
@@ -212,7 +218,8 @@ def test_slip_in_hold_raises_only_the_slipping_digits_ratio():
             if n == 35:
                 state["before"] = [d.ratio_slip for d in ctl.dig]
                 state["grip"] = ctl.grip
-            plant.share["thumb"] = 0.6 if 40 <= n < 44 else 0.0
+            # the whole contact slides: beyond the annulus of the held margin (~0.7)
+            plant.share["thumb"] = 1.0 if 40 <= n < 44 else 0.0
             if n == 60:
                 state["after"] = [d.ratio_slip for d in ctl.dig]
                 state["grip_after"] = ctl.grip
@@ -225,6 +232,38 @@ def test_slip_in_hold_raises_only_the_slipping_digits_ratio():
     rep = ctl.report()
     assert rep.metrics["slip_corrections"] == [1, 0]
     assert rep.outcome == RELEASED
+
+
+def test_the_held_margins_own_annulus_is_no_slip():
+    """A share within the stick zone's error band around the margin's own annulus
+    (Cattaneo-Mindlin: 0.70 at a margin of 0.2) is held, not corrected; the same share
+    where the margin explains less of it (the grip well above the slip) is a slip."""
+    def hook(k, ctl, plant):
+        if ctl.phase == HOLD:
+            plant.share["thumb"] = plant.share["finger"] = 0.88
+
+    p = PhaseParams(hold_margin_decay_s=0.0)      # the margin stays at safety_margin
+    ctl = PhaseController(p)
+    run(ctl, ToyPlant(weight_n=2.0), goal=LiftGoal(0.02, 1.5), hook=hook,
+        friction={"thumb": 0.5, "finger": 0.5})
+    assert ctl.report().metrics["slip_corrections"] == [0, 0]
+    assert ctl.report().metrics["hold_share_median"][1] == pytest.approx(
+        mindlin_share(1 / (1 + p.safety_margin)), abs=0.03)
+    # (0.88 - 0.70) / 0.30 = 0.6 of the stick zone: below slip_threshold 0.75. A safety
+    # margin of 1 (u = 0.5) explains a share of 0.37 only: (0.88 - 0.37) / 0.63 = 0.81
+    ctl = PhaseController(PhaseParams(hold_margin_decay_s=0.0, safety_margin=1.0))
+    run(ctl, ToyPlant(weight_n=2.0), goal=LiftGoal(0.02, 1.5), hook=hook,
+        friction={"thumb": 0.5, "finger": 0.5})
+    assert min(ctl.report().metrics["slip_corrections"]) >= 1
+
+
+def test_mindlin_share_and_its_inverse():
+    # a margin m is a share of 1 - (m / (1 + m))^(2/3): 0.80 at 0.1, 0.57 at 0.4
+    assert mindlin_share(1 / 1.1) == pytest.approx(0.80, abs=0.005)
+    assert mindlin_share(1 / 1.4) == pytest.approx(0.57, abs=0.005)
+    assert mindlin_share(0.0) == 0.0 and mindlin_share(1.5) == 1.0
+    for u in (0.1, 0.5, 0.83, 0.99):
+        assert mindlin_utilisation(mindlin_share(u)) == pytest.approx(u)
 
 
 def test_one_tick_false_alarm_is_not_a_slip():
@@ -337,20 +376,20 @@ def test_giving_up_lowers_the_object_before_opening():
     assert outs[-1].command.grip_force_n == 0.0
 
 
-def test_hold_margin_decays_toward_the_slip_ratio_and_a_slip_restores_it():
+def test_hold_margin_decays_until_the_skin_reads_the_bands_share():
     p = PhaseParams()
     seen = {"m": []}
+    band = mindlin_share(1 / (1 + p.hold_band_margin))       # 0.80 at a margin of 0.1
 
     def hook(k, ctl, plant):
         if ctl.phase == HOLD:
             n = seen.setdefault("n", 0)
             seen["n"] = n + 1
             seen["m"].append(ctl.margin_now)
-            plant.share["finger"] = 0.95 if 150 <= n < 153 else 0.0
+            # the band's share, not beyond it: the margin's own annulus, no slip
+            plant.share["finger"] = band + 0.03 if 150 <= n < 153 else 0.0
             if n == 149:
                 seen["before"] = (ctl.margin_now, ctl.grip)
-            if n == 155:
-                seen["after"] = ctl.margin_now
 
     ctl = PhaseController(p)
     run(ctl, ToyPlant(weight_n=2.0), goal=LiftGoal(0.02, 2.5), hook=hook,
@@ -359,11 +398,17 @@ def test_hold_margin_decays_toward_the_slip_ratio_and_a_slip_restores_it():
     # 1.2 s of steady hold: the margin is well below safety_margin, the grip with it
     assert m0 < 0.5 * p.safety_margin and m0 >= p.hold_margin_min
     assert grip < (1 + p.safety_margin) * 2.0 * 1.0      # ratio 2 x 1 N per digit
-    assert max(seen["m"][150:156]) == pytest.approx(p.safety_margin)
-    assert seen["after"] > 0.9 * p.safety_margin
-    # the slip found by the decay leaves no persistent step (memory: the fused ratio)
-    assert ctl.report().memory["force_ratio"] == pytest.approx(2.0)
-    assert ctl.report().outcome == RELEASED
+    # the search ends: the margin steps up by hold_margin_step and stays there
+    # (the hook's share is the next tick's observation: seen at 151-153, found at 152)
+    found = seen["m"][153]
+    assert found == pytest.approx(seen["m"][152] + p.hold_margin_step, abs=0.002)
+    assert min(seen["m"][153:]) == pytest.approx(found, abs=1e-6)
+    rep = ctl.report()
+    assert rep.metrics["hold_margins_found"] == 1
+    assert rep.metrics["slip_corrections"] == [0, 0]
+    # no ratio step either (memory: the fused ratio)
+    assert rep.memory["force_ratio"] == pytest.approx(2.0)
+    assert rep.outcome == RELEASED
 
 
 class SlidingPlant(ToyPlant):
