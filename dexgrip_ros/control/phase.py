@@ -43,7 +43,8 @@ and friction estimates, the percept and memory). Phases (``TickOutput.phase``):
     then the rest of the hold static; the load servos onto the measured load; the
     weight is measured from the load in the static part. In the steady hold the margin
     decays from ``safety_margin`` toward ``hold_margin_min`` (``hold_margin_decay_s``)
-    until a slip restores it: the grip settles toward the slip ratio, as people's does.
+    until the skin reads the share of ``hold_band_margin`` (the search ends a step above):
+    the grip settles toward the slip ratio, as people's does.
     From the rise (transitional) on, an in-grasp roll (:mod:`dexgrip_ros.control.slide`:
     the two contacts moving apart on the pads, read from the fingertip wrenches' moment)
     is a slide: the margin is restored and the digits' loads part by ``slide_gain`` x
@@ -327,8 +328,10 @@ class PhaseParams:
     #: replacement). Relative to the stick zone because a gross slip (share 1) must
     #: stand out of the held margin's annulus whatever the margin: at s(u) 0.6 the
     #: alarm is a share of 0.9, at 0.8 (m 0.1) 0.95. Design: measured on the standard
-    #: suite with the in-loop model (docs/CONTROL.md, "The hold's slip rule"): 0.5 at s(u)
-    #: 0.6 (a share of 0.8) took the heavy blocks' held annulus for slips
+    #: suite with the in-loop model (docs/CONTROL.md, "The hold's slip rule"): a fixed
+    #: excess of 0.2 (half the stick zone at s(u) 0.6) median margin 0.41, 0.3 0.38,
+    #: 0.75 of the stick zone 0.37, 0 drops each (the heavy blocks' held annulus, read
+    #: 0.8-0.9, was corrected at the lower ones)
     slip_threshold: float = 0.75
     slip_threshold_moving: float = 0.75
     #: the stick share the excess is relative to at least (a controller expecting its
@@ -369,12 +372,12 @@ class PhaseParams:
     #: 0.59 median over the standard suite without it, docs/CONTROL.md). Design.
     hold_relax_s: float = 0.5
     #: in the steady hold the margin on the slip ratio decays from safety_margin toward
-    #: hold_margin_min with the time constant hold_margin_decay_s, and any slip
-    #: correction restores safety_margin: the hold's grip settles toward the slip ratio
-    #: as people's does in a static hold (the grip decays until the skin signals
-    #: incipient slip; Johansson & Westling 1984, thesis §2.5), so the margin is found
-    #: by the slip loop rather than fixed. Design values; the in-grasp estimate errs low
-    #: (docs/CONTROL.md), which is margin on top of this.
+    #: hold_margin_min with the time constant hold_margin_decay_s until the skin reads
+    #: the share of hold_band_margin (the search ends there, hold_margin_step above): the
+    #: hold's grip settles toward the slip ratio as people's does in a static hold (the
+    #: grip decays until the skin signals incipient slip; Johansson & Westling 1984,
+    #: thesis §2.5), so the margin is found by the skin rather than fixed. Design
+    #: values; the in-grasp estimate errs low (docs/CONTROL.md), margin on top of this.
     hold_margin_min: float = 0.05
     hold_margin_decay_s: float = 1.0
     #: correction latency (ticks): 0 (a robot need not wait; humans take ~70 ms,
