@@ -55,7 +55,18 @@ def test_the_soak_sequence_builds_the_recorded_prior_and_drops_without_the_corre
     assert spec.material.name == SOAK_DROP["object"]["material"]
     assert math.isclose(spec.mass, SOAK_DROP["object"]["mass_kg"])
     assert lift_seed == SOAK_DROP["lift_seed"]
-    assert prior == MemoryPrior(**SOAK_DROP["prior"])
+    # The recorded prior was built by the slip model and hold rule of the soak's day; the
+    # in-loop model and the hold's slip rule changed since (2026-12-22, docs/CONTROL.md
+    # "The hold's slip rule"), which moves the slip corrections of the 38 earlier lifts and
+    # so the remembered force ratios by < 1 % (5.415 against 5.457); the weights and the
+    # density they give are the same to 1e-7. Lift 38 is the same situation: it drops.
+    want = MemoryPrior(**SOAK_DROP["prior"])
+    assert (prior.lift_count, prior.last_visual_id) == (want.lift_count, want.last_visual_id)
+    assert prior.density_kg_m3 == pytest.approx(want.density_kg_m3, rel=1e-6)
+    assert prior.last_weight_n == pytest.approx(want.last_weight_n, rel=1e-6)
+    assert prior.force_ratio == pytest.approx(want.force_ratio, rel=0.01)
+    assert prior.friction == pytest.approx(want.friction, rel=0.01)
+    assert prior.last_force_ratio == pytest.approx(want.last_force_ratio, rel=0.01)
     assert score(res.trace)["dropped"] and res.report.outcome == RELEASED
     assert res.report.reason == ""                         # the drop the soak did not see
     assert not any(score(r.trace)["dropped"] for *_, r in out[:-1])
