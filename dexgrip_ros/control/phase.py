@@ -72,7 +72,10 @@ margin explains is no slip. Each tick the controller expects the share
 the digit's tangential over grip-axis force (its fingertip wrench), and a slip is the
 SlipEstimate share above it by at least ``slip_threshold`` (steady hold) or
 ``slip_threshold_moving`` of the stick zone the margin leaves, (share - expected) /
-(1 - expected), for ``slip_confirm_ticks`` ticks, or ``slip_strong_share`` of it at once.
+(1 - expected), for ``slip_confirm_ticks`` ticks, or ``slip_strong_share`` of it at once;
+while the controller's own grip falls faster than ``slip_fall_rate_nps`` the expected
+share is at least ``slip_fall_share`` (a falling grip un-flattens the pad and slides its
+edge: an efference copy, as the gate of a fast-changing grip).
 The correction raises that digit's ratio by the friction the controller over-estimated,
 u(share) / u(expected) with u(s) = 1 - (1 - s)^(3/2) (:func:`mindlin_utilisation`),
 between x (1 + slip_step_min) and x (1 + slip_gain); the digit is then refractory for
@@ -330,13 +333,24 @@ class PhaseParams:
     #: alarm is a share of 0.9, at 0.8 (m 0.1) 0.95. Design: measured on the standard
     #: suite with the in-loop model (docs/CONTROL.md, "The hold's slip rule"): a fixed
     #: excess of 0.2 (half the stick zone at s(u) 0.6) median margin 0.41, 0.3 0.38,
-    #: 0.75 of the stick zone 0.37, 0 drops each (the heavy blocks' held annulus, read
-    #: 0.8-0.9, was corrected at the lower ones)
+    #: 0.75 of the stick zone 0.37 (0.35 with slip_fall_share), 0 drops each (the heavy
+    #: blocks' held annulus, read 0.8-0.9, was corrected at the lower ones)
     slip_threshold: float = 0.75
     slip_threshold_moving: float = 0.75
     #: the stick share the excess is relative to at least (a controller expecting its
     #: whole contact to slide still alarms on an estimate above that): design
     slip_stick_min: float = 0.05
+    #: an efference copy of the controller's own falling grip: while its grip fell faster
+    #: than slip_fall_rate_nps over the last gate_ticks, the expected share is at least
+    #: slip_fall_share. A falling grip un-flattens the curved pad and slides its edge
+    #: whatever the margin: measured in the suite's traces (docs/CONTROL.md, "The hold's
+    #: slip rule"), a grip falling at the lifted 1 N/s on 10-14 N slides 75-87 % of the
+    #: pad within 0.1-0.2 s at a utilisation of about 0.55 (Cattaneo-Mindlin: 0.41), and
+    #: the estimate reads 0.9-0.97; a gross slip (share 1) still stands out by the whole
+    #: stick zone. Design: 0.85 (the top of that range); the rate half the lifted 1 N/s
+    #: (the hold's margin search on light objects falls slower)
+    slip_fall_share: float = 0.85
+    slip_fall_rate_nps: float = 0.5
     #: confirmation ticks while moving (design)
     slip_confirm_ticks_moving: int = 3
     #: the steady hold's margin search ends when the estimate reaches the share of this
@@ -875,6 +889,8 @@ class PhaseController:
                 if self.t >= dg.refractory_until and dg.ratio_slip > dg.ratio_base:
                     dg.ratio_slip = dg.ratio_base + (dg.ratio_slip - dg.ratio_base) * a
         band = mindlin_share(1.0 / (1.0 + p.hold_band_margin))
+        # the controller's own grip falling (efference copy): the pad's edge slides
+        falling = len(h) > 1 and h[0] - h[-1] > p.slip_fall_rate_nps * p.tick_s * (len(h) - 1)
         for j, dg in enumerate(self.dig):
             s = sense["share"][j]
             if gated or not sense["contact"][j]:
@@ -882,6 +898,8 @@ class PhaseController:
             # the share the held margin explains is no slip: only the excess over it, as
             # a part of the stick zone the margin should leave (1 - expect)
             expect = self._expected_share(j, sense)
+            if falling:
+                expect = max(expect, min(p.slip_fall_share, 1.0))
             excess = (s - expect) / max(1.0 - expect, p.slip_stick_min)
             if steady and not gated:
                 self.hold_seen.append((s, expect))

@@ -257,6 +257,38 @@ def test_the_held_margins_own_annulus_is_no_slip():
     assert min(ctl.report().metrics["slip_corrections"]) >= 1
 
 
+def test_the_controllers_own_falling_grip_explains_its_pads_slide():
+    """After a correction the grip relaxes (falls) and the estimate reads 0.93: the pad's
+    un-flattening under the controller's own falling grip (slip_fall_share), no slip; with
+    the efference copy off (slip_fall_share 0) the same reading is a second correction."""
+    def run_with(p):
+        seen = {"fall": []}
+
+        def hook(k, ctl, plant):
+            if ctl.phase == HOLD:
+                n = seen.setdefault("n", 0)
+                seen["n"] = n + 1
+                h = ctl.grip_hist[-(p.gate_ticks + 1):]
+                fell = len(h) > 1 and h[0] - h[-1] > p.slip_fall_rate_nps * p.tick_s * \
+                    (len(h) - 1)
+                if n > 50 and fell:
+                    seen["fall"].append(n)
+                share = 1.0 if 40 <= n < 44 else (0.93 if n > 50 and fell else 0.0)
+                plant.share["thumb"] = share
+
+        ctl = PhaseController(p)
+        run(ctl, ToyPlant(weight_n=4.0), goal=LiftGoal(0.02, 1.5), hook=hook,
+            friction={"thumb": 0.5, "finger": 0.5})
+        return ctl.report().metrics["slip_corrections"], seen["fall"]
+
+    p = PhaseParams()
+    corr, fall = run_with(p)
+    assert len(fall) >= 3                      # the relaxing grip fell for a while
+    assert corr == [1, 0]
+    corr_off, _ = run_with(PhaseParams(slip_fall_share=0.0))
+    assert corr_off[0] >= 2
+
+
 def test_mindlin_share_and_its_inverse():
     # a margin m is a share of 1 - (m / (1 + m))^(2/3): 0.80 at 0.1, 0.57 at 0.4
     assert mindlin_share(1 / 1.1) == pytest.approx(0.80, abs=0.005)
