@@ -5,10 +5,11 @@ the moment the object exerts on each digit, as a fingertip force/torque sensor g
 them) and the hand's own geometry (the pad radius).
 
 **Where the contact is on the pad.** The wrench's moment about the pad's centre is
-r x F, r the contact point. The contact faces the object (r_y = -sign(F_y) R, R the
-pad radius: the thumb pushes +y on the object, the finger -y), so the moment's x
-component tau_x = r_y F_z - r_z F_y gives the contact's height on the pad:
-r_z = (r_y F_z - tau_x) / F_y. People feel the same thing with the SA-I afferents of
+r x F, r the contact point. The contact faces the object (r on the pad's sphere of
+radius R, r_y of sign -sign(F_y): the thumb pushes +y on the object, the finger -y;
+r_x = 0, the faces flat), so the moment's x component tau_x = r_y F_z - r_z F_y gives
+the contact's height on the pad (solved on the sphere, r_y = sqrt(R^2 - r_z^2); to
+first order r_z = (r_y F_z - tau_x) / F_y). People feel the same thing with the SA-I afferents of
 the skin (the object's position on the finger pad); here the taxel grid is centred
 on the contact (docs/SIM.md) and cannot show it, the moment can.
 
@@ -91,10 +92,22 @@ def contact_height_m(force: Any, torque: Any, radius_m: float = PAD_RADIUS_M,
     if not (math.isfinite(fy) and math.isfinite(fz) and math.isfinite(tx)) or \
             abs(fy) < min_normal_n:
         return None
-    ry = -math.copysign(radius_m, fy)
-    rz = (ry * fz - tx) / fy
-    # a contact off the pad's sphere (an object wedged on its edges) is no reading
-    return rz if abs(rz) <= radius_m else None
+    # r = (0, s R cos phi, R sin phi) on the sphere, s = -sign(F_y): tau_x = r_y F_z - r_z F_y
+    # reads A cos phi + B sin phi = tau_x / R, A = s F_z, B = -F_y; the root nearest the
+    # apex (|phi| < 90 degrees: the pad's face toward the object)
+    s = -math.copysign(1.0, fy)
+    a, b = s * fz, -fy
+    rho = math.hypot(a, b)
+    c = tx / (radius_m * rho)
+    if abs(c) > 1.0:
+        return None      # no point of the sphere (an object wedged on its edges)
+    psi = math.atan2(b, a)
+    phi = min((psi + math.acos(c), psi - math.acos(c)),
+              key=lambda x: abs(math.remainder(x, 2 * math.pi)))
+    phi = math.remainder(phi, 2 * math.pi)
+    if abs(phi) >= math.pi / 2:
+        return None
+    return radius_m * math.sin(phi)
 
 
 @dataclass(frozen=True)

@@ -42,9 +42,8 @@ def test_contact_height_is_read_from_the_wrench_moment():
     for digit in ("thumb", "finger"):
         for z in (-2e-3, 0.0, 0.5e-3, 3e-3):
             w = wrench(digit, z)
-            # the contact is not at the apex (r_y < R for z != 0): the reading is the
-            # height to within the sphere's sagitta
-            assert contact_height_m(w.force, w.torque) == pytest.approx(z, abs=5e-5)
+            # off the apex (r_y < R for z != 0): solved on the sphere, exact
+            assert contact_height_m(w.force, w.torque) == pytest.approx(z, abs=1e-12)
     w = wrench("thumb", 1e-3, grip=0.2)
     assert contact_height_m(w.force, w.torque) is None                 # no contact
     assert contact_height_m(np.array([0.0, -9.0, -1.0]), np.array([0.5, 0, 0])) is None
@@ -63,18 +62,20 @@ def _run(det: SlideDetector, heights, **kw):
 def test_contacts_moving_apart_on_the_pads_is_a_slide_and_its_roll():
     det = SlideDetector()
     # the thumb's contact runs down its pad, the finger's up: the object rolls
-    ramp = [(-k * 1e-4, k * 1e-4) for k in range(12)]
+    ramp = [(-k * 1.05e-4, k * 1.05e-4) for k in range(12)]
     out = _run(det, ramp)
     slides = [k for k, r in enumerate(out) if r.slide]
-    # 0.3 mm of differential shift at k = 3, confirmed the next tick; then every 0.3 mm
+    # 0.3 mm of differential shift passed at k = 3, confirmed the next tick; then every
+    # further 0.3 mm
     assert slides[0] == 4 and slides[1:] == [7, 10]
     r = out[-1]
-    assert r.shift_m == pytest.approx((-11e-4, 11e-4), abs=2e-5)
-    assert r.differential_m == pytest.approx(11e-4, abs=2e-5)
-    assert r.roll_rad == pytest.approx(-11e-4 / R, rel=0.02)
+    assert r.shift_m == pytest.approx((-11.55e-4, 11.55e-4), abs=1e-12)
+    assert r.differential_m == pytest.approx(11.55e-4, abs=1e-12)
+    assert r.roll_rad == pytest.approx(-11.55e-4 / R, rel=1e-9)
     assert det.events == 3
-    assert det.max_differential_m == pytest.approx(11e-4, abs=2e-5)
-    assert math.degrees(det.max_roll_rad) == pytest.approx(math.degrees(11e-4 / R), rel=0.02)
+    assert det.max_differential_m == pytest.approx(11.55e-4, abs=1e-12)
+    assert math.degrees(det.max_roll_rad) == pytest.approx(math.degrees(11.55e-4 / R),
+                                                           rel=1e-9)
 
 
 def test_contacts_moving_together_is_no_slide():
