@@ -437,7 +437,8 @@ class LiftGraph:
         tb = TraceBuilder(mu_true=mu, mass_kg=first.mass_kg if first else spec.mass,
                           surface_angle_rad=spec.alpha_rad,
                           tick_s=self.opts.samples_per_tick * 1e-3,
-                          target_height_m=goal.target_height_m)
+                          target_height_m=goal.target_height_m,
+                          com_lever_m=abs(spec.com_offset_m[0]))
         fr = {d: c.get(f"friction/{d}", {}) for d in DIGITS}
         est = tuple(next(iter(fr[d].values())).mu if fr[d] else math.nan for d in DIGITS)
         tb.mu_estimate = est

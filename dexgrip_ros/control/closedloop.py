@@ -144,7 +144,8 @@ def run_lift(controller: Controller, spec: ObjectSpec, goal: LiftGoal | None = N
         mus = spec.face_materials
         tb = TraceBuilder(mu_true=tuple(mus[d].mu_static for d in DIGITS), mass_kg=spec.mass,
                           surface_angle_rad=spec.alpha_rad, tick_s=world.dt * samples.n,
-                          target_height_m=goal.target_height_m)
+                          target_height_m=goal.target_height_m,
+                          com_lever_m=abs(spec.com_offset_m[0]))
         mu_est = [math.nan, math.nan]
         pc = fault.percept(percept or percept_of(spec, state, cfg.recognize_material))
         cmd = controller.start(goal, pc, prior)

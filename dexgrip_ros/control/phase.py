@@ -76,8 +76,14 @@ for a slip found by the hold's margin decay). Memory is told the ratio without t
 loading probes' increments (``_Digit.ratio_mem``). In loading the load also pauses for that time
 (thesis §4.9: grip rate up, load rate down).
 
-Torque loads (§4.3): not modelled apart from the slip loop (a rotational slip slides
-the taxels and is corrected like a linear one) and the roll correction above.
+Torque loads (§4.3, :mod:`dexgrip_ros.control.torsion`): from the lift-off on, each
+digit's torsion about its contact normal, read from its fingertip wrench, needs the grip
+of thesis eq. 4.2 (Lubkin's full-slip moment 0.59 mu P a, a the pad's Hertz contact
+radius) with ``torsion_margin``, at the digit's friction as it was at the lift-off;
+torsion and linear load together on an ellipse. The torsion's part of the grip rises
+at ``torsion_rate_up_nps`` and the rise waits while it lags (the object's torque comes
+as it leaves its support). A contact already turning reads its sliding moment, which
+with the margin still asks for more grip: the grip climbs until the turning stops.
 Fail-safe: :meth:`abort` keeps the grip (never opens). Outcomes in :mod:`dexgrip_ros.control.api`.
 """
 
@@ -103,6 +109,12 @@ from dexgrip_ros.control.api import (
 )
 from dexgrip_ros.control.preload import FAILED, Preload, PreloadParams, contact_force
 from dexgrip_ros.control.slide import PAD_RADIUS_M, SlideDetector, SlideParams
+from dexgrip_ros.control.torsion import (
+    PAD_ALPHA_M3_PER_N,
+    combined_grip_n,
+    contact_torsion_nm,
+    torsion_grip_n,
+)
 from dexgrip_ros.core.command import MAX_FORCE_N, GripCommand
 from dexgrip_ros.core.constants import DIGITS, GRAVITY_MPS2
 from dexgrip_ros.core.sensing import ObjectPercept
@@ -377,6 +389,29 @@ class PhaseParams:
     #: result's reason and keeps the lift out of memory (its held weight was measured on
     #: a moving object): design, 1 mm = a 2.3 degree roll
     slide_report_m: float = 1e-3
+    # -- torque loads (thesis §2.11, §4.3; control/torsion.py): from the lift-off on, the
+    #: torsion each contact carries (read from its fingertip wrench) needs a grip of its
+    #: own (thesis eq. 4.2, Lubkin's moment), combined with the linear load's on an
+    #: ellipse. Margin on the torsion: it must exceed mu_s/mu_d - 1 of the skin on the
+    #: object (catalogue: 0.11-0.25, config/materials.yaml), so that a contact already
+    #: turning, whose moment has fallen to its sliding (mu_d) limit, still reads a
+    #: torsion needing more grip than it has: the grip then climbs until the turning
+    #: stops. At 0.2 the 20 mm offset plastic block (mu_s/mu_d 1.2) turned 9-86 degrees
+    #: with the rate below; at 0.4, 5-9 degrees over 25-80 N/s (docs/CONTROL.md). Kept
+    #: through the hold: the hold's margin search follows the slip estimate, which reads
+    #: the taxels' linear shear, not a rotational slip. Design
+    torsion_margin: float = 0.4
+    #: the torsion's part of the grip rises this fast (N/s), and while it lags the arm's
+    #: rise waits for it: the torque of an off-centre mass arrives in the 0.1-0.2 s the
+    #: object takes to leave its support, which grip_rate_up_nps would take seconds to
+    #: answer (the 0.4 kg block with its mass 15 mm off the grip axis needs 4.4 -> 12 N).
+    #: Design, of the order of people's fastest grip-force rates in loading and slip
+    #: responses (tens of N/s, Johansson & Westling 1984); 25-80 gave the same holds.
+    #: 0: no torsion rule (the grip law ignores the torque)
+    torsion_rate_up_nps: float = 40.0
+    #: the hand's pad for eq. 4.2: Hertz's alpha = 3 R / (4 E*) (m^3/N) of the simulated
+    #: fingertip (docs/SIM.md, SkinConfig radius_m, E, nu): the hand's own property
+    pad_alpha_m3_per_n: float = PAD_ALPHA_M3_PER_N
     # -- timing
     tick_s: float = 0.010
     #: a lift that has not lifted off this long after contact gives up (s)
@@ -563,8 +598,23 @@ class PhaseController:
             want = self._grip_law()
             down = p.grip_rate_down_lifted_nps if self.phase in (TRANSITIONAL, HOLD, REPLACE) \
                 else p.grip_rate_down_nps
+            # the grip is the linear law's, rate limited as ever (grip_rate_up_nps),
+            # plus the torsion's part of the law (want - want_lin), which rises at
+            # torsion_rate_up_nps; while that part lags the arm's rise waits for it
+            # (_transitional_step)
             up, down = p.grip_rate_up_nps * p.tick_s, down * p.tick_s
-            self.grip = min(max(want, self.grip - down), self.grip + up)
+            extra = max(want - self.want_lin, 0.0)
+            r = self.torsion_reserve
+            base = self.grip - r
+            base = min(max(self.want_lin, base - down), base + up)
+            r = min(extra, r + p.torsion_rate_up_nps * p.tick_s) if extra >= r else \
+                max(extra, r - down)
+            self.torsion_reserve = r
+            self.grip = base + r
+            self.torsion_lag = r < extra - 1e-9
+        else:
+            self.torsion_reserve = 0.0
+            self.torsion_lag = False
         self.grip_hist.append(self.grip)
         self.peak_grip = max(self.peak_grip, self.grip)
         self.max_share = max(self.max_share, max(sense["share"]))
@@ -623,7 +673,9 @@ class PhaseController:
                    "safety_margin": p.safety_margin,
                    "slide_events": sd.events if sd else 0,
                    "slide_shift_mm": 1e3 * sd.max_differential_m if sd else 0.0,
-                   "slide_roll_deg": math.degrees(sd.max_roll_rad) if sd else 0.0}
+                   "slide_roll_deg": math.degrees(sd.max_roll_rad) if sd else 0.0,
+                   "peak_torsion_nm": getattr(self, "peak_torsion", 0.0),
+                   "torsion_waits": getattr(self, "torsion_waits", 0)}
         return LiftReport(
             outcome=self._outcome, reason=reason, lifted=self.lifted,
             released=self._outcome == RELEASED,
@@ -683,6 +735,13 @@ class PhaseController:
             pad_radius_m=p.pad_radius_m, shift_threshold_m=p.slide_shift_m,
             confirm_ticks=p.slide_confirm_ticks, step_m=p.slide_step_m))
         self.slide_engaged = False
+        self.torsion = [0.0, 0.0]
+        self.torsion_ratio = [1.0 / p.prior_mu, 1.0 / p.prior_mu]
+        self.peak_torsion = 0.0
+        self.torsion_reserve = 0.0
+        self.want_lin = 0.0
+        self.torsion_lag = False
+        self.torsion_waits = 0
 
     def _finish(self, outcome: str, reason: str = "") -> None:
         self._outcome = outcome
@@ -697,12 +756,16 @@ class PhaseController:
 
     def _sense(self, obs: Observation) -> dict:
         """The tick's cues: contact forces, measured load, FA-II counts, slip shares."""
-        fn, load, fa2, share, th = [], 0.0, [], [], []
+        fn, load, fa2, share, th, tors = [], 0.0, [], [], [], []
         for d in DIGITS:
             s = obs.digits[d]
             fn.append(contact_force(s.taxels))
             if s.wrench is not None:
                 load -= float(s.wrench.force[2])
+                tors.append(contact_torsion_nm(s.wrench.force, s.wrench.torque,
+                                               self.params.pad_radius_m))
+            else:
+                tors.append(0.0)
             cls = s.units.unit_class
             spikes = s.spikes
             fa2.append(int(np.count_nonzero(cls[spikes.unit_index] == FA_II))
@@ -721,8 +784,10 @@ class PhaseController:
                 self.fa2_var[j] = max(1.0, v + a * ((fa2[j] - m) ** 2 - v))
         self.fa2_n += 1
         contact = [f > self.preload_params.contact_n for f in fn]
+        self.torsion = tors
+        self.peak_torsion = max(self.peak_torsion, max(tors))
         return {"fn": fn, "load": load, "fa2": fa2, "fa2_burst": burst, "share": share,
-                "th": th, "contact": contact,
+                "th": th, "contact": contact, "torsion": tors,
                 "taxels": {d: obs.digits[d].taxels for d in DIGITS}}
 
     def _shares(self) -> tuple[float, float]:
@@ -744,13 +809,35 @@ class PhaseController:
         return (1.0 + m) * min(shape_ratio(dg.ratio_slip, alpha, p.max_ratio), dg.cap_shaped)
 
     def _grip_law(self) -> float:
+        """The grip the law wants this tick; ``self.want_lin``: the same without the torsion."""
         p = self.params
         if self.giving_up:
-            return min(self.giveup_grip, MAX_FORCE_N)      # kept until the release
+            self.want_lin = min(self.giveup_grip, MAX_FORCE_N)
+            return self.want_lin                          # kept until the release
         # feedforward of the arm's own acceleration (efference copy): the load it adds
         ff = 1.0 + max(self.accel_ff, 0.0) / GRAVITY_MPS2
-        g = max(p.grip_floor_n, max(self._ratio_used(j) * max(self.loads[j], 0.0) * ff
-                                    for j in range(2)))
+        lin = [self._ratio_used(j) * max(self.loads[j], 0.0) * ff for j in range(2)]
+        g_lin = g = max(p.grip_floor_n, max(lin))
+        if p.torsion_rate_up_nps > 0 and self.phase in (TRANSITIONAL, HOLD, REPLACE):
+            # §4.3: each digit's torsion (its wrench) needs a grip of its own, at the
+            # digit's friction as it was at the lift-off (1/rho of its flat slip ratio,
+            # the loading's slips included): the hold's slip corrections answer the slip
+            # estimate, which reads the taxels' linear shear, and at the grips a torque
+            # needs (beyond its training lifts' ~14 N) it reads false slips that would
+            # ratchet the torsion's grip. Not in loading: the torque arrives as the
+            # object leaves its support, and a grip rising with it there confounds the
+            # lift-off probe (measured: 53 false probe slips, not lifted)
+            for j in range(2):
+                mu = 1.0 / max(self.torsion_ratio[j], 1e-6)
+                t = torsion_grip_n((1.0 + p.torsion_margin) * self.torsion[j], mu,
+                                   p.pad_alpha_m3_per_n)
+                g = max(g, combined_grip_n(lin[j], t))
+        self.want_lin = self._law_terms(g_lin)
+        return self._law_terms(g)
+
+    def _law_terms(self, g: float) -> float:
+        """The law's phase terms on a grip: the preload's relaxation, the probe, bursts."""
+        p = self.params
         if self.phase == LOADING and self.t is not None:
             # the preload's press relaxes onto the law
             x = (self.t - self.t_preload_end) / p.preload_relax_s if p.preload_relax_s else 1.0
@@ -1010,6 +1097,7 @@ class PhaseController:
     def _liftoff(self, obs: Observation, sense: dict) -> None:
         p = self.params
         self.lifted = True
+        self.torsion_ratio = [dg.ratio_slip for dg in self.dig]
         self.t_liftoff = obs.t - p.probe_ticks * p.tick_s
         self.events.append("liftoff")
         w = max(sense["load"], 0.0)
@@ -1054,6 +1142,12 @@ class PhaseController:
             self.vel = (0.0, 0.0, 0.0)
             self.events.append("hold")
             self._hold_step(obs, sense)
+            return
+        if self.torsion_lag and not self.arm.stopping:
+            # the object's torque grows as it leaves its support: the rise waits (its
+            # profile's clock stopped) until the grip holds the torsion sensed
+            self.torsion_waits += 1
+            self._set_velocity((0.0, 0.0, 0.0))
             return
         self._set_velocity((0.0, 0.0, self.arm.velocity()))
 

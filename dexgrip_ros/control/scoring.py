@@ -33,7 +33,13 @@ Definitions (all from truth unless said):
   ``g(mu) = (mu cos a - sin a) / (cos a + mu sin a)`` of load per newton of grip
   (thesis §4.4; ``g = mu`` for parallel faces), so GF_min = L / (g(mu_t) + g(mu_f)),
   L/(mu1 + mu2) for parallel faces. L is the object's weight (the hold is static
-  apart from the translation's small accelerations).
+  apart from the translation's small accelerations). With the centre of mass off the
+  grip axis by a lever d across the faces, the contacts also carry the torque
+  M = m g d about the grip axis, and GF_min is the larger of that and the grip whose
+  two full-slip torsional moments hold M (thesis eq. 4.2, Lubkin's 0.59 mu P a, a the
+  pad's Hertz contact radius: P = (M / (0.59 (mu1 + mu2) alpha^(1/3)))^(3/4),
+  :mod:`dexgrip_ros.control.torsion`); the simulated contact's linear and torsional
+  limits are independent, so the larger one is the grip that holds.
 - *time to lift-off*: from the lift's start (tick 0) to the first tick of the
   sustained lift-off (truth).
 """
@@ -93,13 +99,26 @@ def load_per_grip(mu: float, alpha_rad: float) -> float:
     return max(0.0, (mu * c - s) / (c + mu * s))
 
 
-def min_grip_force(load_n: float, mu: tuple[float, float], alpha_rad: float = 0.0) -> float:
+def min_grip_force(load_n: float, mu: tuple[float, float], alpha_rad: float = 0.0,
+                   torque_nm: float = 0.0) -> float:
     """GF_min (N): the smallest common grip that holds ``load_n`` with faces ``mu``.
 
-    Parallel faces: L / (mu1 + mu2). inf when neither face can carry load.
+    Parallel faces: L / (mu1 + mu2). inf when neither face can carry load. With a
+    ``torque_nm`` about the grip axis, at least the grip whose two contacts' full-slip
+    torsional moments sum to it (:func:`min_grip_force_torsion`).
     """
     g = load_per_grip(mu[0], alpha_rad) + load_per_grip(mu[1], alpha_rad)
-    return load_n / g if g > 0 else math.inf
+    linear = load_n / g if g > 0 else math.inf
+    return max(linear, min_grip_force_torsion(torque_nm, mu))
+
+
+def min_grip_force_torsion(torque_nm: float, mu: tuple[float, float]) -> float:
+    """The grip whose two contacts' full-slip moments (thesis eq. 4.2) sum to ``torque_nm``."""
+    from dexgrip_ros.control.torsion import LUBKIN, PAD_ALPHA_M3_PER_N
+
+    if not torque_nm > 0.0:
+        return 0.0
+    return (torque_nm / (LUBKIN * (mu[0] + mu[1]) * PAD_ALPHA_M3_PER_N ** (1.0 / 3.0))) ** 0.75
 
 
 @dataclass
@@ -147,6 +166,9 @@ class LiftTrace:
     events: list[tuple[int, str]] = field(default_factory=list)
     report: dict[str, Any] | None = None
     object_tilt_rad: np.ndarray | None = None
+    #: the centre of mass's horizontal distance from the grip axis, across the faces
+    #: (m; truth): the lever of the torque load m g d about the grip axis
+    com_lever_m: float = 0.0
 
     def __post_init__(self) -> None:
         self.validate()
@@ -205,10 +227,11 @@ class TraceBuilder:
 
     def __init__(self, mu_true: tuple[float, float], mass_kg: float,
                  surface_angle_rad: float = 0.0, tick_s: float = 0.010,
-                 target_height_m: float = math.nan) -> None:
+                 target_height_m: float = math.nan, com_lever_m: float = 0.0) -> None:
         self.meta = {"mu_true": tuple(mu_true), "mass_kg": float(mass_kg),
                      "surface_angle_rad": float(surface_angle_rad), "tick_s": float(tick_s),
-                     "target_height_m": float(target_height_m)}
+                     "target_height_m": float(target_height_m),
+                     "com_lever_m": float(com_lever_m)}
         self.rows: dict[str, list] = {k: [] for k in (
             "t", "phase", "grip_force_n", "load_force_n", "arm_velocity_mps", "slip_share",
             "slip_onset", "object_z_m", "table_contact", "true_slip_share",
@@ -358,7 +381,9 @@ def score(trace: LiftTrace, spec: Any = None) -> dict[str, Any]:
     slip_events = sum(_rising_onsets(tr.true_slip_share[:, j], grasp) for j in range(2))
     max_slip = float(tr.true_slip_share[grasp].max()) if grasp.any() else 0.0
     hold = np.isin(phase, HOLD_PHASES) & ~tr.table_contact
-    gf_min = min_grip_force(tr.mass_kg * GRAVITY_MPS2, tr.mu_true, tr.surface_angle_rad)
+    weight = tr.mass_kg * GRAVITY_MPS2
+    gf_min = min_grip_force(weight, tr.mu_true, tr.surface_angle_rad,
+                            weight * tr.com_lever_m)
     margin = float(np.median(tr.grip_force_n[hold] / gf_min - 1.0)) \
         if hold.any() and math.isfinite(gf_min) else math.nan
     t_start = float(tr.t[0]) - tr.tick_s if T else 0.0

@@ -145,3 +145,21 @@ def test_a_block_carried_turned_in_the_hold_is_tilted():
 def test_no_orientation_no_tilt_claimed():
     s = score(lift())
     assert s["hold_max_tilt_deg"] is None and not s["tilted"]
+
+
+def test_an_off_centre_mass_needs_the_grip_its_torque_needs():
+    from dexgrip_ros.control.torsion import LUBKIN, PAD_ALPHA_M3_PER_N
+
+    tr = lift(grip=20.0)
+    # 0.4 kg, 20 mm off the grip axis, mu 0.5 per face: the torque 78 mN m needs more
+    # grip than the weight (3.9 N): both contacts' full-slip moments hold it
+    tr = LiftTrace(**{**tr.__dict__, "mass_kg": 0.4, "com_lever_m": 0.02})
+    s = score(tr)
+    m = 0.4 * GRAVITY_MPS2 * 0.02
+    p = s["gf_min_n"]
+    a = (PAD_ALPHA_M3_PER_N * p) ** (1.0 / 3.0)
+    assert 2 * LUBKIN * 0.5 * p * a == pytest.approx(m, rel=1e-9)
+    assert p > 2 * 0.4 * GRAVITY_MPS2 / 1.0
+    assert s["hold_safety_margin"] == pytest.approx(20.0 / p - 1.0)
+    # no lever, the linear GF_min as before; a lever too small to matter changes nothing
+    assert min_grip_force(3.9, (0.5, 0.5)) == min_grip_force(3.9, (0.5, 0.5), 0.0, 1e-6)
