@@ -75,7 +75,8 @@ SlipEstimate share above it by at least ``slip_threshold`` (steady hold) or
 (1 - expected), for ``slip_confirm_ticks`` ticks, or ``slip_strong_share`` of it at once;
 while the controller's own grip falls faster than ``slip_fall_rate_nps`` the expected
 share is at least ``slip_fall_share`` (a falling grip un-flattens the pad and slides its
-edge: an efference copy, as the gate of a fast-changing grip).
+edge: an efference copy, as the gate of a fast-changing grip). Once the object was sensed
+rolling in the grasp (a slide, below) no share is explained: the expected share is 0.
 The correction raises that digit's ratio by the friction the controller over-estimated,
 u(share) / u(expected) with u(s) = 1 - (1 - s)^(3/2) (:func:`mindlin_utilisation`),
 between x (1 + slip_step_min) and x (1 + slip_gain); the digit is then refractory for
@@ -360,7 +361,10 @@ class PhaseParams:
     #: pad within 0.1-0.2 s at a utilisation of about 0.55 (Cattaneo-Mindlin: 0.41), and
     #: the estimate reads 0.9-0.97; a gross slip (share 1) still stands out by the whole
     #: stick zone. Design: 0.85 (the top of that range); the rate half the lifted 1 N/s
-    #: (the hold's margin search on light objects falls slower)
+    #: (the hold's margin search on light objects falls slower). Not once a roll was
+    #: sensed (slide_engaged): then no share is explained (expected 0), because the
+    #: object moving in the grasp slides the pads whatever the margin (measured: without
+    #: it silk/sandpaper faces rolled out under noise x2, vision_wrong, vision_missing)
     slip_fall_share: float = 0.85
     slip_fall_rate_nps: float = 0.5
     #: confirmation ticks while moving (design)
@@ -976,8 +980,11 @@ class PhaseController:
                 if self.t >= dg.refractory_until and dg.ratio_slip > dg.ratio_base:
                     dg.ratio_slip = dg.ratio_base + (dg.ratio_slip - dg.ratio_base) * a
         band = mindlin_share(1.0 / (1.0 + p.hold_band_margin))
-        # the controller's own grip falling (efference copy): the pad's edge slides
-        falling = len(h) > 1 and h[0] - h[-1] > p.slip_fall_rate_nps * p.tick_s * (len(h) - 1)
+        # the controller's own grip falling (efference copy): the pad's edge slides; not
+        # once the object was sensed rolling in the grasp (a slide: its slip is the roll's)
+        rolling = bool(getattr(self, "slide_engaged", False))
+        falling = len(h) > 1 and h[0] - h[-1] > p.slip_fall_rate_nps * p.tick_s * \
+            (len(h) - 1) and not rolling
         for j, dg in enumerate(self.dig):
             s = sense["share"][j]
             if gated or not sense["contact"][j]:
@@ -987,6 +994,8 @@ class PhaseController:
             expect = self._expected_share(j, sense)
             if falling:
                 expect = max(expect, min(p.slip_fall_share, 1.0))
+            if rolling:
+                expect = 0.0
             excess = (s - expect) / max(1.0 - expect, p.slip_stick_min)
             if steady and not gated:
                 self.hold_seen.append((s, expect))

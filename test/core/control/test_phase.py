@@ -289,6 +289,27 @@ def test_the_controllers_own_falling_grip_explains_its_pads_slide():
     assert corr_off[0] >= 2
 
 
+def test_a_sensed_roll_leaves_no_share_explained():
+    """Once the object was sensed rolling in the grasp (a slide), the slip is the roll's:
+    a share the margin would explain (0.85 at 0.2: half its stick zone) is corrected."""
+    def run_with(roll):
+        def hook(k, ctl, plant):
+            if ctl.phase == HOLD:
+                n = getattr(ctl, "_n", 0)
+                ctl._n = n + 1
+                if roll and n >= 30:
+                    ctl.slide_engaged = True
+                plant.share["thumb"] = 0.85 if 40 <= n < 44 else 0.0
+
+        ctl = PhaseController(PhaseParams(hold_margin_decay_s=0.0))
+        run(ctl, ToyPlant(weight_n=2.0), goal=LiftGoal(0.02, 1.0), hook=hook,
+            friction={"thumb": 0.5, "finger": 0.5})
+        return ctl.report().metrics["slip_corrections"]
+
+    assert run_with(False) == [0, 0]
+    assert run_with(True) == [1, 0]
+
+
 def test_mindlin_share_and_its_inverse():
     # a margin m is a share of 1 - (m / (1 + m))^(2/3): 0.80 at 0.1, 0.57 at 0.4
     assert mindlin_share(1 / 1.1) == pytest.approx(0.80, abs=0.005)
