@@ -610,7 +610,7 @@ class PhaseController:
             r = min(extra, r + p.torsion_rate_up_nps * p.tick_s) if extra >= r else \
                 max(extra, r - down)
             self.torsion_reserve = r
-            self.grip = base + r
+            self.grip = min(base + r, MAX_FORCE_N)
             self.torsion_lag = r < extra - 1e-9
         else:
             self.torsion_reserve = 0.0
