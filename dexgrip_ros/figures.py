@@ -34,6 +34,8 @@ FIGURES: dict[str, list[str]] = {
     "estimation_slip_histogram.png": ["experiment", "slip-histogram", "--plot"],
     "bag_scripted_lift.png": ["plot", "bags/scripted_lift", "--at", "0.3,1.0", "-o"],
     "graph_ticks.png": ["bench", "graph", "--rounds", "2", "--plot"],
+    "control_torque_lift.png": ["lift", "--material", "wood", "--mass", "0.4",
+                                "--com-offset", "0.015,0,0", "--plot"],
     "robustness_faults.png": ["suite", "config/suites/standard.yaml", "--faults",
                               "config/faults/partial_failure.yaml", "--in-process", "--jobs",
                               "2", "--plot"],
