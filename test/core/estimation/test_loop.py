@@ -161,13 +161,92 @@ def test_estimator_window_at_any_block_end(short):
                            TaxelBlock("thumb", s, s * dt, cfg.pitch_m, dt, fz[sl], fx[sl],
                                       fy[sl]))
         end = s + 6
+        # the force memory: P, |Q|/P at the tick ends up to here, then this sample
+        ticks = np.arange(9, end + 1, 10)
+        heads = LD.force_head(fz[ticks], fx[ticks], fy[ticks], params) if ticks.size \
+            else np.zeros((0, 2))
+        now = None if (end + 1) % 10 == 0 else \
+            LD.force_head(fz[end:end + 1], fx[end:end + 1], fy[end:end + 1], params)[0]
         x = np.concatenate([LD.window_features(bins, np.array([end]), 20, 2)[0],
                             LD.force_features(fz[end:end + 1], fx[end:end + 1],
-                                              fy[end:end + 1], params)[0]])
+                                              fy[end:end + 1], params)[0],
+                            LD.memory_features(heads, params, now)[-1]])
         got.append(share)
         want.append(float(model.predict(x[None])[0]))
     assert np.ptp(want) > 0.3                  # the drop is in it
     np.testing.assert_allclose(got, want, atol=1e-9)
+
+
+def test_force_memory_reads_the_history_not_only_the_frame():
+    """Equal P and |Q|/P now, other pasts: a load that fell and came back is remembered."""
+    params = {**LD.default_params(), "memory_ticks": [2, 5]}
+    rise = np.array([[1.0, 0.1], [2.0, 0.2], [3.0, 0.3], [3.0, 0.4], [3.0, 0.4], [3.0, 0.4]])
+    back = rise.copy()
+    back[3:5, 1] = [0.7, 0.2]                 # a slip peak, then the load fell back
+    a, b = LD.memory_features(rise, params), LD.memory_features(back, params)
+    assert a.shape == (6, LD.n_memory(params)) == (6, 11)
+    np.testing.assert_allclose(a[-1], [0, 0, 0.4, 0, 0, 0, 0, 0, 0, 2.0, 0.3])
+    # P, QP less their max, max QP; w = 2: P, QP less max, P, QP less min; w = 5: the same
+    np.testing.assert_allclose(b[-1], [0, -0.3, 0.7, 0, -0.3, 0, 0.2, 0, -0.3, 2.0, 0.3])
+    assert np.array_equal(a[:3], b[:3])       # the same past, the same memory
+    # one row with a current frame between tick ends = the row it would be at a tick end
+    np.testing.assert_allclose(LD.memory_features(back[:-1], params, back[-1])[0], b[-1])
+    # before the window is full, the extremes are over the ticks there are
+    np.testing.assert_allclose(a[0], [0, 0, 0.1, 0, 0, 0, 0, 0, 0, 0, 0])
+
+
+def test_controller_lifts_press_and_settle_the_hold_toward_the_slip_limit():
+    """The controller's way of holding in the lifts: the preload's 6 N press, its grip law
+    (1 + margin) x load / mu_s, the hold's margin settling toward the drawn m."""
+    from dexgrip_ros.control.preload import PreloadParams
+    from dexgrip_ros.control.scripted import (
+        T_HOLD,
+        T_LOAD,
+        T_REPLACE,
+        lift_command,
+        profile_params,
+    )
+
+    params = LD.default_params()
+    cond = {**LD.trial_conditions(params, K_TRIAL), "drop": "none", "press": True,
+            "hold_margin": 0.05, "load_rate_scale": 1.0}
+    prof = profile_params(cond["spec"])
+    _W, mu, _ = prof
+
+    def grip(t):
+        return LD.trial_command(t, cond, prof)[0].grip_force_n
+
+    def law(t, m):
+        c = lift_command(t, cond["spec"], False, prof)
+        return (1.0 + m) * c.load_force_thumb_n / mu
+
+    peak = params["press_start_s"] + PreloadParams().ramp_s + 0.01
+    assert grip(peak) == pytest.approx(PreloadParams().peak_n)
+    assert grip(0.02) == pytest.approx(lift_command(0.02, cond["spec"], False, prof)
+                                       .grip_force_n)             # closing as the script
+    t = T_LOAD + 0.3                                              # loading, press relaxed
+    assert grip(t) == pytest.approx(law(t, params["safety_margin"]))
+    late = T_REPLACE - 0.01                                       # 2 time constants on
+    m_late = 0.05 + 0.15 * np.exp(-(late - T_HOLD) / params["hold_decay_s"])
+    assert grip(late) == pytest.approx(law(late, m_late))
+    assert grip(late) < 1.1 * law(late, 0.0)                     # near the slip limit
+    # the script's lift (no press, no margin) is untouched
+    plain = {**cond, "press": False, "hold_margin": None}
+    for t in (0.1, 0.5, 1.2, 2.2):
+        assert LD.trial_command(t, plain, prof)[0].grip_force_n == \
+            lift_command(t, cond["spec"], False, prof).grip_force_n
+
+
+def test_lifts_without_the_controller_keys_draw_as_before():
+    """The press and hold margin are drawn after the rest: a set without them (the same
+    other keys) draws the same lifts, with neither."""
+    params = LD.default_params()
+    old = {k: v for k, v in params.items() if k not in ("press_p", "hold_margin_p")}
+    for k in range(5):
+        a, b = LD.trial_conditions(params, k), LD.trial_conditions(old, k)
+        assert b["press"] is False and b["hold_margin"] is None
+        for key in ("mu", "mu_dynamic", "mass_kg", "drop", "drop_share", "drop_start_s"):
+            assert a[key] == b[key]
 
 
 def test_alarm_onset_rule_ignores_a_plateau_dithering_at_the_threshold():
