@@ -1,9 +1,9 @@
 """Torque loads (thesis §4.3): the torsion read from a fingertip wrench and the grip it needs.
 
-Pure functions of control/torsion.py against closed forms; the phase controller on a
-toy plant whose wrenches carry a torsion once the object hangs from the digits; and the
-closed loop in the simulated world with an off-centre mass (its tilt scored from the
-world's truth), with the torsion rule and without it.
+Pure functions of control/torsion.py against closed forms, and the closed loop in the
+simulated world with an off-centre mass (its tilt scored from the world's truth), with
+the torsion rule and without it. The phase controller on a toy plant whose wrenches
+carry a torsion: test_slide_hold.py.
 """
 
 from __future__ import annotations
@@ -13,9 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from dexgrip_ros.afferents.model import SpikeBlock
-from dexgrip_ros.control.api import RELEASED, DigitSense, LiftGoal, MemoryPrior, Observation
-from dexgrip_ros.control.phase import HOLD, TRANSITIONAL, PhaseController, PhaseParams
+from dexgrip_ros.control.phase import PhaseController, PhaseParams
 from dexgrip_ros.control.slide import PAD_RADIUS_M
 from dexgrip_ros.control.torsion import (
     LUBKIN,
@@ -28,7 +26,7 @@ from dexgrip_ros.control.torsion import (
     torsion_grip_n,
 )
 from dexgrip_ros.core.constants import DIGITS
-from dexgrip_ros.core.sensing import ObjectPercept, TaxelBlock, UnitTable, Wrench
+from dexgrip_ros.core.sensing import Wrench
 from dexgrip_ros.sim.skin import SkinConfig
 
 R = PAD_RADIUS_M
@@ -111,100 +109,7 @@ def test_the_combined_grip_is_either_alone_without_the_other():
     assert combined_grip_n(0.0, 0.0) == 0.0
 
 
-# -- the phase controller on a toy plant -------------------------------------------------
-UNITS = UnitTable(np.array([0, 1, 2, 3], np.uint8), np.zeros(4), np.zeros(4))
-NO_SPIKES = SpikeBlock(np.zeros(0, np.int64), np.zeros(0, np.int64), 10, 4, 0.0, 1e-3)
-PERCEPT = ObjectPercept("box", "plastic", (0.05, 0.04, 0.08), 0.0, (0.0, 0.0, 0.04))
-GOAL = LiftGoal(target_height_m=0.02, hold_duration_s=1.0)
-
-
-class TorquePlant:
-    """The pads touch from tick 3; lifted once the load exceeds the weight; each contact
-    carries the torsion ``torsion_nm`` once the object is off its support, ramping in
-    over the arm's first ``ramp_m`` of rise (the object pivoting off the table's edge);
-    the table at the end."""
-
-    def __init__(self, torsion_nm: float, weight_n: float = 2.0, ramp_m: float = 2e-3) -> None:
-        self.w, self.m, self.ramp_m = weight_n, torsion_nm, ramp_m
-        self.z_hand = 0.0
-        self.lifted = False
-
-    def observe(self, tick: int, cmd) -> Observation:
-        t = (tick + 1) * 0.01
-        self.z_hand += cmd.arm_velocity_mps[2] * 0.01
-        total = cmd.load_force_thumb_n + cmd.load_force_finger_n
-        if total > self.w:
-            self.lifted = True
-        if self.lifted and self.z_hand <= 1e-4 and cmd.arm_velocity_mps[2] < 0:
-            self.lifted = False
-            self.w = 0.3 * self.w
-        load = min(total, self.w)
-        fn = cmd.grip_force_n if tick >= 3 and cmd.grip_force_n > 0.01 else 0.0
-        m = self.m * min(max(self.z_hand, 0.0) / self.ramp_m, 1.0) if self.lifted else 0.0
-        digits = {}
-        for d in DIGITS:
-            normal = np.zeros((10, 2, 2), np.float32)
-            normal[:, 0, 0] = fn
-            block = TaxelBlock(d, tick, tick * 0.01, 1e-3, 1e-3, normal, normal * 0, normal * 0)
-            side = 1.0 if d == "thumb" else -1.0
-            w = _wrench(d, 0.0, [0.0, -side * fn, -load / 2], m) if fn > 0 else \
-                Wrench(np.zeros(3), np.zeros(3))
-            digits[d] = DigitSense(block, UNITS, NO_SPIKES, w, 0.0, False)
-        return Observation(tick, t, digits)
-
-
-def run(params: PhaseParams | None = None, torsion_nm: float = 0.03):
-    ctl = PhaseController(params)
-    plant = TorquePlant(torsion_nm)
-    cmd = ctl.start(GOAL, PERCEPT, MemoryPrior())
-    ticks = []
-    for k in range(3000):
-        if ctl.done:
-            break
-        out = ctl.step(plant.observe(k, cmd))
-        ticks.append((out.phase, out.command, ctl.grip))
-        cmd = out.command
-    return ctl, ticks
-
-
-def test_the_hold_grips_for_the_torsion_and_the_rise_waits_for_the_grip():
-    p = PhaseParams()
-    ctl, ticks = run(p)
-    rep = ctl.report()
-    assert rep.outcome == RELEASED
-    assert rep.metrics["peak_torsion_nm"] == pytest.approx(0.03, rel=1e-6)
-    # the hold's grip: the torsion's own (at the prior's mu, with its margin) with the
-    # linear load's on the ellipse, not the linear law's few newtons
-    mu = 1.0 / ctl.torsion_ratio[0]
-    need = torsion_grip_n((1 + p.torsion_margin) * 0.03, mu)
-    hold = [g for ph, c, g in ticks if ph == HOLD]
-    assert hold and min(hold) >= need
-    assert need > 3 * ctl.dig[0].ratio_slip * 1.0          # the load alone needs < 1/3
-    # while the grip climbed (at torsion_rate_up_nps, not grip_rate_up_nps), the arm
-    # waited: ticks of the rise with the arm stopped
-    rise = [(c.arm_velocity_mps[2], g) for ph, c, g in ticks if ph == TRANSITIONAL]
-    assert rep.metrics["torsion_waits"] > 0
-    assert sum(1 for v, _ in rise if v == 0.0) >= rep.metrics["torsion_waits"]
-    # the torsion's part at its own rate on top of the linear law's (grip_rate_up_nps)
-    steps = np.diff([g for _, g in rise])
-    assert p.torsion_rate_up_nps * p.tick_s <= steps.max() + 1e-9
-    assert steps.max() <= (p.torsion_rate_up_nps + p.grip_rate_up_nps) * p.tick_s + 1e-9
-
-
-def test_without_the_torsion_rule_the_grip_ignores_the_torque():
-    ctl, ticks = run(PhaseParams(torsion_rate_up_nps=0.0))
-    ref, ref_ticks = run(PhaseParams(torsion_rate_up_nps=0.0), torsion_nm=0.0)
-    assert ctl.report().outcome == RELEASED
-    assert ctl.report().metrics["torsion_waits"] == 0
-    assert [g for *_, g in ticks] == [g for *_, g in ref_ticks]
-
-
-def test_a_centred_object_is_gripped_as_before():
-    # no torsion: the rule never sets the grip (identical to the rule switched off)
-    ctl, ticks = run(torsion_nm=0.0)
-    off, off_ticks = run(PhaseParams(torsion_rate_up_nps=0.0), torsion_nm=0.0)
-    assert [g for *_, g in ticks] == [g for *_, g in off_ticks]
-    assert ctl.report().metrics["torsion_waits"] == 0
+# (the phase controller on a toy plant: test_slide_hold.py)
 
 
 # -- the closed loop, an off-centre mass -------------------------------------------------
