@@ -670,7 +670,7 @@ class PhaseController:
         else:
             handler(obs, sense)
         if not self._done and self.phase not in (APPROACH, PRELOAD, UNLOADING, RELEASE):
-            want = self._grip_law()
+            want, want_lin = self._grip_law()
             down = p.grip_rate_down_lifted_nps if self.phase in (TRANSITIONAL, HOLD, REPLACE) \
                 else p.grip_rate_down_nps
             # the grip is the linear law's, rate limited as ever (grip_rate_up_nps),
@@ -678,10 +678,10 @@ class PhaseController:
             # torsion_rate_up_nps; while that part lags the arm's rise waits for it
             # (_transitional_step)
             up, down = p.grip_rate_up_nps * p.tick_s, down * p.tick_s
-            extra = max(want - self.want_lin, 0.0)
+            extra = max(want - want_lin, 0.0)
             r = self.torsion_reserve
             base = self.grip - r
-            base = min(max(self.want_lin, base - down), base + up)
+            base = min(max(want_lin, base - down), base + up)
             r = min(extra, r + p.torsion_rate_up_nps * p.tick_s) if extra >= r else \
                 max(extra, r - down)
             self.torsion_reserve = r
@@ -820,7 +820,6 @@ class PhaseController:
         self.torsion_ratio = [1.0 / p.prior_mu, 1.0 / p.prior_mu]
         self.peak_torsion = 0.0
         self.torsion_reserve = 0.0
-        self.want_lin = 0.0
         self.torsion_lag = False
         self.torsion_waits = 0
 
@@ -868,7 +867,7 @@ class PhaseController:
         self.torsion = tors
         self.peak_torsion = max(self.peak_torsion, max(tors))
         return {"fn": fn, "load": load, "fa2": fa2, "fa2_burst": burst, "share": share,
-                "th": th, "contact": contact, "torsion": tors,
+                "th": th, "contact": contact,
                 "wrench": [obs.digits[d].wrench for d in DIGITS],
                 "taxels": {d: obs.digits[d].taxels for d in DIGITS}}
 
@@ -890,12 +889,12 @@ class PhaseController:
         dg = self.dig[j]
         return (1.0 + m) * min(shape_ratio(dg.ratio_slip, alpha, p.max_ratio), dg.cap_shaped)
 
-    def _grip_law(self) -> float:
-        """The grip the law wants this tick; ``self.want_lin``: the same without the torsion."""
+    def _grip_law(self) -> tuple[float, float]:
+        """The grip the law wants this tick, and the same without the torsion."""
         p = self.params
         if self.giving_up:
-            self.want_lin = min(self.giveup_grip, MAX_FORCE_N)
-            return self.want_lin                          # kept until the release
+            g = min(self.giveup_grip, MAX_FORCE_N)
+            return g, g                                    # kept until the release
         # feedforward of the arm's own acceleration (efference copy): the load it adds
         ff = 1.0 + max(self.accel_ff, 0.0) / GRAVITY_MPS2
         lin = [self._ratio_used(j) * max(self.loads[j], 0.0) * ff for j in range(2)]
@@ -914,8 +913,7 @@ class PhaseController:
                 t = torsion_grip_n((1.0 + p.torsion_margin) * self.torsion[j], mu,
                                    p.pad_alpha_m3_per_n)
                 g = max(g, combined_grip_n(lin[j], t))
-        self.want_lin = self._law_terms(g_lin)
-        return self._law_terms(g)
+        return self._law_terms(g), self._law_terms(g_lin)
 
     def _law_terms(self, g: float) -> float:
         """The law's phase terms on a grip: the preload's relaxation, the probe, bursts."""

@@ -52,6 +52,7 @@ from typing import Any
 
 import numpy as np
 
+from dexgrip_ros.control.torsion import LUBKIN, PAD_ALPHA_M3_PER_N
 from dexgrip_ros.core.constants import DIGITS, GRAVITY_MPS2
 from dexgrip_ros.errors import UserError
 
@@ -114,8 +115,6 @@ def min_grip_force(load_n: float, mu: tuple[float, float], alpha_rad: float = 0.
 
 def min_grip_force_torsion(torque_nm: float, mu: tuple[float, float]) -> float:
     """The grip whose two contacts' full-slip moments (thesis eq. 4.2) sum to ``torque_nm``."""
-    from dexgrip_ros.control.torsion import LUBKIN, PAD_ALPHA_M3_PER_N
-
     if not torque_nm > 0.0:
         return 0.0
     return (torque_nm / (LUBKIN * (mu[0] + mu[1]) * PAD_ALPHA_M3_PER_N ** (1.0 / 3.0))) ** 0.75
