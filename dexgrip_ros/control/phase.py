@@ -16,7 +16,11 @@ and friction estimates, the percept and memory). Phases (``TickOutput.phase``):
     ratio into the ratio for the percept's surface angle; the safety margin multiplies
     it. With an estimate, no correction ever raises a digit's flat ratio beyond
     ``ratio_cap_factor`` x 1/mu_ANN, nor its shaped ratio beyond that factor x the
-    estimate's shaped ratio (the ratchet bound).
+    estimate's shaped ratio (the ratchet bound). On a face narrowing upward the margin is
+    also one on the friction (``taper_friction_margin``: near the friction cone a grip
+    margin is a few per cent of mu), and pads a probe found sliding whole there keep at
+    least (1 + margin) x the shaped ratio of the sliding friction their wrenches read
+    (``slide_measure_share``: the kinetic ratio that stops them).
 ``loading``
     Algorithm 4: the load rises on both digits (equal shares by default,
     ``load_share_by_friction``) and the grip follows
@@ -183,6 +187,22 @@ class PhaseParams:
     #: the estimate's own error (docs/CONTROL.md: -35..+9 % intact, +14..+23 % with
     #: doubled afferent noise). Design; flat and widening faces are unaffected
     taper_cap_mu_error: float = 0.2
+    #: on a face narrowing upward the grip law's ratio is at least the shaped ratio of a
+    #: face this share slipperier than the slip ratio in use, shape_ratio((1 + m) SR):
+    #: a margin on the friction (the normal force), not only on the grip. People keep
+    #: their safety margin in the normal force nearly constant across surface angles
+    #: (Jenmalm 1998, thesis §2.12.1); the grip margin ``safety_margin`` is, near the
+    #: friction cone (tan alpha close to mu), a margin of a few per cent in friction
+    #: (silk at +15 deg: 20 % of grip is 4 % of mu), less than the estimate's error and
+    #: the gap to the sliding friction (catalogue mu_d/mu_s 0.80-0.89). There a contact
+    #: that breaks loose slides at mu_d, which needs the shaped ratio of mu_d to stop
+    #: (silk at +15 deg: 34 against 13 at mu_s), beyond the actuators' force for any
+    #: but the lightest loads. 0.10: the lower end of people's margins (10-40 %,
+    #: Johansson & Westling 1984), kept through the hold (the hold's margin search does
+    #: not go below it on such faces). Measured (docs/CONTROL.md): the +15 deg silk taper
+    #: at 4 % in friction broke loose at 0.4 s and was not lifted; at 9 % it crept
+    #: 0.2 mm/s and was lifted. Flat and widening faces are unaffected. 0: no floor
+    taper_friction_margin: float = 0.10
     #: an in-grasp estimate below this mu is taken as this mu: the committed network was
     #: trained on faces of mu 0.10-1.30 (docs/ESTIMATION.md, the grasp protocol's grid),
     #: so an output below 0.10 is an extrapolation of a regression, not a measurement
@@ -263,6 +283,20 @@ class PhaseParams:
     #: the grip's relative rise the band assumes at least (a grip at the actuators'
     #: limit cannot rise): design
     probe_dg_floor: float = 0.01
+    #: a probe that found the pads sliding on a face narrowing upward also measures their
+    #: sliding friction (mu_slide = tangential / normal force of each fingertip wrench in
+    #: the face's frame, the percept's surface angle; median over the probe's ticks) when
+    #: the slip estimate read at least this share over the probe (median; 0.80 is the
+    #: share of a 10 % margin, hold_band_margin: a contact beyond it slides whole, not a
+    #: held annulus). The digit's law ratio is then never below (1 + margin) x the
+    #: shaped ratio of mu_slide (at most MAX_FORCE_N over the digit's load): a contact
+    #: that broke loose slides at the kinetic friction and stops only above that ratio
+    #: (at it, measured, it creeps on at 0.2 mm/s); once stopped the static friction
+    #: returns above it. Silk at +15 deg: 34 (mu_d 0.30, the wrenches read 0.300)
+    #: against 13 at mu_s, where the grip law's cap (1.2 x max_ratio) was 24 and the
+    #: pads slid 30 mm up the faces to the end of the digits' travel (docs/CONTROL.md).
+    #: Design; above 1: never
+    slide_measure_share: float = 0.80
     #: ticks of deficit that start a probe
     liftoff_ticks: int = 1
     #: a deficit also exceeds this many ticks of the command's rise (the measured load
@@ -514,6 +548,54 @@ def _flat_ratio(shaped: float, alpha_rad: float) -> float:
     return max((shaped * c - s) / (c + shaped * s), 1e-3)
 
 
+def law_ratio(slip_ratio: float, alpha_rad: float, margin: float, friction_margin: float,
+              cap_shaped: float, max_ratio: float) -> float:
+    """The grip law's ratio GF/LF for a flat slip ratio on a face at ``alpha_rad``.
+
+    (1 + margin) x the shaped ratio (:func:`shape_ratio`, at most ``cap_shaped``); on a
+    face narrowing upward (alpha > 0) at least the shaped ratio of a face
+    ``friction_margin`` slipperier, shape_ratio((1 + friction_margin) x slip_ratio), at
+    most (1 + max(margin, friction_margin)) x ``cap_shaped`` (PhaseParams
+    ``taper_friction_margin``). Flat and widening faces: the first alone.
+    """
+    shaped = min(shape_ratio(slip_ratio, alpha_rad, max_ratio), cap_shaped)
+    r = (1.0 + margin) * shaped
+    if alpha_rad > 0.0 and friction_margin > 0.0:
+        top = (1.0 + max(margin, friction_margin)) * cap_shaped
+        floor = shape_ratio((1.0 + friction_margin) * slip_ratio, alpha_rad, top)
+        r = max(r, min(floor, top))
+    return r
+
+
+def law_flat_ratio(ratio: float, alpha_rad: float, margin: float,
+                   friction_margin: float) -> float:
+    """Inverse of :func:`law_ratio` (caps aside): the flat slip ratio behind a law's GF/LF."""
+    sr = _flat_ratio(ratio / (1.0 + margin), alpha_rad)
+    if alpha_rad > 0.0 and friction_margin > 0.0:
+        # the law is the larger of two rising functions of SR: its inverse the smaller
+        sr = min(sr, _flat_ratio(ratio, alpha_rad) / (1.0 + friction_margin))
+    return sr
+
+
+def face_friction(force, alpha_rad: float, digit: int) -> float:
+    """Tangential over normal force of a fingertip wrench in its grip face's frame.
+
+    ``force``: the force of the object on digit ``digit`` (0 thumb on the -y face, 1
+    finger on the +y face; world frame); the face's outward normal tilts up by
+    ``alpha_rad`` (the percept's surface angle): (0, -/+cos a, sin a). NaN without a
+    wrench or under 0.5 N of normal force. A contact sliding whole reads its friction.
+    """
+    if force is None:
+        return math.nan
+    f = np.asarray(force, dtype=np.float64)
+    n = np.array([0.0, (-1.0 if digit == 0 else 1.0) * math.cos(alpha_rad),
+                  math.sin(alpha_rad)])
+    fn = float(f @ n)
+    if fn < 0.5:
+        return math.nan
+    return float(np.linalg.norm(f - fn * n)) / fn
+
+
 def shape_ratio(slip_ratio: float, alpha_rad: float, max_ratio: float) -> float:
     """Thesis §4.4: HF/VF = (SR cos a + sin a) / (cos a - SR sin a) for surface angle a.
 
@@ -581,6 +663,9 @@ class _Digit:
     refractory_until: float = -1.0
     pending: list[tuple[int, float, float]] = field(default_factory=list)
     slips: int = 0
+    #: the shaped ratio of the sliding friction a probe measured (0: none; a floor of
+    #: the law, ``slide_measure_share``)
+    ratio_kinetic: float = 0.0
 
 
 def _median_pair(rows: list[tuple[float, float]]) -> list[float] | None:
@@ -745,6 +830,7 @@ class PhaseController:
                    "hold_margins_found": getattr(self, "margins_found", 0),
                    "hold_share_median": _median_pair(getattr(self, "hold_seen", [])),
                    "probe_slips": getattr(self, "probe_slips", 0),
+                   "mu_slide": list(getattr(self, "mu_slide", (math.nan, math.nan))),
                    "memory_ignored": getattr(self, "memory_ignored", False),
                    "mu_estimate": list(getattr(self, "mu_ann", (math.nan, math.nan))),
                    "safety_margin": p.safety_margin,
@@ -797,6 +883,8 @@ class PhaseController:
         self.probe_target = 0.0
         self.probe_slips = 0
         self.deficit_offset = 0.0
+        #: the sliding friction per digit the last probe measured (face_friction)
+        self.mu_slide = [math.nan, math.nan]
         self.memory_ignored = False
         self.giving_up = False
         self.shares = (0.5, 0.5)
@@ -883,11 +971,19 @@ class PhaseController:
         return getattr(self, "shares", (0.5, 0.5))
 
     def _ratio_used(self, j: int) -> float:
+        """The grip law's GF/LF of digit j: the shaped slip ratio x (1 + margin).
+
+        On a face narrowing upward at least the shaped ratio of the flat ratio x
+        (1 + ``taper_friction_margin``) (a margin on the friction, :func:`law_ratio`),
+        and (1 + margin) x the shaped ratio of a sliding friction a probe measured
+        (``ratio_kinetic``, ``slide_measure_share``).
+        """
         p = self.params
         alpha = self.percept.surface_angle_rad if hasattr(self, "percept") else 0.0
         m = getattr(self, "margin_now", p.safety_margin)
         dg = self.dig[j]
-        return (1.0 + m) * min(shape_ratio(dg.ratio_slip, alpha, p.max_ratio), dg.cap_shaped)
+        return max(law_ratio(dg.ratio_slip, alpha, m, p.taper_friction_margin,
+                             dg.cap_shaped, p.max_ratio), (1.0 + m) * dg.ratio_kinetic)
 
     def _grip_law(self) -> tuple[float, float]:
         """The grip the law wants this tick, and the same without the torsion."""
@@ -1154,9 +1250,13 @@ class PhaseController:
         need = max(p.liftoff_deficit_n, p.liftoff_deficit_share * total,
                    p.liftoff_lag_ticks * rise)
         fa2 = all(sense["fa2_burst"])
+        alpha = self.percept.surface_angle_rad
         if self.probe is not None:
             self.probe["ticks"] += 1
             self.probe["fa2"] = self.probe["fa2"] or fa2
+            self.probe["slide"].append(
+                [face_friction(w.force if w is not None else None, alpha, j)
+                 for j, w in enumerate(sense["wrench"])] + list(sense["share"]))
             if self.probe["ticks"] < p.probe_ticks:
                 return
             pr, self.probe = self.probe, None
@@ -1172,13 +1272,25 @@ class PhaseController:
                 # the deficit this probe found to be sliding pads (their lag behind the
                 # command) is explained: the next probe needs a deficit beyond it
                 self.deficit_offset = max(deficit, 0.0)
+                rows = np.asarray(pr["slide"], dtype=np.float64)
                 # it slid: the ratio that holds is at least the probe's grip over the load
                 for j, dgt in enumerate(self.dig):
-                    held = self.grip / max(self.loads[j], 1e-6) / (1.0 + p.safety_margin)
-                    alpha = self.percept.surface_angle_rad
+                    held = law_flat_ratio(self.grip / max(self.loads[j], 1e-6), alpha,
+                                          p.safety_margin, p.taper_friction_margin)
                     dgt.ratio_slip = min(dgt.cap, max(
-                        dgt.ratio_slip * (1.0 + p.slip_step_min),
-                        _flat_ratio(held, alpha)))
+                        dgt.ratio_slip * (1.0 + p.slip_step_min), held))
+                    # ... and on a face narrowing upward, a contact sliding whole
+                    # stops only at the shaped ratio of its sliding friction
+                    if alpha > 0.0 and len(rows) and \
+                            float(np.median(rows[:, 2 + j])) >= p.slide_measure_share:
+                        mu = float(np.nanmedian(rows[:, j])) \
+                            if np.isfinite(rows[:, j]).any() else math.nan
+                        if math.isfinite(mu) and mu > 0.0:
+                            # the ratio the digit's actuator can still use at this load
+                            top = MAX_FORCE_N / max(self.loads[j], 1e-3)
+                            dgt.ratio_kinetic = max(dgt.ratio_kinetic,
+                                                    shape_ratio(1.0 / mu, alpha, top))
+                            self.mu_slide[j] = mu
                     dgt.ratio_base = max(dgt.ratio_base, dgt.ratio_slip)
                     dgt.slips += 1
                 self.events.append("slip_loading")
@@ -1194,7 +1306,7 @@ class PhaseController:
         self.deficit_offset = min(self.deficit_offset, max(deficit, 0.0))
         if self.deficit_ticks >= 1 and total > 0:
             self.probe = {"ticks": 0, "load": max(sense["load"], 1e-3), "grip": self.grip,
-                          "fa2": fa2}
+                          "fa2": fa2, "slide": []}
             self.probe_target = self.grip * (1.0 + p.probe_gain)
             self.events.append("probe")
             return
