@@ -63,6 +63,7 @@ from dexgrip_ros.core.sensing import (
     MAX_SAMPLES,
     ObjectPercept,
     Pose,
+    SpikeBlock,
     TaxelBlock,
     UnitTable,
     Wrench,
@@ -269,8 +270,6 @@ def spikes_from_msg(msg: AfferentSpikes):
     UserError if malformed: unit table lengths, spike indices out of the table or the
     bins, a bad bin width or count.
     """
-    from dexgrip_ros.afferents.model import SpikeBlock  # the model (numba) only when used
-
     what = "AfferentSpikes"
     check_digit(msg.digit, what)
     dt = check_positive(msg.bin_width_s, f"{what}: bin_width_s")

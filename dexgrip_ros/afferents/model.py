@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from scipy import signal
@@ -38,6 +37,7 @@ from dexgrip_ros.afferents.params import (
     AfferentParams,
     ClassParams,
 )
+from dexgrip_ros.core.sensing import SpikeBlock
 from dexgrip_ros.errors import UserError
 
 __all__ = [
@@ -67,40 +67,6 @@ _REF_DT = 1e-3  # intensity noise is specified for 1 ms samples
 
 class AfferentInputError(UserError, ValueError):
     """A block of taxel forces was rejected; the population state is unchanged."""
-
-
-@dataclass(frozen=True)
-class SpikeBlock:
-    """Spikes of one processed block, as sparse (unit, bin) events.
-
-    ``unit_index[k]`` fired in bin ``bin_index[k]`` (0-based within the block,
-    bin ``i`` is the sample at time ``t0 + i*dt``); events are sorted by bin,
-    then unit.
-    """
-
-    unit_index: np.ndarray
-    bin_index: np.ndarray
-    n_bins: int
-    n_units: int
-    t0: float
-    dt: float
-
-    def dense(self) -> np.ndarray:
-        """Bool matrix [n_bins, n_units]."""
-        out = np.zeros((self.n_bins, self.n_units), dtype=bool)
-        out[self.bin_index, self.unit_index] = True
-        return out
-
-    def counts(self) -> np.ndarray:
-        """Spike count per unit in this block."""
-        return np.bincount(self.unit_index, minlength=self.n_units)
-
-    def times(self) -> np.ndarray:
-        """Spike times (s)."""
-        return self.t0 + self.bin_index * self.dt
-
-    def __len__(self) -> int:
-        return int(self.unit_index.size)
 
 
 def _sa_ii_centres(n: int, stride: int) -> np.ndarray:

@@ -6,6 +6,11 @@
   is :class:`dexgrip_ros.core.truth.TaxelTruth`)
 - :class:`UnitTable`   the afferent population of one digit (class and receptive
   field centre of every unit), the table every spike message carries
+- :class:`SpikeBlock`  the spikes of one processed block, as sparse (unit, bin) events:
+  what an afferent population emits and the estimators read (here, not beside the
+  afferent model, so reading a spike message never imports the model's scipy and
+  numba: that import, 2-9 s on a busy machine, once stalled a freshly started
+  estimator node's first callback long enough to lose replayed messages)
 - :class:`Wrench`      a fingertip's contact force and torque
 - :class:`Pose`        a position and an orientation quaternion
 - :class:`ObjectPercept` what vision reports about the object to grasp
@@ -162,6 +167,40 @@ class UnitTable:
 
     def __len__(self) -> int:
         return int(self.unit_class.size)
+
+
+@dataclass(frozen=True)
+class SpikeBlock:
+    """Spikes of one processed block, as sparse (unit, bin) events.
+
+    ``unit_index[k]`` fired in bin ``bin_index[k]`` (0-based within the block,
+    bin ``i`` is the sample at time ``t0 + i*dt``); events are sorted by bin,
+    then unit.
+    """
+
+    unit_index: np.ndarray
+    bin_index: np.ndarray
+    n_bins: int
+    n_units: int
+    t0: float
+    dt: float
+
+    def dense(self) -> np.ndarray:
+        """Bool matrix [n_bins, n_units]."""
+        out = np.zeros((self.n_bins, self.n_units), dtype=bool)
+        out[self.bin_index, self.unit_index] = True
+        return out
+
+    def counts(self) -> np.ndarray:
+        """Spike count per unit in this block."""
+        return np.bincount(self.unit_index, minlength=self.n_units)
+
+    def times(self) -> np.ndarray:
+        """Spike times (s)."""
+        return self.t0 + self.bin_index * self.dt
+
+    def __len__(self) -> int:
+        return int(self.unit_index.size)
 
 
 @dataclass(frozen=True)

@@ -2,6 +2,9 @@
 a one-line UserError."""
 
 import math
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -16,11 +19,17 @@ from dexgrip_interfaces.msg import ObjectPercept as ObjectPerceptMsg
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 
 from dexgrip_ros import msgconv as mc
-from dexgrip_ros.afferents.model import SpikeBlock
 from dexgrip_ros.core.command import GripCommand
 from dexgrip_ros.core.materials import Material, load_materials
 from dexgrip_ros.core.objects import ObjectSpec
-from dexgrip_ros.core.sensing import ObjectPercept, Pose, TaxelBlock, UnitTable, Wrench
+from dexgrip_ros.core.sensing import (
+    ObjectPercept,
+    Pose,
+    SpikeBlock,
+    TaxelBlock,
+    UnitTable,
+    Wrench,
+)
 from dexgrip_ros.core.truth import ObjectTruth, TaxelTruth
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.memory import LastObject, MaterialRecord
@@ -165,6 +174,28 @@ def test_spikes_roundtrip_every_field():
     assert np.array_equal(back.bin_index, block.bin_index)
     assert (back.n_bins, back.n_units, back.t0, back.dt) == (10, 5, 1.25, 1e-3)
     assert np.allclose(back.times(), [1.25, 1.25, 1.253, 1.259])
+
+
+def test_reading_a_spike_message_imports_no_afferent_model():
+    """The estimator node's first spike callback must not pay the afferent model's import.
+
+    scipy and numba took 2-9 s on a busy machine inside that callback; a replay feeding
+    the freshly started node lost the messages its reader history could not hold.
+    """
+    code = ("import sys\n"
+            "from dexgrip_ros import estimator_node, msgconv\n"
+            "from dexgrip_ros.core.sensing import SpikeBlock, UnitTable\n"
+            "import numpy as np\n"
+            "t = UnitTable(np.zeros(2, np.uint8), np.zeros(2), np.zeros(2))\n"
+            "b = SpikeBlock(np.array([1]), np.array([0]), 1, 2, 0.0, 1e-3)\n"
+            "msgconv.spikes_from_msg(msgconv.spikes_to_msg('thumb', t, b))\n"
+            "heavy = sorted({'scipy', 'numba', 'torch', 'dexgrip_ros.afferents.model'}\n"
+            "               & set(sys.modules))\n"
+            "print(heavy)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, env=os.environ)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]", out.stdout
 
 
 def test_bad_spikes_are_user_errors():

@@ -221,8 +221,9 @@ def _replay_into(lift, streams: list[str], ns: str, got: dict) -> None:
     # at half the recorded pace, which the nodes kept up with while recording (a replay
     # has no flow control: a subscriber stalled for 100 messages loses the oldest);
     # --delay: the subscriber's side of the match settles too (0.5 s lost the first
-    # message once under load; 2 s lost the first ticks once at load average 6-8 with a
-    # soak and a suite alongside)
+    # message once under load). The estimator node once lost ticks 1-18 here: its first
+    # spike callback imported the afferent model (scipy, numba; 9 s at load 10) while
+    # the replay filled its reader's history; reading spikes no longer imports it.
     player = subprocess.Popen([*DEXGRIP, "replay", str(lift["dir"]), "--start", f"{skip_s}",
                                "--rate", "0.5", "--delay", "5.0", "--topics", *streams,
                                "--remap", *(f"{t}:={ns}{t}" for t in streams),
