@@ -19,14 +19,11 @@ from dexgrip_ros.estimation import datasets, evaluation, loopdata
 from dexgrip_ros.estimation.loopdata import (
     PROTOCOL,
     default_params,
-    force_features,
-    force_head,
     get,
     n_channels,
     n_features,
     unit_channels,
     window_bins,
-    window_features,
 )
 from dexgrip_ros.estimation.models import ModelFileError, load_model, save_model
 from dexgrip_ros.estimation.training import TrainConfig, train
@@ -307,16 +304,27 @@ def check_meta(meta: dict[str, Any]) -> dict[str, Any]:
 
 
 class LoopSlipEstimator:
-    """One digit's slipping share every tick, from its spike blocks (numpy only).
+    """One digit's slipping share every tick, from its spike blocks (numpy and numba).
 
     Built from the digit's unit table (:class:`dexgrip_ros.core.sensing.UnitTable`, as
     ``msgconv.spikes_from_msg`` decodes it, or the population's structured ``units``);
     :meth:`update` takes each :class:`SpikeBlock` in order and returns the share at its
     end from the last ``window_s`` of spikes (the dataset's :func:`window_features`).
     :meth:`reset` on a scene reset or a new grasp.
+
+    The network's input of each update (:attr:`inputs`) is the dataset's
+    (``loopdata.window_features``, ``force_features``, ``memory_features``) for that one
+    pattern, computed incrementally in one compiled call
+    (:func:`dexgrip_ros.estimation.loopkernel.tick_inputs`, bit for bit the dataset's
+    numbers, tested); the network's forward pass is numpy's
+    (:class:`~dexgrip_ros.estimation.inference._NumpyMLP`).
     """
 
+    #: spare rows of the spike and force-memory buffers (compacted once per this many)
+    _SPARE = 256
+
     def __init__(self, model, meta: dict[str, Any], units, dt: float = 1e-3) -> None:
+        from dexgrip_ros.estimation import loopkernel
         from dexgrip_ros.estimation.inference import _NumpyMLP
 
         self.params = feats = check_meta(meta)
@@ -324,27 +332,33 @@ class LoopSlipEstimator:
             raise ModelFileError(f"loop slip model: expects {meta['n_inputs']} inputs, its "
                                  f"features give {n_features(feats)}")
         self.uses_forces = bool(feats.get("taxel_forces"))
-        #: the force memory's longest window (ticks); 0: the model has no memory
-        self._memory = max((int(w) for w in feats.get("memory_ticks") or ()), default=0) \
-            if self.uses_forces else 0
-        self._windows = np.array([int(w) for w in feats.get("memory_ticks") or ()], int)
+        #: the force memory's windows (ticks); empty: the model has no memory
+        self._windows = np.array([int(w) for w in feats.get("memory_ticks") or ()]
+                                 if self.uses_forces else [], np.int64)
+        if (self._windows < 0).any():
+            raise ModelFileError("loop slip model: memory_ticks must be >= 0")
+        self._memory = int(self._windows.max(initial=0))
         #: share above which the digit is taken to slip (chosen on the training lifts)
         self.threshold = float(meta.get("onset_threshold", THRESHOLD))
         if hasattr(units, "unit_class"):
             cls, x, y = units.unit_class, units.x_m, units.y_m
         else:
             cls, x, y = units["cls"], units["x_m"], units["y_m"]
-        self.channels = unit_channels(cls, x, y, feats)
+        self.channels = np.ascontiguousarray(unit_channels(cls, x, y, feats), np.int64)
         self.n_units = int(self.channels.size)
         self.n_channels = n_channels(feats)
         self.dt = float(dt)
         self.window = window_bins(feats, self.dt)
+        self._halves = int(feats["halves"])
         self._tick_bins = max(1, int(round(float(feats.get("tick_s", 0.01)) / self.dt)))
-        #: ring rows oldest first, for every write position
-        self._order = (np.arange(self.window)[None, :] + np.arange(self.window)[:, None]) \
-            % self.window
-        self._end = np.array([self.window - 1])
+        self._contact_n = float(feats["contact_n"])
+        self._levels = np.ascontiguousarray(feats["ratio_levels"] if self.uses_forces
+                                            else [], np.float64)
+        self._n_inputs = n_features(feats)
+        self._no_taxels = np.zeros((0, 1, 1), np.float32)
         self._net = _NumpyMLP(model)
+        self._kernel = loopkernel.tick_inputs
+        loopkernel.warm_up(self.n_channels)
         self.reset()
 
     @classmethod
@@ -357,8 +371,21 @@ class LoopSlipEstimator:
 
     def reset(self) -> None:
         """Forget the window (scene reset, new grasp)."""
-        self._ring = np.zeros((self.window, self.n_channels))
-        self._pos = 0
+        from dexgrip_ros.estimation import loopkernel as K
+
+        W = self.window
+        # spike counts per (bin, channel), oldest first; the window is the W rows that
+        # end at st[S_END] (bins before the reset count as empty)
+        self._spikes = np.zeros((W + max(self._SPARE, W), self.n_channels), np.int64)
+        # force memory: P, |Q|/P at the tick ends since the reset (the newest
+        # max(memory_ticks) + 1 of them are read) and their largest since the reset
+        self._heads = np.zeros((self._memory + 1 + self._SPARE, 2))
+        self._top = np.zeros(2)
+        self._work = np.zeros((3, 1))           # the taxel frame's rows (sized on use)
+        self._state = np.zeros(K.N_STATE, np.int64)
+        self._state[K.S_END] = W
+        #: the network's input of the last update
+        self.inputs = np.zeros(self._n_inputs)
         self.share: float | None = None
         #: the slip alarm (:func:`alarm_series`'s rule) and whether it started at the
         #: last update
@@ -366,96 +393,39 @@ class LoopSlipEstimator:
         self.onset = False
         self._bins = 0
         self._recent: list[tuple[int, float]] = []     # (end bin, share) of past updates
-        # force memory: P, |Q|/P at the last tick ends (loopdata.memory_features), the
-        # largest of those that fell out of the window, the taxel samples seen
-        self._hist = np.zeros((self._memory + 1, 2))
-        self._n = 0
-        self._top: np.ndarray | None = None
-        self._samples = 0
 
     def update(self, block, taxels=None) -> float:
         """Add a spike block's bins to the window; the share at the block's end.
 
         ``taxels``: the digit's latest :class:`~dexgrip_ros.core.sensing.TaxelBlock`
-        (its last sample is read), needed when the model reads taxel forces.
+        (its last sample is read, and for the force memory the samples that end a
+        control tick), needed when the model reads taxel forces.
         """
         if block.n_units != self.n_units:
             raise UserError(f"spike block: {block.n_units} units, the estimator was built "
                             f"for {self.n_units}")
         if abs(block.dt - self.dt) > 1e-9 * max(1.0, self.dt):
             raise UserError(f"spike block: dt {block.dt:g} s, expected {self.dt:g} s")
-        W, nb = self.window, int(block.n_bins)
-        m = min(nb, W)                          # the block's last m bins stay in the window
-        C = self.n_channels
-        keep = block.bin_index >= nb - m
-        cell = (block.bin_index[keep].astype(np.int64) - (nb - m)) * C \
-            + self.channels[block.unit_index[keep]]
-        # spike counts per (bin, channel): whole numbers, exact in float64
-        counts = np.bincount(cell, minlength=m * C).reshape(m, C).astype(np.float64)
-        self._ring[(self._pos + nb - m + np.arange(m)) % W] = counts
-        self._pos = (self._pos + nb) % W
-        ordered = self._ring[self._order[self._pos]]        # oldest bin first
-        x = window_features(ordered, self._end, W, self.params["halves"])[0]
         if self.uses_forces:
             if taxels is None:
                 raise UserError("loop slip model reads taxel forces: update(block, taxels) "
                                 "needs the digit's latest taxel block")
-            f = force_features(taxels.normal_n[-1:], taxels.shear_x_n[-1:],
-                               taxels.shear_y_n[-1:], self.params)[0]
-            x = np.concatenate([x, f, self._remember(taxels, f)] if self._memory else [x, f])
-        self.share = float(self._net(x))
-        self._alarm(nb)
-        return self.share
-
-    def _remember(self, taxels, f: np.ndarray) -> np.ndarray:
-        """The force memory's features after this taxel block.
-
-        :func:`loopdata.memory_features` of the ticks since the reset, kept incrementally
-        (the last ``max(memory_ticks) + 1`` tick ends and the largest values since the
-        reset; tested equal to the dataset's). The memory holds P and |Q|/P at every tick
-        end (the sample that ends each ``tick_s``, counted in taxel samples since the
-        reset), whatever the block size; between tick ends the block's last sample is the
-        current row. ``f``: :func:`force_features` of the block's last sample (its P and
-        |Q|/P are that sample's :func:`force_head`).
-        """
-        n = int(taxels.normal_n.shape[0])
-        start, tb = self._samples, self._tick_bins
-        self._samples += n
-        first = (tb - 1 - start) % tb                 # this block's first tick-end sample
-        last_is_end = (n - 1 - first) % tb == 0 and first < n
-        now = f[[0, 2]]
-        if first < n:
-            if first == n - 1:                          # the node's case: one tick per block
-                heads, top = now[None, :], now
-            else:
-                ends = np.arange(first, n, tb)
-                heads = force_head(taxels.normal_n[ends], taxels.shear_x_n[ends],
-                                   taxels.shear_y_n[ends], self.params)
-                top = heads.max(axis=0)
-            self._top = top if self._top is None else np.maximum(self._top, top)
-            buf, W1 = self._hist, self._memory + 1
-            k = min(len(heads), W1)
-            if self._n + k <= W1:
-                buf[self._n:self._n + k] = heads[-k:]
-                self._n += k
-            else:
-                keep = W1 - k
-                buf[:keep] = buf[self._n - keep:self._n]
-                buf[keep:] = heads[-k:]
-                self._n = W1
-        top = self._top
-        if last_is_end:
-            rows = self._hist[self._n - 1::-1]          # newest first
+            normal, sx, sy = taxels.normal_n, taxels.shear_x_n, taxels.shear_y_n
+            if normal.shape[0] == 0:
+                raise UserError("taxel block: no samples")
+            if self._work.shape[1] != normal.shape[1] * normal.shape[2]:
+                self._work = np.zeros((3, normal.shape[1] * normal.shape[2]))
         else:
-            rows = np.concatenate([now[None, :], self._hist[self._n - 1::-1]]) \
-                if self._n else now[None, :]
-            top = now if top is None else np.maximum(top, now)
-        hi = np.maximum.accumulate(rows, axis=0)       # extremes of the newest w + 1 rows
-        lo = np.minimum.accumulate(rows, axis=0)
-        at = np.minimum(self._windows, len(rows) - 1)
-        # per window: P, |Q|/P less their max, then less their min (memory_features' order)
-        return np.concatenate([now - top, top[1:],
-                               np.concatenate([now - hi[at], now - lo[at]], axis=1).ravel()])
+            normal = sx = sy = self._no_taxels
+        if self._kernel(block.bin_index, block.unit_index, int(block.n_bins), self.channels,
+                        self._spikes, self.window, self._halves, normal, sx, sy,
+                        self._contact_n, self._levels, self._tick_bins, self._windows,
+                        self._heads, self._top, self._work, self._state, self.inputs):
+            raise UserError(f"spike block: spike indices out of range (unit < "
+                            f"{self.n_units}, bin < {block.n_bins} expected)")
+        self.share = float(self._net(self.inputs))
+        self._alarm(int(block.n_bins))
+        return self.share
 
     def _alarm(self, n_bins: int) -> None:
         """Advance the slip alarm by :func:`alarm_series`'s rule.
