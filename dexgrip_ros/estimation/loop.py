@@ -358,7 +358,7 @@ class LoopSlipEstimator:
         self._no_taxels = np.zeros((0, 1, 1), np.float32)
         self._net = _NumpyMLP(model)
         self._kernel = loopkernel.tick_inputs
-        loopkernel.warm_up(self.n_channels)
+        loopkernel.warm_up()
         self.reset()
 
     @classmethod

@@ -288,17 +288,25 @@ def tick_inputs(bin_index, unit_index, n_bins, channels, spikes, window, halves,
     return 0
 
 
-def warm_up(n_channels: int = 12, rows: int = 2, cols: int = 2) -> None:
-    """Load (or compile) :func:`tick_inputs` for the arrays the streams carry."""
-    chans = np.zeros(1, np.int64)
-    levels = np.ones(1)
-    windows = np.ones(1, np.int64)
-    for idx in (np.int32, np.uint32, np.int64):
-        for readonly in (False, True):
-            taxels = np.zeros((1, rows, cols), np.float32)
-            taxels.flags.writeable = not readonly
-            spikes = np.zeros((8, n_channels), np.int64)
-            tick_inputs(np.zeros(1, idx), np.zeros(1, idx), 1, chans, spikes, 2, 2,
-                        taxels, taxels, taxels, 5e-3, levels, 1, windows,
-                        np.zeros((4, 2)), np.zeros(2), np.zeros((3, rows * cols)),
-                        np.zeros(N_STATE, np.int64), np.zeros(2 * n_channels + 6 + 4 + 3))
+_warm = False
+
+
+def warm_up() -> None:
+    """Load (or compile) :func:`tick_inputs` for the arrays the streams carry, once.
+
+    The afferent model's spike indices are int32, a decoded AfferentSpikes' uint32
+    (``msgconv.spikes_from_msg``); taxel frames are float32, C-ordered and writable in
+    both. Any other kind of array compiles its own version on its first use.
+    """
+    global _warm
+    if _warm:
+        return
+    n_channels, rows, cols = 2, 2, 2
+    for idx in (np.int32, np.uint32):
+        taxels = np.zeros((1, rows, cols), np.float32)
+        tick_inputs(np.zeros(1, idx), np.zeros(1, idx), 1, np.zeros(1, np.int64),
+                    np.zeros((8, n_channels), np.int64), 2, 2, taxels, taxels, taxels, 5e-3,
+                    np.ones(1), 1, np.ones(1, np.int64), np.zeros((4, 2)), np.zeros(2),
+                    np.zeros((3, rows * cols)), np.zeros(N_STATE, np.int64),
+                    np.zeros(2 * n_channels + 6 + 7))
+    _warm = True

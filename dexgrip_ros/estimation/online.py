@@ -150,6 +150,11 @@ class OnlineEstimators:
         if threshold is not None and not 0.0 < float(threshold) < 1.0:
             raise UserError(f"onset threshold must be in (0, 1), got {threshold!r}")
         self.lost = 0
+        # the slip estimator's compiled per-tick kernel, loaded now rather than in the
+        # first tick (numba's import and its cached machine code: ~0.8 s of CPU)
+        from dexgrip_ros.estimation import loopkernel
+
+        loopkernel.warm_up()
         self.reset()
 
     def set_threshold(self, threshold: float | None) -> None:
