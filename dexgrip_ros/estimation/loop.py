@@ -2,8 +2,9 @@
 
 The data (features, trials, cache) are :mod:`dexgrip_ros.estimation.loopdata`.
 Models are the package's MLP (logistic output) trained with the seeded L-BFGS of
-:mod:`~dexgrip_ros.estimation.training`; :class:`LoopSlipEstimator` is the numpy
-run-time core the estimator node calls every control tick per digit.
+:mod:`~dexgrip_ros.estimation.training`; :class:`LoopSlipEstimator` is the
+run-time core the estimator node calls every control tick per digit (its input in one
+numba call, :mod:`~dexgrip_ros.estimation.loopkernel`; the forward pass numpy).
 """
 
 from __future__ import annotations
