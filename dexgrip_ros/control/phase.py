@@ -96,6 +96,12 @@ torsion and linear load together on an ellipse. The torsion's part of the grip r
 at ``torsion_rate_up_nps`` and the rise waits while it lags (the object's torque comes
 as it leaves its support). A contact already turning reads its sliding moment, which
 with the margin still asks for more grip: the grip climbs until the turning stops.
+A late or incomplete spike stream (:mod:`dexgrip_ros.control.afferent_check`, judged at the
+preload's end from the grasp's own contact: the spikes' lag behind the taxels, a type I
+class silent) makes both estimates wrong numbers: the controller then uses neither (no
+friction estimate: memory, else ``impaired_prior_mu``; no slip share once lifted, so no
+slip correction and no margin search) and keeps the law's full ``safety_margin``;
+``report().metrics['sensing_faults']`` says what it found.
 Fail-safe: :meth:`abort` keeps the grip (never opens). Outcomes in :mod:`dexgrip_ros.control.api`.
 """
 
@@ -107,6 +113,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from dexgrip_ros.afferents.params import FA_II
+from dexgrip_ros.control.afferent_check import AfferentCheck, AfferentCheckParams
 from dexgrip_ros.control.api import (
     ABORTED,
     DROPPED,
@@ -413,6 +420,35 @@ class PhaseParams:
     #: correction latency (ticks): 0 (a robot need not wait; humans take ~70 ms,
     #: Johansson & Westling 1984)
     slip_delay_ticks: int = 0
+    # -- the afferent stream's health (control/afferent_check.py), judged at the preload's
+    #: end from the grasp's own contact: the spike stream's lag behind the taxels and the
+    #: type I classes that fired no spike. The estimators are networks trained on aligned,
+    #: complete streams; on a late or incomplete one they still answer, wrongly (measured,
+    #: docs/CONTROL.md "Partial failures the controller senses": spikes 2 ticks late, the
+    #: friction estimate reads mu 0.6-1.0 for silk and the mu 0.2 blocks, and the slip
+    #: share 0.1-0.3 while the pads slide off; FA-I silent, mu 0.01 for every object).
+    #: Then, as a hand with numbed fingertips grips with a larger margin (Johansson &
+    #: Westling 1984; Augurelle et al. 2003), the controller uses neither estimate: no
+    #: friction estimate (memory, else impaired_prior_mu; no ratio cap from it) and no slip
+    #: share once lifted, so no slip correction and no margin search in the steady hold
+    #: (no decay below safety_margin: the search lowers the grip until the skin reads
+    #: incipient slip, which needs a skin that reads it in time). Measured with the spikes
+    #: 2 ticks late: the share read 0.01-0.04 while the silk 50 g block slid out of the
+    #: hold, and 0.9-1.0 on the still wood 1 kg block, whose corrections ratcheted the
+    #: grip to 48 N and rolled it at the replacement (docs/CONTROL.md). What still senses
+    #: slip is the fingertip wrenches: the loading's grip probe and the in-grasp roll.
+    #: The mu assumed then without memory: the slipperiest face the controller must expect
+    #: (the standard suite's mu 0.2 blocks; config/materials.yaml's slipperiest catalogue
+    #: material is wet glass, 0.25). prior_mu's 0.4 relies on the slip loop to catch the
+    #: slipperier faces, and a late or incomplete stream does not (measured: at 0.4 the
+    #: silk 50 g block slid out of the hold with the estimate reading 0.01-0.04 while the
+    #: pads slid, and the mu 0.3 face of plastic/mu 0.3 slid in loading, docs/CONTROL.md)
+    impaired_prior_mu: float = 0.2
+    #: The largest lag (ticks) at which the stream counts as aligned: 0 (the training's)
+    spike_lag_max_ticks: int = 0
+    #: spikes above the approach's mean that make a digit's contact onset (design, see
+    #: AfferentCheckParams.onset_spikes: exact lags on the whole suite with 8)
+    afferent_onset_spikes: int = 8
     # -- the in-grasp slide (control/slide.py): the object rolling in the grasp, sensed
     #: from where the contacts sit on the pads (the fingertip wrenches' moment)
     #: the pad's radius (m): the hand's own fingertip (docs/SIM.md, SkinConfig.radius_m)
@@ -479,9 +515,10 @@ class PhaseParams:
             raise UserError("phase controller: slip_stick_min must be in (0, 1]")
         if self.taper_cap_mu_error >= 1.0:
             raise UserError("phase controller: taper_cap_mu_error must be in [0, 1)")
-        if self.prior_mu <= 0 or self.tick_s <= 0 or self.lift_speed_mps <= 0 \
-                or self.replace_speed_mps <= 0:
-            raise UserError("phase controller: prior_mu, tick_s and speeds must be > 0")
+        if self.prior_mu <= 0 or self.impaired_prior_mu <= 0 or self.tick_s <= 0 \
+                or self.lift_speed_mps <= 0 or self.replace_speed_mps <= 0:
+            raise UserError("phase controller: prior_mu, impaired_prior_mu, tick_s and speeds "
+                            "must be > 0")
         return self
 
 
@@ -752,7 +789,10 @@ class PhaseController:
                    "slide_shift_mm": 1e3 * sd.max_differential_m if sd else 0.0,
                    "slide_roll_deg": math.degrees(sd.max_roll_rad) if sd else 0.0,
                    "peak_torsion_nm": getattr(self, "peak_torsion", 0.0),
-                   "torsion_waits": getattr(self, "torsion_waits", 0)}
+                   "torsion_waits": getattr(self, "torsion_waits", 0),
+                   "afferent_lag_ticks": getattr(self, "afferent_lag", None),
+                   "sensing_faults": list(getattr(self, "sensing_faults", [])),
+                   "estimate_ignored": getattr(self, "estimate_ignored", False)}
         return LiftReport(
             outcome=self._outcome, reason=reason, lifted=self.lifted,
             released=self._outcome == RELEASED,
@@ -822,6 +862,13 @@ class PhaseController:
         self.torsion_reserve = 0.0
         self.torsion_lag = False
         self.torsion_waits = 0
+        self.afferents = AfferentCheck(AfferentCheckParams(
+            onset_spikes=p.afferent_onset_spikes, contact_n=self.preload_params.contact_n))
+        #: what the afferent check found wrong at the preload's end (empty: healthy)
+        self.sensing_faults: list[str] = []
+        self.sensing_judged = False
+        self.afferent_lag: int | None = None
+        self.estimate_ignored = False
 
     def _finish(self, outcome: str, reason: str = "") -> None:
         self._outcome = outcome
@@ -848,8 +895,10 @@ class PhaseController:
                 tors.append(0.0)
             cls = s.units.unit_class
             spikes = s.spikes
-            fa2.append(int(np.count_nonzero(cls[spikes.unit_index] == FA_II))
-                       if len(spikes) else 0)
+            kinds = cls[spikes.unit_index] if len(spikes) else cls[:0]
+            fa2.append(int(np.count_nonzero(kinds == FA_II)))
+            if not self.sensing_judged:
+                self.afferents.update(len(fn) - 1, fn[-1], cls, kinds)
             share.append(float(s.slip_share))
             th.append(self.params.slip_threshold)
         p = self.params
@@ -966,7 +1015,7 @@ class PhaseController:
         steady = self.phase == HOLD and self.translate.finished and \
             self.t - (self.t_hold0 + self.translate.total) >= p.hold_settle_s
         th = p.slip_threshold if steady else p.slip_threshold_moving
-        if steady and p.hold_margin_decay_s > 0:
+        if steady and p.hold_margin_decay_s > 0 and not self.sensing_faults:
             m0 = min(max(p.hold_margin_min, self.hold_floor), p.safety_margin)
             self.margin_now = m0 + (self.margin_now - m0) * math.exp(
                 -p.tick_s / p.hold_margin_decay_s)
@@ -985,8 +1034,8 @@ class PhaseController:
             (len(h) - 1) and not rolling
         for j, dg in enumerate(self.dig):
             s = sense["share"][j]
-            if gated or not sense["contact"][j]:
-                s = 0.0
+            if gated or not sense["contact"][j] or self.sensing_faults:
+                s = 0.0      # (an impaired stream's share is no evidence: spike_lag_max_ticks)
             # the share the held margin explains is no slip: only the excess over it, as
             # a part of the stick zone the margin should leave (1 - expect)
             expect = self._expected_share(j, sense)
@@ -1098,10 +1147,18 @@ class PhaseController:
 
     def _fuse_ratio(self) -> None:
         p = self.params
+        # the afferent stream's health (spike_lag_max_ticks): a late or incomplete stream
+        # makes the estimate of this window a wrong number, not a measurement
+        health = self.afferents.health()
+        self.sensing_judged = True
+        self.afferent_lag = health.lag_ticks
+        self.sensing_faults = health.faults(p.spike_lag_max_ticks)
         mu = getattr(self, "mu_ann", None)
         ann = None
         if mu is not None and all(math.isfinite(m) and m > 0 for m in mu):
             ann = tuple(1.0 / max(m, p.mu_estimate_min) for m in mu)
+            if self.sensing_faults:
+                ann, self.estimate_ignored = None, True
         mem = self.ratio_memory
         if ann is not None and mem is not None and any(
                 max(m / a, a / m) > p.memory_disagree_factor for a, m in zip(ann, mem,
@@ -1117,7 +1174,8 @@ class PhaseController:
         elif mem is not None:
             ratios, self.friction_source = mem, "memory"
         else:
-            ratios, self.friction_source = (1.0 / p.prior_mu,) * 2, "prior"
+            mu0 = p.impaired_prior_mu if self.sensing_faults else p.prior_mu
+            ratios, self.friction_source = (1.0 / mu0,) * 2, "prior"
         w = [1.0 / max(r, 1e-6) for r in ratios]
         k = p.load_share_by_friction
         self.shares = tuple((1 - k) * 0.5 + k * x / sum(w) for x in w)

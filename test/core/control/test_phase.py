@@ -41,6 +41,10 @@ from dexgrip_ros.core.sensing import ObjectPercept, TaxelBlock, UnitTable, Wrenc
 
 UNITS = UnitTable(np.array([0, 1, 2, 3], np.uint8), np.zeros(4), np.zeros(4))
 NO_SPIKES = SpikeBlock(np.zeros(0, np.int64), np.zeros(0, np.int64), 10, 4, 0.0, 1e-3)
+#: a touching pad's FA-I and SA-I units (0, 1) fire in every 1 ms bin: the contact response
+#: the controller's afferent check looks for (control/afferent_check.py)
+TOUCH_SPIKES = SpikeBlock(np.tile(np.array([0, 1], np.int64), 10),
+                          np.repeat(np.arange(10, dtype=np.int64), 2), 10, 4, 0.0, 1e-3)
 PERCEPT = ObjectPercept("box", "plastic", (0.05, 0.04, 0.08), 0.0, (0.0, 0.0, 0.04))
 
 
@@ -75,7 +79,8 @@ class ToyPlant:
             # contact at the pad's centre height (no roll)
             wrench = Wrench(np.array([0.0, fn, -load / 2]),
                             np.array([PAD_RADIUS_M * load / 2, 0.0, 0.0]))
-            digits[d] = DigitSense(block, UNITS, NO_SPIKES, wrench, self.share[d],
+            digits[d] = DigitSense(block, UNITS, TOUCH_SPIKES if touching else NO_SPIKES,
+                                   wrench, self.share[d],
                                    self.share[d] >= 0.1)
         return Observation(tick, (tick + 1) * 0.01, digits)
 
@@ -161,6 +166,75 @@ def test_ratio_fuses_estimate_and_memory_and_adapts_to_shape():
         (2 * math.cos(a) + math.sin(a)) / (math.cos(a) - 2 * math.sin(a)))
     assert shape_ratio(2.0, -a, 20.0) < 2.0
     assert shape_ratio(5.0, math.radians(20), 20.0) == 20.0
+
+
+
+class ImpairedSpikesPlant(ToyPlant):
+    """The toy plant's spike stream ``lag`` ticks late (none before) and/or a class silent."""
+
+    def __init__(self, lag: int = 0, silence: tuple[int, ...] = (), **kw):
+        super().__init__(**kw)
+        self.lag, self.silence, self.line = lag, silence, []
+
+    def observe(self, tick: int, cmd) -> Observation:
+        obs = super().observe(tick, cmd)
+        self.line.append({d: s.spikes for d, s in obs.digits.items()})
+        late = self.line[-1 - self.lag] if len(self.line) > self.lag else None
+        digits = {}
+        for d, s in obs.digits.items():
+            b = late[d] if late else NO_SPIKES
+            keep = ~np.isin(UNITS.unit_class[b.unit_index], self.silence)
+            b = SpikeBlock(b.unit_index[keep], b.bin_index[keep], 10, 4, b.t0, b.dt)
+            digits[d] = DigitSense(s.taxels, s.units, b, s.wrench, s.slip_share, s.slip_onset)
+        return Observation(obs.tick, obs.t, digits, obs.friction)
+
+
+@pytest.mark.parametrize("lag, silence, fault", [(2, (), "spikes 2 ticks behind"),
+                                                 (0, (0,), "FA_I silent")])
+def test_a_late_or_incomplete_spike_stream_is_not_trusted_for_friction_or_the_margin(
+        lag, silence, fault):
+    """The estimators answer wrongly on a late or incomplete stream (docs/CONTROL.md): the
+    friction estimate is not used (the impaired prior instead, no cap from it) and the
+    steady hold keeps the full safety margin instead of searching below it."""
+    p = PhaseParams()
+    goal = LiftGoal(target_height_m=0.02, hold_duration_s=1.5)
+    fr = {"thumb": 1.0, "finger": 1.0}     # what the estimator reads on such a stream
+
+    def hold_margins(ctl, plant):
+        outs = run(ctl, plant, goal=goal, friction=fr)
+        return outs, [o.force_ratio[0] for o in outs if o.phase == HOLD]
+
+    ok = PhaseController(p)
+    outs, ratios = hold_margins(ok, ToyPlant())
+    assert ok.report().metrics["friction_source"] == "estimate"
+    assert ok.report().metrics["sensing_faults"] == []
+    assert min(ratios) < 0.95 * (1 + p.safety_margin) * 1.0      # the margin search ran
+
+    bad = PhaseController(p)
+    outs, ratios = hold_margins(bad, ImpairedSpikesPlant(lag, silence))
+    rep = bad.report()
+    assert rep.outcome == RELEASED
+    assert rep.metrics["friction_source"] == "prior" and rep.metrics["estimate_ignored"]
+    assert rep.metrics["afferent_lag_ticks"] == lag
+    assert any(fault in f for f in rep.metrics["sensing_faults"])
+    # the whole hold at the full margin on the impaired prior's ratio
+    want = (1 + p.safety_margin) / p.impaired_prior_mu
+    assert ratios and all(r == pytest.approx(want) for r in ratios)
+
+
+
+def test_an_impaired_stream_s_slip_share_corrects_nothing_once_lifted():
+    """On a late stream the estimate reading slip in the hold is no evidence (it false-alarms
+    on still objects, docs/CONTROL.md): no correction; on an aligned one it corrects."""
+    def slipping_in_hold(k, ctl, plant):
+        for d in DIGITS:
+            plant.share[d] = 1.0 if ctl.phase == HOLD else 0.0
+
+    for plant, corrected in ((ToyPlant(), True), (ImpairedSpikesPlant(lag=2), False)):
+        ctl = PhaseController()
+        run(ctl, plant, hook=slipping_in_hold)
+        assert ctl.report().outcome == RELEASED
+        assert (ctl.report().metrics["slip_corrections_hold"] > 0) is corrected
 
 
 def test_memory_that_disagrees_with_the_estimate_is_not_fused():

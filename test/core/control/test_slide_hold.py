@@ -26,6 +26,10 @@ from dexgrip_ros.core.sensing import ObjectPercept, TaxelBlock, UnitTable, Wrenc
 
 UNITS = UnitTable(np.array([0, 1, 2, 3], np.uint8), np.zeros(4), np.zeros(4))
 NO_SPIKES = SpikeBlock(np.zeros(0, np.int64), np.zeros(0, np.int64), 10, 4, 0.0, 1e-3)
+#: a touching pad's FA-I and SA-I units (0, 1) fire in every 1 ms bin: the contact response
+#: the controller's afferent check looks for (control/afferent_check.py)
+TOUCH_SPIKES = SpikeBlock(np.tile(np.array([0, 1], np.int64), 10),
+                          np.repeat(np.arange(10, dtype=np.int64), 2), 10, 4, 0.0, 1e-3)
 PERCEPT = ObjectPercept("box", "plastic", (0.05, 0.04, 0.08), 0.0, (0.0, 0.0, 0.04))
 GOAL = LiftGoal(target_height_m=0.02, hold_duration_s=1.0)
 
@@ -76,7 +80,8 @@ class RollingPlant:
             normal[:, 0, 0] = fn
             block = TaxelBlock(d, tick, tick * 0.01, 1e-3, 1e-3, normal, normal * 0, normal * 0)
             w = _wrench(d, z, fn, load / 2, m) if fn > 0 else Wrench(np.zeros(3), np.zeros(3))
-            digits[d] = DigitSense(block, UNITS, NO_SPIKES, w, 0.0, False)
+            digits[d] = DigitSense(block, UNITS, TOUCH_SPIKES if fn > 0 else NO_SPIKES, w,
+                                   0.0, False)
         return Observation(tick, t, digits)
 
 
