@@ -130,12 +130,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--limit", type=int, default=None)
     ap.add_argument("--only", default=None, help="comma-separated object names")
-    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--json", action="store_true",
+                    help="print every row and the summary as JSON on stdout (the table on stderr)")
     args = ap.parse_args(argv)
     ctls = [c.strip() for c in args.controllers.split(",") if c.strip()]
     only = [o.strip() for o in args.only.split(",")] if args.only else None
     out = run_suite(args.file, ctls, seed=args.seed, limit=args.limit, only=only)
-    print(summary_table(out["summary"]))
+    # with --json, stdout is the JSON alone (for jq and scripts); the table goes to stderr
+    print(summary_table(out["summary"]), file=sys.stderr if args.json else sys.stdout)
     if args.json:
         print(json.dumps(out, indent=1, default=str))
     return 0

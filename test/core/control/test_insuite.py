@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from dexgrip_ros.control.api import RELEASED, LiftReport
@@ -35,3 +37,19 @@ def test_memory_round_trip_as_controller_node(tmp_path):
         assert unknown.force_ratio is None and unknown.last_weight_n == pytest.approx(1.9)
     finally:
         store.close()
+
+
+@pytest.mark.slow
+def test_json_on_stdout_is_the_json_alone(capsys):
+    """``--json`` output pipes into jq: the summary table goes to stderr."""
+    import json
+
+    from dexgrip_ros.control.insuite import main
+
+    suite = Path(__file__).resolve().parents[3] / "config" / "suites" / "standard.yaml"
+    assert main([str(suite), "--only", "wood_200g", "--json"]) == 0
+    out, err = capsys.readouterr()
+    doc = json.loads(out)
+    assert [r["object"] for r in doc["results"]] == ["wood_200g"]
+    assert doc["summary"]["phase"]["success"] == 1
+    assert "success" in err   # the table's header
