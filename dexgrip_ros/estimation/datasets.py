@@ -17,7 +17,8 @@ Protocols (thesis, §5.2 and §5.3):
   10 taxels x 10 intervals = 100 inputs; target mu.
 - ``friction/thesis-rings``: the same press, every FA-I of the pad summed per
   radius ring from the apex (rings 0-9 mm) instead of the central line, from some
-  20 x more afferents, compressed 5:1: 200 inputs (our deviation, to beat the thesis).
+  20 x more afferents, compressed 5:1: 200 inputs (our deviation, to beat the thesis);
+  24 afferent seeds per mu instead of 8.
 - ``slip/thesis``: two digits grip, then load the 0.2 kg box at constant grip
   (the same-ratio experiment of Fig. 5.29-5.31, ``sequential``, as the FEM lift
   of §5.3: grip 1.8 N, load up to 0.6 x grip per digit) for mu 0.5-0.9; per
@@ -79,9 +80,12 @@ SLIP_THESIS: dict[str, Any] = {
     "afferents": "central-line",  # or "columns": every unit summed into its column
 }
 #: Every FA-I of the pad in radius rings, and 5:1 compression (20 intervals of 5 ms: the
-#: timing of the rings' saturation is the signature; 10 rings x 20 = 200 inputs).
+#: timing of the rings' saturation is the signature; 10 rings x 20 = 200 inputs). 24
+#: afferent seeds per mu (4776 presses, about 8 min on one core): with 8 the 3-tanh
+#: network's error on held-out trials was set by its training set (validation inside
+#: the training trials, docs/ESTIMATION.md: R 0.986 with 8 seeds, 0.994 with 24).
 FRICTION_THESIS_RINGS = {**FRICTION_THESIS, "protocol": "thesis-rings", "afferents": "rings",
-                         "compression": 5}
+                         "compression": 5, "seeds": list(range(24))}
 #: The same lifts read by a tactile sensor instead of afferents: the central line's
 #: taxel normal and |shear_x| forces at each increment's end, with a 0.2 mN sensor's noise.
 SLIP_THESIS_FORCES = {**SLIP_THESIS, "protocol": "thesis-forces", "afferents": "forces",

@@ -121,7 +121,8 @@ def evaluate_task(task: str, protocol: str = "thesis", directory: Path | None = 
     """Metrics of the saved models; with ``mu_values`` on fresh trials at those mu.
 
     Returns the JSON document (``mae`` ... ``n`` of the trial split, or of the fresh
-    trials, at the top level; ``splits`` keyed ``pattern`` and ``trial``) and the
+    trials, at the top level, with ``per_mu`` of those trials; ``splits`` keyed
+    ``pattern`` and ``trial``) and the
     (output, target, metrics) per panel for the plot.
     """
     paths = model_paths(task, protocol, directory)
@@ -147,6 +148,9 @@ def evaluate_task(task: str, protocol: str = "thesis", directory: Path | None = 
         m = evaluation.metrics(out, ds.y[te])
         doc["splits"][split] = m
         panels[f"{split} split (test)"] = (out, ds.y[te], m)
+        if split == "trial":
+            # where the error is: per held-out mu (its held-out seeds' outputs)
+            doc["per_mu"] = _per_mu(ds.subset(te), out)
     doc.update(doc["splits"]["trial"])
     doc["thesis_pattern_split"] = THESIS[task]
     return doc, panels

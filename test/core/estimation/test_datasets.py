@@ -137,3 +137,29 @@ def test_a_protocol_with_its_own_generator_and_version_shares_the_cache_logic(tm
         D.get(p, tmp_path, regenerate=False, generator=generator, version="b" * 16)
     with pytest.raises(UserError, match="other code"):   # nor is it this module's version
         D.get(p, tmp_path, regenerate=False)
+
+
+def test_rings_features_carry_mu_in_the_slip_annulus():
+    """thesis-rings inputs: every FA-I in its radius ring; mu lives in the outer rings.
+
+    The press's inner rings stick whatever mu (equal counts), the annulus that slips
+    carries mu (its shear is mu p): a broken unit-to-ring map, ring order or
+    compression moves these counts. Above mu ~ 0.6 the rings where the boundary moves
+    fire at the FA-I's 300 imp/s cap (docs/ESTIMATION.md): ring 4 no longer changes.
+    """
+    from dexgrip_ros.afferents.model import AfferentPopulation
+
+    p = D.default_params("friction", "thesis-rings")
+    pop = AfferentPopulation(19, 19)
+    ch = D.unit_channels(pop.units, pop.pitch_m, p)
+    # the apex, then rings k - 1/2 <= r / pitch < k + 1/2 up to 9 mm (channel 9 + k)
+    np.testing.assert_array_equal(np.bincount(ch[ch >= 0] - 9),
+                                  [1, 8, 12, 16, 32, 28, 40, 40, 48, 68])
+    X = {mu: D.friction_trial(p, mu, 0)["X"][0].reshape(10, 20) for mu in (0.2, 0.6, 1.0)}
+    lo, mid, hi = (X[m].sum(axis=1) for m in (0.2, 0.6, 1.0))   # per ring, whole press
+    assert abs(mid[0] - lo[0]) <= 3            # the apex sticks at both
+    assert mid[4] > lo[4] + 80 and mid[3] > lo[3] + 25      # the slip annulus: more at 0.6
+    assert abs(hi[4] - mid[4]) < 0.05 * mid[4] and hi[5] > mid[5] + 10   # saturated ring 4
+    assert lo[9] == mid[9] == hi[9] == 0       # outside the 2.5 mm press's contact
+    # time: a ring fires only once the contact has reached it (5 ms intervals)
+    assert X[0.6][8, :15].sum() == 0 and X[0.6][8, 15:].sum() > 0

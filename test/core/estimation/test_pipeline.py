@@ -68,6 +68,37 @@ def test_train_then_eval_small_friction(tmp_path, capsys):
                        "friction", other, 50)
 
 
+def test_small_rings_trial_split_holds_out_whole_trials_and_reads_mu(tmp_path):
+    """thesis-rings end to end on a small grid (65 presses, seconds): the trial split's
+    test trials share neither mu nor seed with training, and the features carry mu.
+
+    Fails if the split leaks or drops trials, or if the features lose mu (measured:
+    test MAE 0.009 over mu 0.1-0.7, where no FA-I ring saturates).
+    """
+    params = D.default_params("friction", "thesis-rings")
+    params.update(mu=[0.1, 0.7, 0.05], seeds=[0, 1, 2, 3, 4])
+    cache = tmp_path / "cache"
+    doc = P.train_task("friction", "thesis-rings", tmp_path / "models",
+                       TrainConfig(l2=1e-3, restarts=1), jobs=1, params=params, cache=cache)
+    tr = doc["splits"]["trial"]
+    held = tr["test_mu"]
+    assert tr["test"]["n"] == tr["test_trials"] == 4 and len(held) == 2
+    assert tr["train"]["n"] == 11 * 3            # neither a held-out mu nor seed 3, 4
+    assert 0.1 < min(held) and max(held) < 0.7   # never an end of the range
+    assert tr["test"]["mae"] < 0.04 and tr["train"]["r"] > 0.99
+    ds = D.get(params, cache, regenerate=False)
+    from dexgrip_ros.estimation.evaluation import split_masks
+
+    trm, tem = split_masks(ds, "trial", P.SPLIT_SEED)
+    assert not set(ds.pattern_mu()[trm]) & set(ds.pattern_mu()[tem])
+    assert set(ds.pattern_seed()[tem]) == {3, 4} and not set(ds.pattern_seed()[trm]) & {3, 4}
+    ev, _ = P.evaluate_task("friction", "thesis-rings", tmp_path / "models", cache=cache,
+                            params=params, cached_only=True)
+    assert [r["mu"] for r in ev["per_mu"]] == pytest.approx(held)
+    assert all(r["n"] == 2 for r in ev["per_mu"])
+    assert ev["mae"] == pytest.approx(np.mean([r["mae"] for r in ev["per_mu"]]))
+
+
 def test_eval_fresh_trials_json(capsys, tmp_path):
     rc, out = run(["eval", "friction", "--mu-values", "0.123,0.877", "--seed", "99",
                    "--jobs", "1", "--cache-dir", str(tmp_path), "--json",
