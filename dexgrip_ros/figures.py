@@ -26,6 +26,8 @@ FIGURES: dict[str, list[str]] = {
     "estimation_friction_thesis.png": ["eval", "friction", "--protocol", "thesis", "--plot"],
     "estimation_friction_thesis-rings.png": ["eval", "friction", "--protocol", "thesis-rings",
                                              "--plot"],
+    "estimation_friction_thesis-rings-slow.png": ["eval", "friction", "--protocol",
+                                                  "thesis-rings-slow", "--plot"],
     "estimation_friction_grasp.png": ["eval", "friction", "--protocol", "grasp", "--plot"],
     "estimation_slip_thesis.png": ["eval", "slip", "--protocol", "thesis", "--plot"],
     "estimation_slip_thesis-forces.png": ["eval", "slip", "--protocol", "thesis-forces",

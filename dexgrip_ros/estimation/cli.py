@@ -25,9 +25,11 @@ def _jobs(text: str) -> int:
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("task", choices=_TASKS, help="friction (§5.2) or slip (§5.3)")
     p.add_argument("--protocol", default="thesis",
-                   choices=("thesis", "thesis-rings", "thesis-forces", "loop", "grasp"),
+                   choices=("thesis", "thesis-rings", "thesis-rings-slow", "thesis-forces", "loop",
+                            "grasp"),
                    help="dataset protocol (default thesis; thesis-rings: friction, every "
-                        "FA-I of the pad in radius rings; thesis-forces: slip, the central "
+                        "FA-I of the pad in radius rings; thesis-rings-slow: the same rings "
+                        "from a 3x slower press (300 ms); thesis-forces: slip, the central "
                         "line's taxel forces; loop: slip every 10 ms control tick from the "
                         "digit's spikes of the last 20 ms and its taxel forces; grasp: "
                         "friction per digit from its spikes over the preload's window)")

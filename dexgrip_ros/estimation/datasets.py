@@ -19,6 +19,8 @@ Protocols (thesis, §5.2 and §5.3):
   radius ring from the apex (rings 0-9 mm) instead of the central line, from some
   20 x more afferents, compressed 5:1: 200 inputs (our deviation, to beat the thesis);
   24 afferent seeds per mu instead of 8.
+- ``friction/thesis-rings-slow``: the rings from a 3 x slower press (300 increments of
+  1 ms to the same depth, 15:1 into 20 intervals: 200 inputs), 12 seeds per mu.
 - ``slip/thesis``: two digits grip, then load the 0.2 kg box at constant grip
   (the same-ratio experiment of Fig. 5.29-5.31, ``sequential``, as the FEM lift
   of §5.3: grip 1.8 N, load up to 0.6 x grip per digit) for mu 0.5-0.9; per
@@ -50,7 +52,8 @@ from dexgrip_ros.cliutil import progress
 from dexgrip_ros.errors import UserError
 
 TASKS = ("friction", "slip")
-PROTOCOLS = {"friction": ("thesis", "thesis-rings"), "slip": ("thesis", "thesis-forces")}
+PROTOCOLS = {"friction": ("thesis", "thesis-rings", "thesis-rings-slow"),
+             "slip": ("thesis", "thesis-forces")}
 FORMAT = "dexgrip-dataset-v1"
 
 #: Default generating parameters per (task, protocol). ``mu`` is (start, stop, step)
@@ -86,12 +89,21 @@ SLIP_THESIS: dict[str, Any] = {
 #: the training trials, docs/ESTIMATION.md: R 0.986 with 8 seeds, 0.994 with 24).
 FRICTION_THESIS_RINGS = {**FRICTION_THESIS, "protocol": "thesis-rings", "afferents": "rings",
                          "compression": 5, "seeds": list(range(24))}
+#: The same rings from a 3 x slower press: the same 2.5 mm in 300 increments of 1 ms
+#: (8.3 mm/s instead of 25), summed 15:1 into the same 20 intervals (200 inputs). At
+#: 25 mm/s the rings where the stick-slip boundary moves at mu > 0.6 fire at the FA-I's
+#: 300 imp/s cap, so a 100 ms press carries no mu above ~0.8; this one stays under it
+#: (docs/ESTIMATION.md). The thesis gives 100 increments and no press speed.
+FRICTION_THESIS_RINGS_SLOW = {**FRICTION_THESIS_RINGS, "protocol": "thesis-rings-slow",
+                              "increments": 300, "compression": 15,
+                              "seeds": list(range(12))}
 #: The same lifts read by a tactile sensor instead of afferents: the central line's
 #: taxel normal and |shear_x| forces at each increment's end, with a 0.2 mN sensor's noise.
 SLIP_THESIS_FORCES = {**SLIP_THESIS, "protocol": "thesis-forces", "afferents": "forces",
                       "sensor_noise_n": 2e-4}
 DEFAULTS = {("friction", "thesis"): FRICTION_THESIS,
             ("friction", "thesis-rings"): FRICTION_THESIS_RINGS,
+            ("friction", "thesis-rings-slow"): FRICTION_THESIS_RINGS_SLOW,
             ("slip", "thesis"): SLIP_THESIS,
             ("slip", "thesis-forces"): SLIP_THESIS_FORCES}
 

@@ -163,3 +163,18 @@ def test_rings_features_carry_mu_in_the_slip_annulus():
     assert lo[9] == mid[9] == hi[9] == 0       # outside the 2.5 mm press's contact
     # time: a ring fires only once the contact has reached it (5 ms intervals)
     assert X[0.6][8, :15].sum() == 0 and X[0.6][8, 15:].sum() > 0
+
+
+def test_slow_press_keeps_the_rings_under_the_fa_i_cap():
+    """thesis-rings-slow: the same 2.5 mm in 300 ms; mu 0.7 and 1.0 differ in ring 6,
+    which the 100 ms press drives to the cap at both (docs/ESTIMATION.md, "Where the
+    friction error is"; measured seed 0: +6 spikes at 100 ms, +124 at 300 ms)."""
+    p = D.default_params("friction", "thesis-rings-slow")
+    assert p["increments"] == 300 and len(D.feature_names(p)) == 200
+    fast = D.default_params("friction", "thesis-rings")
+    r = {}
+    for name, q in (("slow", p), ("fast", fast)):
+        a, b = (D.friction_trial(q, mu, 0)["X"][0].reshape(10, 20).sum(axis=1)
+                for mu in (0.7, 1.0))
+        r[name] = b[6] - a[6]                   # ring 6, whole press
+    assert abs(r["fast"]) < 20 and r["slow"] > 60, r

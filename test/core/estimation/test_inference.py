@@ -80,6 +80,7 @@ def test_committed_models_load_as_estimators():
     share = slip.update(SpikeBlock(np.zeros(0, np.int32), np.zeros(0, np.int32), 1,
                                    pop.n_units, 0.0, 1e-3))
     assert 0.0 <= share <= 1.0
-    for protocol in ("thesis", "thesis-rings"):
+    for protocol, increments in (("thesis", 100), ("thesis-rings", 100),
+                                 ("thesis-rings-slow", 300)):
         fric = FrictionEstimator.from_file(None, pop.units, protocol=protocol)
-        assert np.isfinite(fric.estimate(np.zeros((100, pop.n_units), bool)))
+        assert np.isfinite(fric.estimate(np.zeros((increments, pop.n_units), bool)))

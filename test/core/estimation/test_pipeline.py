@@ -27,6 +27,7 @@ def run(argv, capsys):
 
 @pytest.mark.parametrize("task,protocol", [("friction", "thesis"),
                                            ("friction", "thesis-rings"),
+                                           ("friction", "thesis-rings-slow"),
                                            ("friction", "grasp"),
                                            ("slip", "thesis"),
                                            ("slip", "thesis-forces")])
@@ -145,7 +146,7 @@ def test_slip_histogram_from_a_cached_set(tmp_path, capsys, monkeypatch):
     assert (tmp_path / "h.png").stat().st_size > 1000
 
 
-@pytest.mark.parametrize("protocol", ["thesis", "thesis-rings"])
+@pytest.mark.parametrize("protocol", ["thesis", "thesis-rings", "thesis-rings-slow"])
 def test_committed_friction_test_set_is_what_the_code_generates(protocol):
     """Re-simulate two committed test trials: the simulator and afferents still make them.
 
