@@ -42,7 +42,7 @@ SPLIT_SEED = 0
 #: trials of the trial split (other mu, other seeds; docs/ESTIMATION.md).
 TRAIN = {("friction", "thesis"): TrainConfig(l2=3e-3),
          ("friction", "thesis-rings"): TrainConfig(l2=1e-3),
-         ("friction", "thesis-rings-slow"): TrainConfig(l2=1e-3),   # rings' value, not re-validated
+         ("friction", "thesis-rings-slow"): TrainConfig(l2=1e-3),
          ("slip", "thesis"): TrainConfig(l2=1e-4),
          ("slip", "thesis-forces"): TrainConfig(l2=1e-6)}
 
