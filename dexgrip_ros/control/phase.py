@@ -205,10 +205,11 @@ class PhaseParams:
     #: that breaks loose slides at mu_d, which needs the shaped ratio of mu_d to stop
     #: (silk at +15 deg: 34 against 13 at mu_s), beyond the actuators' force for any
     #: but the lightest loads. 0.10: the lower end of people's margins (10-40 %,
-    #: Johansson & Westling 1984), kept through the hold (the hold's margin search does
-    #: not go below it on such faces). Measured (docs/CONTROL.md): the +15 deg silk taper
-    #: at 4 % in friction broke loose at 0.4 s and was not lifted; at 9 % it crept
-    #: 0.2 mm/s and was lifted. Flat and widening faces are unaffected. 0: no floor
+    #: Johansson & Westling 1984), kept through the hold (a floor on the law's ratio:
+    #: the hold's margin search lowers the grip margin, never this ratio). Measured
+    #: (docs/CONTROL.md): the +15 deg silk taper at 4 % in friction broke loose at
+    #: 0.4 s and was not lifted; at 9 % it crept 0.2 mm/s and was lifted. Flat and
+    #: widening faces are unaffected. 0: no floor
     taper_friction_margin: float = 0.10
     #: an in-grasp estimate below this mu is taken as this mu: the committed network was
     #: trained on faces of mu 0.10-1.30 (docs/ESTIMATION.md, the grasp protocol's grid),
@@ -547,6 +548,9 @@ class PhaseParams:
             raise UserError("phase controller: load_share_by_friction must be in [0, 1]")
         if not 0.0 < self.slip_stick_min <= 1.0:
             raise UserError("phase controller: slip_stick_min must be in (0, 1]")
+        if self.afferent_onset_spikes < 1:
+            raise UserError("phase controller: afferent_onset_spikes must be >= 1 (0 would "
+                            "take a silent tick for the contact's onset)")
         if self.taper_cap_mu_error >= 1.0:
             raise UserError("phase controller: taper_cap_mu_error must be in [0, 1)")
         if self.prior_mu <= 0 or self.impaired_prior_mu <= 0 or self.tick_s <= 0 \
@@ -843,7 +847,12 @@ class PhaseController:
         if slid and self._outcome == RELEASED:
             reason = (f"slid in the grasp: the contacts moved {1e3 * sd.max_differential_m:.1f}"
                       f" mm apart on the pads (a roll of {math.degrees(sd.max_roll_rad):.1f} deg)")
-        if self.lifted and self._outcome in (RELEASED,) and self.weight_meas and not slid:
+        # a friction guessed for an impaired stream (impaired_prior_mu, nothing fused and
+        # no slip share to correct it) is no measurement: memory is not told it
+        guessed = bool(getattr(self, "sensing_faults", [])) and \
+            getattr(self, "friction_source", None) == "prior"
+        if self.lifted and self._outcome in (RELEASED,) and self.weight_meas and not slid \
+                and not guessed:
             material = getattr(self.percept, "material", "unknown")
             vol = float(np.prod(self.percept.size_m))
             # the probes' increments are not the material's: memory gets ratio_mem
@@ -1031,8 +1040,11 @@ class PhaseController:
         alpha = self.percept.surface_angle_rad if hasattr(self, "percept") else 0.0
         m = getattr(self, "margin_now", p.safety_margin)
         dg = self.dig[j]
+        # the sliding friction's floor keeps at least taper_friction_margin when the
+        # hold's search lowers the margin (at the bare kinetic ratio a pad creeps on)
         return max(law_ratio(dg.ratio_slip, alpha, m, p.taper_friction_margin,
-                             dg.cap_shaped, p.max_ratio), (1.0 + m) * dg.ratio_kinetic)
+                             dg.cap_shaped, p.max_ratio),
+                   (1.0 + max(m, p.taper_friction_margin)) * dg.ratio_kinetic)
 
     def _grip_law(self) -> tuple[float, float]:
         """The grip the law wants this tick, and the same without the torsion."""
@@ -1140,8 +1152,8 @@ class PhaseController:
             if rolling:
                 expect = 0.0
             excess = (s - expect) / max(1.0 - expect, p.slip_stick_min)
-            if steady and not gated:
-                self.hold_seen.append((s, expect))
+            if steady and not gated and not self.sensing_faults:
+                self.hold_seen.append((s, expect))   # (an impaired share: not a reading)
             dg.above = dg.above + 1 if excess >= th else 0
             dg.at_band = dg.at_band + 1 if steady and s >= band else 0
             if self.t < dg.refractory_until:
@@ -1339,16 +1351,17 @@ class PhaseController:
                         dgt.ratio_slip * (1.0 + p.slip_step_min), held))
                     # ... and on a face narrowing upward, a contact sliding whole
                     # stops only at the shaped ratio of its sliding friction
-                    if alpha > 0.0 and len(rows) and \
+                    # (the slip estimate is no evidence on an impaired stream)
+                    if alpha > 0.0 and len(rows) and not self.sensing_faults and \
                             float(np.median(rows[:, 2 + j])) >= p.slide_measure_share:
                         mu = float(np.nanmedian(rows[:, j])) \
                             if np.isfinite(rows[:, j]).any() else math.nan
                         if math.isfinite(mu) and mu > 0.0:
                             # the ratio the digit's actuator can still use at this load
                             top = MAX_FORCE_N / max(self.loads[j], 1e-3)
-                            dgt.ratio_kinetic = max(dgt.ratio_kinetic,
-                                                    shape_ratio(1.0 / mu, alpha, top))
-                            self.mu_slide[j] = mu
+                            r = shape_ratio(1.0 / mu, alpha, top)
+                            if r > dgt.ratio_kinetic:   # the friction behind the floor
+                                dgt.ratio_kinetic, self.mu_slide[j] = r, mu
                     dgt.ratio_base = max(dgt.ratio_base, dgt.ratio_slip)
                     dgt.slips += 1
                 self.events.append("slip_loading")

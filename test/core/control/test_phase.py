@@ -220,6 +220,12 @@ def test_a_late_or_incomplete_spike_stream_is_not_trusted_for_friction_or_the_ma
     # the whole hold at the full margin on the impaired prior's ratio
     want = (1 + p.safety_margin) / p.impaired_prior_mu
     assert ratios and all(r == pytest.approx(want) for r in ratios)
+    # the guessed friction is no measurement: memory is not told it (the intact lift is)
+    assert ok.report().memory is not None and ok.report().last_object is not None
+    assert rep.memory is None and rep.last_object is None
+    # and an impaired stream's (zeroed) share is not reported as a hold reading
+    assert ok.report().metrics["hold_share_median"] is not None
+    assert rep.metrics["hold_share_median"] is None
 
 
 
@@ -455,6 +461,8 @@ def test_params_are_validated():
         PhaseParams(k_ann=1.5).validate()
     with pytest.raises(UserError):
         PhaseParams(safety_margin=float("nan")).validate()
+    with pytest.raises(UserError, match="afferent_onset_spikes"):
+        PhaseParams(afferent_onset_spikes=0).validate()   # a silent tick is no onset
 
 
 class WedgePlant(ToyPlant):

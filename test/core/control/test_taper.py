@@ -149,7 +149,8 @@ def _g(mu: float, a: float) -> float:
     return (mu * c - s) / (c + mu * s)
 
 
-def _observe_sliding(tick: int, cmd, state: dict, a: float, mu_d: float) -> Observation:
+def _observe_sliding(tick: int, cmd, state: dict, a: float, mu_d: float,
+                     spikes: bool = True) -> Observation:
     """A taper whose pads slide at mu_d while the load asked exceeds what mu_d carries.
 
     Each digit carries min(its commanded load, grip x g(mu_d)); a digit carrying less
@@ -183,8 +184,8 @@ def _observe_sliding(tick: int, cmd, state: dict, a: float, mu_d: float) -> Obse
         sliding = fn > 0 and carried[j] < asked[j] - 1e-9
         wrench = Wrench(np.array([0.0, (-1.0 if j == 0 else 1.0) * fn, -carried[j]]),
                         np.array([PAD_RADIUS_M * carried[j], 0.0, 0.0]))
-        digits[d] = DigitSense(block, UNITS, TOUCH_SPIKES if fn > 0 else NO_SPIKES, wrench,
-                               1.0 if sliding else 0.0, sliding)
+        digits[d] = DigitSense(block, UNITS, TOUCH_SPIKES if fn > 0 and spikes else NO_SPIKES,
+                               wrench, 1.0 if sliding else 0.0, sliding)
     return Observation(tick, (tick + 1) * 0.01, digits)
 
 
@@ -209,7 +210,7 @@ def test_pads_sliding_up_a_taper_stop_at_the_ratio_of_their_sliding_friction():
     p = PhaseParams()
     ctl = PhaseController(p)
     pc = ObjectPercept("box", "silk", (0.05, 0.04, 0.08), a, (0.0, 0.0, 0.04))
-    cmd = ctl.start(LiftGoal(target_height_m=0.02, hold_duration_s=0.5), pc, MemoryPrior())
+    cmd = ctl.start(LiftGoal(target_height_m=0.02, hold_duration_s=3.0), pc, MemoryPrior())
     state = {"z": 0.0, "lifted": False, "ever": False, "w": 2.0, "travel": [0.0, 0.0],
              "at_stop": [0.0, 0.0]}
     outs = []
@@ -234,7 +235,29 @@ def test_pads_sliding_up_a_taper_stop_at_the_ratio_of_their_sliding_friction():
     kinetic = shape_ratio(1 / 0.30, a, 1e9)
     assert kinetic > (1 + p.safety_margin) * p.max_ratio
     hold = [o for o in outs if o.phase == HOLD]
-    assert hold and min(min(o.force_ratio) for o in hold) >= kinetic
+    # the whole hold keeps the friction margin over the kinetic ratio, after the margin
+    # search too (at the bare kinetic ratio a pad creeps on)
+    assert hold and min(min(o.force_ratio) for o in hold) >= \
+        (1 + p.taper_friction_margin) * kinetic * (1 - 1e-9)
+
+
+def test_an_impaired_stream_s_slip_share_measures_no_sliding_friction():
+    """The probe's "sliding whole" reads the slip estimate: on a stream the afferent check
+    finds incomplete (type I silent) that share is no evidence and sets no kinetic floor."""
+    a = math.radians(15)
+    ctl = PhaseController(PhaseParams())
+    pc = ObjectPercept("box", "silk", (0.05, 0.04, 0.08), a, (0.0, 0.0, 0.04))
+    cmd = ctl.start(LiftGoal(target_height_m=0.02, hold_duration_s=0.5), pc, MemoryPrior())
+    state = {"z": 0.0, "lifted": False, "ever": False, "w": 2.0, "travel": [0.0, 0.0],
+             "at_stop": [0.0, 0.0]}
+    for k in range(2000):
+        if ctl.done:
+            break
+        cmd = ctl.step(_observe_sliding(k, cmd, state, a, 0.30, spikes=False)).command
+    rep = ctl.report()
+    assert rep.metrics["sensing_faults"] and rep.metrics["probe_slips"] >= 1
+    assert all(math.isnan(m) for m in rep.metrics["mu_slide"])
+    assert all(d.ratio_kinetic == 0.0 for d in ctl.dig)
 
 
 @pytest.mark.slow
