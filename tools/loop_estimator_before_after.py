@@ -33,12 +33,13 @@ ROOT = Path(__file__).resolve().parents[1]
 def _module_at(rev: str, path: str, name: str):
     src = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:{path}"], check=True,
                          capture_output=True, text=True).stdout
-    tmp = Path(tempfile.mkdtemp()) / f"{name}.py"
-    tmp.write_text(src)
-    spec = importlib.util.spec_from_file_location(name, tmp)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
+    with tempfile.TemporaryDirectory() as d:   # the module runs from it, then it goes
+        tmp = Path(d) / f"{name}.py"
+        tmp.write_text(src)
+        spec = importlib.util.spec_from_file_location(name, tmp)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod
+        spec.loader.exec_module(mod)
     return mod
 
 

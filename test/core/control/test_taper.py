@@ -16,7 +16,6 @@ import math
 import numpy as np
 import pytest
 
-from dexgrip_ros.afferents.model import SpikeBlock
 from dexgrip_ros.control.api import (
     RELEASED,
     DigitSense,
@@ -36,7 +35,7 @@ from dexgrip_ros.control.phase import (
 )
 from dexgrip_ros.control.slide import PAD_RADIUS_M
 from dexgrip_ros.core.constants import DIGITS
-from dexgrip_ros.core.sensing import ObjectPercept, TaxelBlock, UnitTable, Wrench
+from dexgrip_ros.core.sensing import ObjectPercept, SpikeBlock, TaxelBlock, UnitTable, Wrench
 
 SILK_MU = 0.35
 UNITS = UnitTable(np.array([0, 1, 2, 3], np.uint8), np.zeros(4), np.zeros(4))
