@@ -22,11 +22,11 @@ import math
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
+from dexgrip_ros.core.sensing import CLASS_NAMES, FA_I, FA_II, SA_I, SA_II
 from dexgrip_ros.errors import UserError
 
-#: Integer codes of the four afferent classes (as published in unit tables).
-FA_I, SA_I, FA_II, SA_II = 0, 1, 2, 3
-CLASS_NAMES: dict[int, str] = {FA_I: "FA_I", SA_I: "SA_I", FA_II: "FA_II", SA_II: "SA_II"}
+#: Integer codes of the four afferent classes (as published in unit tables; the codes
+#: and names themselves live in core.sensing, the shared vocabulary).
 CLASS_CODES: dict[str, int] = {v: k for k, v in CLASS_NAMES.items()}
 
 #: Order of the six terms in a weight vector (thesis Table 3.1 columns).

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dexgrip_ros.afferents.params import CLASS_NAMES, FA_I, SA_I
+from dexgrip_ros.core.sensing import CLASS_NAMES, FA_I, SA_I
 
 
 @dataclass(frozen=True)

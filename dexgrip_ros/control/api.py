@@ -117,7 +117,7 @@ class DigitSense:
 
     taxels: TaxelBlock
     units: UnitTable
-    spikes: Any                     # afferents.model.SpikeBlock of the tick's bins
+    spikes: Any                     # core.sensing.SpikeBlock of the tick's bins
     wrench: Wrench | None = None    # force of the object on the digit (world frame)
     slip_share: float = 0.0         # SlipEstimate.slip_share of the tick
     slip_onset: bool = False        # SlipEstimate.onset of the tick

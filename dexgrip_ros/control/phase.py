@@ -116,7 +116,6 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from dexgrip_ros.afferents.params import FA_II
 from dexgrip_ros.control.afferent_check import AfferentCheck, AfferentCheckParams
 from dexgrip_ros.control.api import (
     ABORTED,
@@ -140,7 +139,7 @@ from dexgrip_ros.control.torsion import (
 )
 from dexgrip_ros.core.command import MAX_FORCE_N, GripCommand
 from dexgrip_ros.core.constants import DIGITS, GRAVITY_MPS2
-from dexgrip_ros.core.sensing import ObjectPercept
+from dexgrip_ros.core.sensing import FA_II, ObjectPercept
 from dexgrip_ros.errors import UserError
 
 INIT, APPROACH, PRELOAD, LOADING, TRANSITIONAL, HOLD, REPLACE, UNLOADING, RELEASE, DONE = (

@@ -17,7 +17,7 @@ def plot_lift(result, spec, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from dexgrip_ros.afferents.params import CLASS_NAMES
+    from dexgrip_ros.core.sensing import CLASS_NAMES
     from dexgrip_ros.msgconv import from_field, spikes_from_msg
 
     tr = result.trace

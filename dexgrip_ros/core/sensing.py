@@ -133,6 +133,13 @@ class TaxelBlock:
         return int(self.normal_n.shape[2])
 
 
+#: The afferent class codes a unit table and a spike message carry (the afferent model,
+#: the estimators and the controllers share them; here so that naming a class does not
+#: import the model's scipy and numba)
+FA_I, SA_I, FA_II, SA_II = 0, 1, 2, 3
+CLASS_NAMES: dict[int, str] = {FA_I: "FA_I", SA_I: "SA_I", FA_II: "FA_II", SA_II: "SA_II"}
+
+
 @dataclass(frozen=True, eq=False)   # compared (and hashed) by identity: one per population
 class UnitTable:
     """The afferent units of one digit, one entry per unit in the population's order.

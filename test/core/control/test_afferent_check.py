@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from dexgrip_ros.afferents.params import FA_I, FA_II, SA_I, SA_II
 from dexgrip_ros.control.afferent_check import AfferentCheck
+from dexgrip_ros.core.sensing import FA_I, FA_II, SA_I, SA_II
 
 UNITS = np.array([FA_I, SA_I, FA_II, SA_II], np.uint8)
 TOUCH = 6           # the taxels read contact from this tick on
@@ -70,3 +70,30 @@ def test_before_both_digits_touch_there_is_no_verdict():
         chk.update(1, fn, UNITS, spikes)
     h = chk.health()
     assert h.lag_ticks is None and h.faults(0) == []
+
+
+def test_the_controller_node_imports_no_afferent_model():
+    """The controller reads spikes; it names their classes from core.sensing, so bringing it
+    up does not pay the afferent model's scipy and numba (seconds on a busy machine)."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "import dexgrip_ros.controller_node, dexgrip_ros.control.phase\n"
+            "import dexgrip_ros.control.baselines, dexgrip_ros.control.plot\n"
+            "print(sorted({'scipy', 'numba', 'dexgrip_ros.afferents.model',\n"
+            "              'dexgrip_ros.afferents.params'} & set(sys.modules)))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, env=os.environ)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]", out.stdout
+
+
+def test_the_class_codes_are_the_afferent_models():
+    from dexgrip_ros.afferents import params
+    from dexgrip_ros.core import sensing
+
+    assert (params.FA_I, params.SA_I, params.FA_II, params.SA_II) == (0, 1, 2, 3)
+    assert params.CLASS_NAMES is sensing.CLASS_NAMES
+    assert {v: k for k, v in params.CLASS_CODES.items()} == sensing.CLASS_NAMES
