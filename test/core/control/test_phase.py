@@ -35,17 +35,10 @@ from dexgrip_ros.control.phase import (
     shape_ratio,
 )
 from dexgrip_ros.control.preload import PreloadParams
-from dexgrip_ros.control.slide import PAD_RADIUS_M
 from dexgrip_ros.core.constants import DIGITS, GRAVITY_MPS2
-from dexgrip_ros.core.sensing import ObjectPercept, TaxelBlock, UnitTable, Wrench
+from dexgrip_ros.core.sensing import ObjectPercept, TaxelBlock
 
-UNITS = UnitTable(np.array([0, 1, 2, 3], np.uint8), np.zeros(4), np.zeros(4))
-NO_SPIKES = SpikeBlock(np.zeros(0, np.int64), np.zeros(0, np.int64), 10, 4, 0.0, 1e-3)
-#: a touching pad's FA-I and SA-I units (0, 1) fire in every 1 ms bin: the contact response
-#: the controller's afferent check looks for (control/afferent_check.py)
-TOUCH_SPIKES = SpikeBlock(np.tile(np.array([0, 1], np.int64), 10),
-                          np.repeat(np.arange(10, dtype=np.int64), 2), 10, 4, 0.0, 1e-3)
-PERCEPT = ObjectPercept("box", "plastic", (0.05, 0.04, 0.08), 0.0, (0.0, 0.0, 0.04))
+from .toyplant import NO_SPIKES, PERCEPT, TOUCH_SPIKES, UNITS, pad_wrench
 
 
 class ToyPlant:
@@ -77,8 +70,7 @@ class ToyPlant:
             block = TaxelBlock(d, tick, tick * 0.01, 1e-3, 1e-3, normal, normal * 0, normal * 0)
             # the grip along the grip axis (y) and half the load; the moment puts the
             # contact at the pad's centre height (no roll)
-            wrench = Wrench(np.array([0.0, fn, -load / 2]),
-                            np.array([PAD_RADIUS_M * load / 2, 0.0, 0.0]))
+            wrench = pad_wrench(d, fn, load / 2)
             digits[d] = DigitSense(block, UNITS, TOUCH_SPIKES if touching else NO_SPIKES,
                                    wrench, self.share[d],
                                    self.share[d] >= 0.1)

@@ -16,29 +16,16 @@ import math
 import numpy as np
 import pytest
 
-from dexgrip_ros.afferents.model import SpikeBlock
 from dexgrip_ros.control.api import RELEASED, DigitSense, LiftGoal, MemoryPrior, Observation
 from dexgrip_ros.control.phase import HOLD, TRANSITIONAL, PhaseController, PhaseParams
 from dexgrip_ros.control.slide import PAD_RADIUS_M
 from dexgrip_ros.control.torsion import torsion_grip_n
 from dexgrip_ros.core.constants import DIGITS
-from dexgrip_ros.core.sensing import ObjectPercept, TaxelBlock, UnitTable, Wrench
+from dexgrip_ros.core.sensing import TaxelBlock, Wrench
 
-UNITS = UnitTable(np.array([0, 1, 2, 3], np.uint8), np.zeros(4), np.zeros(4))
-NO_SPIKES = SpikeBlock(np.zeros(0, np.int64), np.zeros(0, np.int64), 10, 4, 0.0, 1e-3)
-#: a touching pad's FA-I and SA-I units (0, 1) fire in every 1 ms bin: the contact response
-#: the controller's afferent check looks for (control/afferent_check.py)
-TOUCH_SPIKES = SpikeBlock(np.tile(np.array([0, 1], np.int64), 10),
-                          np.repeat(np.arange(10, dtype=np.int64), 2), 10, 4, 0.0, 1e-3)
-PERCEPT = ObjectPercept("box", "plastic", (0.05, 0.04, 0.08), 0.0, (0.0, 0.0, 0.04))
+from .toyplant import NO_SPIKES, PERCEPT, TOUCH_SPIKES, UNITS, pad_wrench
+
 GOAL = LiftGoal(target_height_m=0.02, hold_duration_s=1.0)
-
-
-def _wrench(digit: str, z: float, grip: float, load: float, torsion: float = 0.0) -> Wrench:
-    side = 1.0 if digit == "thumb" else -1.0
-    r = np.array([0.0, side * math.sqrt(PAD_RADIUS_M ** 2 - z * z), z])
-    f = np.array([0.0, -side * grip, -load])
-    return Wrench(f, np.cross(r, f) + torsion * r / PAD_RADIUS_M)
 
 
 class RollingPlant:
@@ -79,7 +66,7 @@ class RollingPlant:
             normal = np.zeros((10, 2, 2), np.float32)
             normal[:, 0, 0] = fn
             block = TaxelBlock(d, tick, tick * 0.01, 1e-3, 1e-3, normal, normal * 0, normal * 0)
-            w = _wrench(d, z, fn, load / 2, m) if fn > 0 else Wrench(np.zeros(3), np.zeros(3))
+            w = pad_wrench(d, fn, load / 2, z, m) if fn > 0 else Wrench(np.zeros(3), np.zeros(3))
             digits[d] = DigitSense(block, UNITS, TOUCH_SPIKES if fn > 0 else NO_SPIKES, w,
                                    0.0, False)
         return Observation(tick, t, digits)

@@ -33,17 +33,12 @@ from dexgrip_ros.control.phase import (
     law_ratio,
     shape_ratio,
 )
-from dexgrip_ros.control.slide import PAD_RADIUS_M
 from dexgrip_ros.core.constants import DIGITS
-from dexgrip_ros.core.sensing import ObjectPercept, SpikeBlock, TaxelBlock, UnitTable, Wrench
+from dexgrip_ros.core.sensing import ObjectPercept, TaxelBlock
+
+from .toyplant import NO_SPIKES, TOUCH_SPIKES, UNITS, pad_wrench
 
 SILK_MU = 0.35
-UNITS = UnitTable(np.array([0, 1, 2, 3], np.uint8), np.zeros(4), np.zeros(4))
-NO_SPIKES = SpikeBlock(np.zeros(0, np.int64), np.zeros(0, np.int64), 10, 4, 0.0, 1e-3)
-#: a touching pad's FA-I and SA-I units (0, 1) fire in every 1 ms bin, as test_phase's toy
-#: plant: without them the controller's afferent check calls the hand impaired
-TOUCH_SPIKES = SpikeBlock(np.tile(np.array([0, 1], np.int64), 10),
-                          np.repeat(np.arange(10, dtype=np.int64), 2), 10, 4, 0.0, 1e-3)
 
 
 def _observe(tick: int, cmd, state: dict, weight_n: float = 2.0) -> Observation:
@@ -61,8 +56,7 @@ def _observe(tick: int, cmd, state: dict, weight_n: float = 2.0) -> Observation:
         normal = np.zeros((10, 2, 2), np.float32)
         normal[:, 0, 0] = fn
         block = TaxelBlock(d, tick, tick * 0.01, 1e-3, 1e-3, normal, normal * 0, normal * 0)
-        wrench = Wrench(np.array([0.0, fn, -load / 2]),
-                        np.array([PAD_RADIUS_M * load / 2, 0.0, 0.0]))
+        wrench = pad_wrench(d, fn, load / 2)
         digits[d] = DigitSense(block, UNITS, TOUCH_SPIKES if fn > 0 else NO_SPIKES, wrench,
                                0.0, False)
     return Observation(tick, (tick + 1) * 0.01, digits)
@@ -181,8 +175,7 @@ def _observe_sliding(tick: int, cmd, state: dict, a: float, mu_d: float,
         normal[:, 0, 0] = fn
         block = TaxelBlock(d, tick, tick * 0.01, 1e-3, 1e-3, normal, normal * 0, normal * 0)
         sliding = fn > 0 and carried[j] < asked[j] - 1e-9
-        wrench = Wrench(np.array([0.0, (-1.0 if j == 0 else 1.0) * fn, -carried[j]]),
-                        np.array([PAD_RADIUS_M * carried[j], 0.0, 0.0]))
+        wrench = pad_wrench(d, fn, carried[j])
         digits[d] = DigitSense(block, UNITS, TOUCH_SPIKES if fn > 0 and spikes else NO_SPIKES,
                                wrench, 1.0 if sliding else 0.0, sliding)
     return Observation(tick, (tick + 1) * 0.01, digits)
