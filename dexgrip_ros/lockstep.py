@@ -140,7 +140,11 @@ class ReadinessProbe:
         self.me = node_fqn(node.get_name(), node.get_namespace())
 
     def _on_report(self, msg) -> None:
-        eps = endpoints_from_msg(msg)
+        try:
+            eps = endpoints_from_msg(msg)
+        except UserError as exc:
+            self.node.get_logger().warning(f"{exc}: dropped", throttle_duration_sec=1.0)
+            return
         if eps:
             self.reports[eps[0].node] = eps
 

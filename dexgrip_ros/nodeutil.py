@@ -375,13 +375,26 @@ def endpoints_to_msg(endpoints: Sequence[Endpoint], probe_id: str):
 
 
 def endpoints_from_msg(msg) -> list[Endpoint]:
-    """The inverse of :func:`endpoints_to_msg`."""
+    """The inverse of :func:`endpoints_to_msg`.
+
+    Raises UserError (one line) on a report that is not one: an entry whose ``matched``
+    is not a whole number >= 0, or entries of more than one node (anyone can publish on
+    ``graph/endpoints``; a bad report must not take its reader down).
+    """
+    from dexgrip_ros.errors import UserError
+
     out = []
-    for s in msg.status:
+    for i, s in enumerate(msg.status):
         values = {kv.key: kv.value for kv in s.values}
         peers = tuple(p for p in values.get("peers", "").split(",") if p)
-        out.append(Endpoint(s.hardware_id, s.message, s.name, int(values.get("matched", "0")),
-                            peers))
+        matched = values.get("matched", "0")
+        if not (matched.isascii() and matched.isdigit()):
+            raise UserError(f"endpoints report: status {i} ({s.name!r}): matched "
+                            f"{matched[:40]!r} is not a whole number >= 0")
+        out.append(Endpoint(s.hardware_id, s.message, s.name, int(matched), peers))
+    if len({e.node for e in out}) > 1:
+        raise UserError(f"endpoints report: entries of {len({e.node for e in out})} nodes "
+                        "(one report is one node's)")
     return out
 
 

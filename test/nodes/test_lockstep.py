@@ -49,3 +49,43 @@ def test_missing_names_the_unmatched_side(ros):
     problems = client.missing()
     assert problems == ["/sim_node has no publisher on /grip/command",
                         "/afferent_node has no subscription on /grip/command"]
+
+
+def test_a_malformed_endpoints_report_is_dropped_not_fatal(ros):
+    """Anyone can publish on graph/endpoints: a report whose 'matched' is not a count (or
+    that mixes nodes) is dropped with a warning; the probe's owner lives on and still
+    reads good reports."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    from dexgrip_ros.lockstep import ReadinessProbe
+    from dexgrip_ros.nodeutil import Endpoint, endpoints_to_msg
+
+    owner = ros.add(Node("controller", context=ros.context))
+    probe = ReadinessProbe(owner, [])
+    pub = ros.add(Node("hostile", context=ros.context)).create_publisher(
+        DiagnosticArray, topics.GRAPH_ENDPOINTS, topics.PROBE_QOS)
+    bad = DiagnosticArray(status=[DiagnosticStatus(
+        name="/t", message="publisher", hardware_id="/x",
+        values=[KeyValue(key="matched", value="lots")])])
+    mixed = endpoints_to_msg([Endpoint("/a", "publisher", "/t", 1, ()),
+                              Endpoint("/b", "publisher", "/t", 1, ())], "p")
+    good = endpoints_to_msg([Endpoint("/sim_node", "publisher", "/t", 2, ("/c",))], "p")
+    assert ros.spin_until(lambda: pub.get_subscription_count() > 0, timeout=10)
+    for msg in (bad, mixed, good):
+        pub.publish(msg)
+    assert ros.spin_until(lambda: "/sim_node" in probe.reports, timeout=10)
+    assert set(probe.reports) == {"/sim_node"}
+    assert probe.reports["/sim_node"][0].matched == 2
+
+
+def test_endpoints_from_msg_refuses_what_is_not_a_report():
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    from dexgrip_ros.errors import UserError
+    from dexgrip_ros.nodeutil import endpoints_from_msg
+
+    for value in ("lots", "-1", "1.5", "", "٣"):
+        msg = DiagnosticArray(status=[DiagnosticStatus(
+            name="/t", hardware_id="/x", values=[KeyValue(key="matched", value=value)])])
+        with pytest.raises(UserError, match="not a whole number"):
+            endpoints_from_msg(msg)
