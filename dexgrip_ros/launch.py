@@ -32,6 +32,7 @@ The process supervision here is plain Python (no rclpy), tested on its own.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import signal
 import subprocess
@@ -225,7 +226,8 @@ class Launcher:
             if params is not None:
                 argv += ["--params-file", str(params)]
             if entry is RECORDER and record_dir is not None:
-                argv += ["-p", f"output:={record_dir}"]
+                # rcl reads a -p value as YAML: quoted, "2026" stays a path, "a #1" whole
+                argv += ["-p", f"output:={json.dumps(str(record_dir))}"]
             if log_level:
                 argv += ["--log-level", log_level]
             self.children.append(Child(entry, argv, env, self.out, log_dir))
@@ -360,6 +362,11 @@ def _launch(args: argparse.Namespace) -> int:
                         respawn=args.respawn, respawn_max=args.respawn_max,
                         log_dir=args.log_dir, log_level=args.log_level,
                         composed=args.composed)
+    if args.log_dir is not None:
+        for child in launcher.children:
+            log = args.log_dir / f"{child.name}.log"
+            if log.exists() and not log.is_file():
+                raise UserError(f"--log-dir {args.log_dir}: {log.name} is not a file")
     return launcher.run()
 
 

@@ -277,3 +277,28 @@ def test_a_binary_params_file_is_one_line_for_nodes_and_launcher(tmp_path):
         f"params file {path} is not UTF-8 text"
     with pytest.raises(UserError, match="is not UTF-8 text"):
         launch.read_params_file(path)
+
+
+@pytest.mark.parametrize("name", ["2026", "lift #1", "a: b", "[x]", "yes"])
+def test_the_record_dir_reaches_the_recorder_as_one_string(name):
+    """rcl reads a -p value as YAML: an unquoted 2026 was an INTEGER (the recorder refused
+    to start and the graph ran with no bag), 'lift #1' lost its comment part."""
+    import yaml
+
+    from dexgrip_ros.nodes import RECORDER
+
+    la = Launcher([RECORDER], out=lambda _line: None, record_dir=Path(name))  # relative
+    argv = la.children[0].argv
+    value = argv[argv.index("-p") + 1]
+    assert value.startswith("output:=")
+    assert yaml.safe_load(value[len("output:="):]) == name
+
+
+def test_a_log_dir_whose_node_log_is_a_directory_is_one_line_exit_2(tmp_path, capsys):
+    from dexgrip_ros.cli import main
+
+    (tmp_path / "memory_node.log").mkdir()
+    code = main(["launch", "--nodes", "memory_node", "--log-dir", str(tmp_path)])
+    assert code == 2
+    err = capsys.readouterr().err.strip()
+    assert "memory_node.log is not a file" in err and len(err.splitlines()) == 1, err
