@@ -443,7 +443,14 @@ class ControllerNode(Node):
             except UserError as exc:
                 self._stop(run, f"tick {k}: bad message: {exc}")
                 return
-            out = run.controller.step(obs)
+            try:
+                out = run.controller.step(obs)
+            except Exception as exc:  # noqa: BLE001 - a controller's bug aborts its goal
+                # the node stays up; the grip stays at the controller's safe level
+                self.get_logger().error(f"tick {k}: the controller failed: "
+                                        f"{type(exc).__name__}: {exc}")
+                self._stop(run, f"tick {k}: controller failed ({type(exc).__name__}: {exc})"[:300])
+                return
             cmd = out.command
             slip = max(s.slip_share for s in obs.digits.values())
             run.max_slip = max(run.max_slip, slip)

@@ -552,11 +552,18 @@ class PhaseParams:
                             "take a silent tick for the contact's onset)")
         if self.taper_cap_mu_error >= 1.0:
             raise UserError("phase controller: taper_cap_mu_error must be in [0, 1)")
-        if self.prior_mu <= 0 or self.impaired_prior_mu <= 0 or self.tick_s <= 0 \
-                or self.lift_speed_mps <= 0 or self.replace_speed_mps <= 0:
-            raise UserError("phase controller: prior_mu, impaired_prior_mu, tick_s and speeds "
-                            "must be > 0")
+        # divisors (a ramp's length, a speed, a tick): 0 has no meaning for them
+        for name in _POSITIVE:
+            if getattr(self, name) <= 0:
+                raise UserError(f"phase controller: {name} must be > 0, got "
+                                f"{getattr(self, name)!r}")
         return self
+
+
+#: PhaseParams fields the controller divides by (or, for the friction priors, inverts)
+_POSITIVE = ("prior_mu", "impaired_prior_mu", "tick_s", "lift_speed_mps",
+             "replace_speed_mps", "translate_speed_mps", "load_time_s", "burst_rise_s",
+             "arm_ramp_s")
 
 
 def mindlin_share(u: float) -> float:

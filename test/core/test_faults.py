@@ -52,6 +52,7 @@ def test_the_committed_fault_files_load():
     ("conditions: [{name: a, colour: red}]", "unknown key(s) colour"),
     ("conditions: [{name: a, phase: {k_banana: 1}}]", "unknown controller constant 'k_banana'"),
     ("conditions: [{name: a, phase: {k_ann: 2.0}}]", "k_ann must be in [0, 1]"),
+    ("conditions: [{name: a, phase: {load_time_s: 0.0}}]", "load_time_s must be > 0"),
     ("conditions: [{name: a, phase: {probe_ticks: 2.5}}]", "must be an integer"),
     ("conditions: [{name: a, spike_latency_ticks: -1}]", "spike_latency_ticks"),
     ("conditions: [{name: a, afferent_noise_scale: .nan}]", "afferent_noise_scale"),

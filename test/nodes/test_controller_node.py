@@ -181,3 +181,29 @@ def test_a_goal_without_its_graph_is_rejected(tmp_path):
             n.destroy_node()
         ex.shutdown()
         rclpy.try_shutdown(context=ctx)
+
+
+def test_a_controller_that_raises_aborts_its_goal_and_the_node_serves_the_next(graph):
+    """A bug in a controller's step (here: ZeroDivisionError in the hold) must not take
+    controller_node down with the object in the hand: the goal aborts with the reason, the
+    grip stays, the next goal is served."""
+    node = graph.composed.node("controller_node")
+
+    def broken(obs):
+        raise ZeroDivisionError("float division by zero")
+
+    def on_tick(k):
+        if k == 110 and node._run is not None:      # the hold, as the stall test's
+            node._run.controller.step = broken
+
+    res = graph.lift(WOOD, "fixed_high", SHORT, seed=4, truth=TOLD, on_tick=on_tick)
+    r = res.report
+    assert r.outcome == "aborted" and not r.success
+    assert "controller failed (ZeroDivisionError: float division by zero)" in r.reason
+    cmds = graph.col.by_tick["command"]
+    last = cmds[max(cmds)]
+    assert last.grip_force_n >= 0.8 * max(m.grip_force_n for m in cmds.values())
+    if res.score:
+        assert not res.score["dropped"]
+    again = graph.lift(WOOD, "fixed_high", SHORT, seed=5, truth=TOLD)
+    assert again.report.outcome == "released", again.report.reason

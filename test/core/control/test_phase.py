@@ -679,3 +679,16 @@ def test_the_taper_cap_allows_the_estimates_error_near_the_friction_cone():
     assert want > 1.2 * p.ratio_cap_factor * shape_ratio(1 / 0.45, a, p.max_ratio)
     assert caps[a] == pytest.approx(want)
     assert caps[0.0] == pytest.approx(p.ratio_cap_factor / 0.45)     # flat faces: as before
+
+
+@pytest.mark.parametrize("name", ["load_time_s", "burst_rise_s", "arm_ramp_s",
+                                  "translate_speed_mps", "lift_speed_mps", "tick_s"])
+def test_a_zero_divisor_is_refused_at_validation_not_mid_lift(name):
+    """A ramp's length or a speed of 0 passed validation and raised ZeroDivisionError in
+    the loading or the arm's move; refused up front now, naming the constant."""
+    from dataclasses import replace
+
+    from dexgrip_ros.errors import UserError
+
+    with pytest.raises(UserError, match=f"{name} must be > 0"):
+        replace(PhaseParams(), **{name: 0.0}).validate()
