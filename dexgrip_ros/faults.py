@@ -161,7 +161,8 @@ class FaultSpec:
         if "silence" in d:
             s = d["silence"]
             s = [s] if isinstance(s, str) else s
-            if not isinstance(s, list) or any(c not in CLASSES for c in s):
+            if not isinstance(s, list) or any(not isinstance(c, str) or c not in CLASSES
+                                              for c in s):
                 raise UserError(f"{what}: silence must be a list of {', '.join(CLASSES)}, "
                                 f"got {d['silence']!r}"[:200])
             kw["silence"] = tuple(c for c in CLASSES if c in s)
@@ -308,7 +309,7 @@ def sweep_conditions(constants: Sequence[str], factors: Sequence[float]) -> list
     kinds = phase_fields()
     out = []
     for c in constants:
-        if c not in kinds:
+        if not isinstance(c, str) or c not in kinds:
             raise UserError(f"sweep: unknown controller constant '{str(c)[:60]}' "
                             "(PhaseParams fields)")
         for f in factors:

@@ -67,15 +67,15 @@ def object_from_dict(d: Mapping[str, Any], materials: Mapping[str, Material] | N
         raise SpecError(f"suite object {name}: unknown key(s) {', '.join(unknown_keys)} "
                         f"(allowed: {', '.join(OBJECT_KEYS)})")
     mat_name = d.get("material", "plastic")
-    if mat_name not in materials:
-        raise SpecError(f"suite object {name}: unknown material '{mat_name}' (known: "
-                        f"{', '.join(sorted(materials))})")
+    if not isinstance(mat_name, str) or mat_name not in materials:
+        raise SpecError(f"suite object {name}: unknown material '{str(mat_name)[:60]}' "
+                        f"(known: {', '.join(sorted(materials))})")
     thumb = _with_mu(materials[mat_name], d.get("mu"), f"suite object {name}")
     finger = None
     if d.get("material_finger") is not None or d.get("mu_finger") is not None:
         fname = d.get("material_finger") or mat_name
-        if fname not in materials:
-            raise SpecError(f"suite object {name}: unknown material_finger '{fname}'")
+        if not isinstance(fname, str) or fname not in materials:
+            raise SpecError(f"suite object {name}: unknown material_finger '{fname}'"[:200])
         finger = _with_mu(materials[fname], d.get("mu_finger"), f"suite object {name} (finger)")
     spec = {"name": name, "material": thumb, "material_finger": finger,
             "visual_id": str(d.get("visual_id") or f"{mat_name}_block"),

@@ -117,6 +117,12 @@ def test_suite_files_load():
     ("objects: [{material: wood, colour: red}]", "unknown key"),
     ("objects: [{name: a, material: wood}, {name: a, material: silk}]", "repeated: a"),
     ("objects: [{material: wood, mu: -1}]", "mu must be in"),
+    ("objects: [{material: [wood]}]", "unknown material"),
+    ("objects: [{material: {x: 1}}]", "unknown material"),
+    ("objects: [{material: wood, material_finger: [x]}]", "unknown material_finger"),
+    ("objects: [{material: wood, mu: [1]}]", "mu"),
+    ("objects: [{material: wood, mass_kg: [1]}]", "mass_kg"),
+    ("objects: [{material: wood, size_m: {a: 1}}]", "size_m"),
     ("[1", "not YAML"),
 ])
 def test_bad_suite_files(tmp_path, text, match):
