@@ -40,6 +40,8 @@ def _object_from_args(args: argparse.Namespace):
     d: dict = {"name": "object", "material": args.material, "unknown": bool(args.unknown)}
     if args.mu is not None:
         d["mu"] = _finite(args.mu, "--mu")
+    if args.mu_finger is not None:
+        d["mu_finger"] = _finite(args.mu_finger, "--mu-finger")
     if args.mass is not None:
         d["mass_kg"] = _finite(args.mass, "--mass")
     if args.taper_deg is not None:
@@ -329,7 +331,11 @@ def register_commands(sub) -> None:
                    help="object material (config/materials.yaml; default plastic)")
     p.add_argument("--material-finger", default=None,
                    help="material of the finger's face when it differs")
-    p.add_argument("--mu", default=None, help="friction instead of the material's")
+    p.add_argument("--mu", default=None,
+                   help="friction instead of the material's (both faces, unless "
+                        "--material-finger names another material)")
+    p.add_argument("--mu-finger", default=None,
+                   help="friction of the finger's face instead of its material's")
     p.add_argument("--mass", default=None, help="mass (kg; default 0.2)")
     p.add_argument("--taper-deg", default=None, help="surface angle of the grip faces (deg)")
     p.add_argument("--com-offset", default=None,

@@ -11,7 +11,8 @@ A suite file (YAML)::
 
 Object keys: ``name`` (unique), ``material`` (catalogue, config/materials.yaml),
 ``material_finger`` (the finger face's material), ``mu`` / ``mu_finger`` (friction
-instead of the material's: look-alikes of another friction), ``mass_kg``,
+instead of the material's: look-alikes of another friction; ``mu`` is every face of
+``material``'s, ``mu_finger`` the finger face's), ``mass_kg``,
 ``size_m``, ``taper_deg`` (surface angle), ``com_offset_m``, ``visual_id`` (what
 vision reports: equal ids look alike), ``unknown`` (vision does not name the material).
 """
@@ -76,7 +77,11 @@ def object_from_dict(d: Mapping[str, Any], materials: Mapping[str, Material] | N
         fname = d.get("material_finger") or mat_name
         if not isinstance(fname, str) or fname not in materials:
             raise SpecError(f"suite object {name}: unknown material_finger '{fname}'"[:200])
-        finger = _with_mu(materials[fname], d.get("mu_finger"), f"suite object {name} (finger)")
+        # ``mu`` is the material's: a finger face of that same material has it too
+        mu_finger = d.get("mu_finger")
+        if mu_finger is None and fname == mat_name:
+            mu_finger = d.get("mu")
+        finger = _with_mu(materials[fname], mu_finger, f"suite object {name} (finger)")
     spec = {"name": name, "material": thumb, "material_finger": finger,
             "visual_id": str(d.get("visual_id") or f"{mat_name}_block"),
             "surface_angle_deg": d.get("taper_deg", 0.0)}

@@ -148,3 +148,18 @@ def test_summary_per_controller():
                       "slip_events": 3, "median_time_to_liftoff_s": 0.6}
     assert s["b"]["success"] == 1 and s["b"]["median_hold_safety_margin"] == 3.0
     assert s["b"]["tilted"] == 1       # counted apart, still a success
+
+
+def test_mu_is_the_materials_on_every_face_of_it():
+    """``mu`` overrides the material's friction: a finger face named the same material has
+    it too (it fell back to the catalogue's); another material keeps its own unless
+    ``mu_finger``."""
+    def faces(**d):
+        spec = object_from_dict({"name": "o", "mass_kg": 0.2, **d}).spec
+        return tuple(spec.face_materials[f].mu_static for f in ("thumb", "finger"))
+
+    assert faces(material="glass", mu=0.3) == (0.3, 0.3)
+    assert faces(material="glass", mu=0.3, material_finger="glass") == (0.3, 0.3)
+    assert faces(material="glass", mu=0.3, material_finger="wood") == (0.3, 0.5)
+    assert faces(material="glass", mu=0.3, mu_finger=0.9) == (0.3, 0.9)
+    assert faces(material="glass", material_finger="glass", mu_finger=0.4) == (0.7, 0.4)
