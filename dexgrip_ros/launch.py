@@ -118,8 +118,34 @@ def read_params_file(path: Path) -> dict[str, dict[str, Any]]:
     for node, body in doc.items():
         if not isinstance(body, dict) or not isinstance(body.get("ros__parameters"), dict):
             raise UserError(f"params file {path}: '{node}' needs a 'ros__parameters' mapping")
+        problem = _mixed_sequence(body["ros__parameters"])
+        if problem:
+            raise UserError(f"params file {path}: '{node}': {problem} (rcl wants every item "
+                            "of a list of one type)")
         out[str(node)] = body["ros__parameters"]
     return out
+
+
+def _scalar_kind(v: Any) -> str:
+    # bool before int (a bool is an int in Python, not in rcl); 1 and 1.0 differ for rcl
+    return ("bool" if isinstance(v, bool) else "integer" if isinstance(v, int)
+            else "double" if isinstance(v, float) else "string" if isinstance(v, str)
+            else type(v).__name__)
+
+
+def _mixed_sequence(params: Any, prefix: str = "") -> str | None:
+    """The first parameter whose list mixes item types ('a.b: integer and string')."""
+    for key, value in params.items() if isinstance(params, dict) else ():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            found = _mixed_sequence(value, f"{name}.")
+            if found:
+                return found
+        elif isinstance(value, list) and value:
+            kinds = list(dict.fromkeys(_scalar_kind(v) for v in value))
+            if len(kinds) > 1:
+                return f"{name[:80]} mixes {' and '.join(kinds[:3])}"
+    return None
 
 
 def select_nodes(names: Sequence[str] | None, record: bool) -> list[NodeEntry]:

@@ -302,3 +302,15 @@ def test_a_log_dir_whose_node_log_is_a_directory_is_one_line_exit_2(tmp_path, ca
     assert code == 2
     err = capsys.readouterr().err.strip()
     assert "memory_node.log is not a file" in err and len(err.splitlines()) == 1, err
+
+
+@pytest.mark.parametrize("value, kinds", [('[1, "a"]', "integer and string"),
+                                          ("[1, 2.0]", "integer and double"),
+                                          ("[true, 1]", "bool and integer")])
+def test_a_params_file_list_of_mixed_types_is_one_line(value, kinds, tmp_path):
+    """rcl refuses such a list in every node, each with its own multi-line error."""
+    p = tmp_path / "p.yaml"
+    p.write_text(f"memory_node:\n  ros__parameters:\n    sub:\n      foo: {value}\n"
+                 "    ok: [1, 2]\n")
+    with pytest.raises(UserError, match=f"'memory_node': sub.foo mixes {kinds}"):
+        launch.read_params_file(p)
