@@ -145,8 +145,13 @@ class ReadinessProbe:
         except UserError as exc:
             self.node.get_logger().warning(f"{exc}: dropped", throttle_duration_sec=1.0)
             return
-        if eps:
+        # only the named peers' reports are kept: a prober inventing node names must not
+        # grow this dict without bound
+        if eps and eps[0].node in self._named():
             self.reports[eps[0].node] = eps
+
+    def _named(self) -> set[str]:
+        return {self._fqn(n) for hop in self.hops for n in (hop.writer, hop.reader)}
 
     def probe(self) -> None:
         """Ask every graph node for its endpoints (answers arrive as the owner spins)."""

@@ -53,15 +53,16 @@ def test_missing_names_the_unmatched_side(ros):
 
 def test_a_malformed_endpoints_report_is_dropped_not_fatal(ros):
     """Anyone can publish on graph/endpoints: a report whose 'matched' is not a count (or
-    that mixes nodes) is dropped with a warning; the probe's owner lives on and still
-    reads good reports."""
+    that mixes nodes) is dropped with a warning, one of a node no hop names is not kept
+    (invented names must not grow the reports without bound); the probe's owner lives on
+    and still reads good reports."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
     from dexgrip_ros.lockstep import ReadinessProbe
     from dexgrip_ros.nodeutil import Endpoint, endpoints_to_msg
 
     owner = ros.add(Node("controller", context=ros.context))
-    probe = ReadinessProbe(owner, [])
+    probe = ReadinessProbe(owner, [Hop("/t", "sim_node", "afferent_node")])
     pub = ros.add(Node("hostile", context=ros.context)).create_publisher(
         DiagnosticArray, topics.GRAPH_ENDPOINTS, topics.PROBE_QOS)
     bad = DiagnosticArray(status=[DiagnosticStatus(
@@ -70,8 +71,9 @@ def test_a_malformed_endpoints_report_is_dropped_not_fatal(ros):
     mixed = endpoints_to_msg([Endpoint("/a", "publisher", "/t", 1, ()),
                               Endpoint("/b", "publisher", "/t", 1, ())], "p")
     good = endpoints_to_msg([Endpoint("/sim_node", "publisher", "/t", 2, ("/c",))], "p")
+    stranger = endpoints_to_msg([Endpoint("/nobody", "publisher", "/t", 1, ())], "p")
     assert ros.spin_until(lambda: pub.get_subscription_count() > 0, timeout=10)
-    for msg in (bad, mixed, good):
+    for msg in (bad, mixed, stranger, good):
         pub.publish(msg)
     assert ros.spin_until(lambda: "/sim_node" in probe.reports, timeout=10)
     assert set(probe.reports) == {"/sim_node"}
