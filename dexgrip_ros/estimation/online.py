@@ -217,7 +217,13 @@ class OnlineEstimators:
                 self.lost += 1
             self._early[digit][key] = (units, block)
             return []
-        self._ticks.setdefault(tick, _Tick()).spikes[digit] = (units, block)
+        t = self._ticks.get(tick)
+        if t is None or digit not in t.taxels or digit in t.done:
+            # its tick was given up already (dropped as stale, or the digit's spikes were
+            # taken for lost): too late to estimate, and its taxels are gone
+            self.lost += 1
+            return []
+        t.spikes[digit] = (units, block)
         return self._advance()
 
     # -- processing ------------------------------------------------------------------

@@ -217,3 +217,33 @@ def test_a_lost_message_costs_its_own_tick_only(lift):
     assert thumb == [k for k in range(12) if k != 3]
     assert finger == [k for k in range(12) if k != 5]
     assert core.lost == 3          # thumb's tick 3, finger's tick 5, the window's tick 5
+
+
+def test_spikes_of_a_tick_already_given_up_are_lost_not_fatal(lift):
+    """Spikes that come after their tick was dropped as stale (the streams fell behind by
+    more than MAX_PENDING_TICKS; here the finger's taxels stop at tick 10 and every spike
+    comes late) found a fresh tick without taxels and raised KeyError in estimator_node's
+    callback; they are counted lost and the streams go on."""
+    from dexgrip_ros.estimation.online import MAX_PENDING_TICKS
+
+    data, ticks = lift
+    core = OnlineEstimators(friction_model=False)
+    late = MAX_PENDING_TICKS + 15
+    for k in range(late):                       # the taxels run ahead of the spikes
+        for d in DIGITS:
+            if d == "thumb" or k < 10:
+                assert core.add_taxels(data[d][k][0]) == []
+    got = []
+    for k in range(late):                       # then the spikes, the oldest too late
+        for d in DIGITS:
+            taxels, units, spikes = data[d][k]
+            got += core.add_spikes(d, units, spikes)
+    lost = core.lost
+    for k in range(late, late + 3):             # and the streams in step again
+        for d in DIGITS:
+            taxels, units, spikes = data[d][k]
+            got += core.add_taxels(taxels)
+            got += core.add_spikes(d, units, spikes)
+    assert lost > 0
+    assert [e.tick for e in got if e.digit == "finger"][-3:] == [late, late + 1, late + 2]
+    assert [e.tick for e in got if e.digit == "thumb"][-3:] == [late, late + 1, late + 2]
