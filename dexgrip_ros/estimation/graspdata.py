@@ -11,7 +11,10 @@ still). The skin is sim_node's with the graph's 0.2 mN tactile sensor
 :meth:`AfferentPopulation.process` of each tick's taxel block per digit, as
 afferent_node computes them (one population per digit, seeded per trial). Trials
 vary the face materials (thumb and finger on different mu in part of them), the
-mass, the box size and the faces' taper.
+mass, the box size and the faces' taper. Every face's kinetic friction is below its
+static one, as in every material of config/materials.yaml (mu_d = 0.80-0.90 mu_s): mu_d =
+share x mu_s, the share drawn per face from ``mu_dynamic_share`` (0.8-1.0, the loop slip
+dataset's range). The target is the static mu, the one the controller needs.
 
 Patterns: one per digit and trial, from the window's ticks c+1 .. c+W. Raw features
 per tick of the window and radius ring from the pad's apex (ring k: k - 1/2 <= r /
@@ -54,6 +57,10 @@ GRASP: dict[str, Any] = {
     "angles_deg": [-20.0, -10.0, 0.0, 10.0, 20.0],
     "trials_per_mu": 48,                     # trials whose thumb mu is that grid value
     "different_share": 0.4,                  # of them: finger face on another mu
+    # kinetic friction per face: mu_d = share x mu_s, the share drawn per face from this
+    # range (the loop slip dataset's, loopdata ``mu_dynamic_share``; the catalogue's
+    # materials have 0.80-0.90); the target stays mu_s
+    "mu_dynamic_share": [0.8, 1.0],
     "rings": 10,
     "preload": None,                         # None: PreloadParams() (stored resolved)
     "max_ticks": 200,
@@ -154,9 +161,19 @@ def select(raw: np.ndarray, inputs: dict[str, Any], rings: int, window: int) -> 
 
 # ------------------------------------------------------------------ trials
 def trial_conditions(params: dict[str, Any]) -> list[dict[str, Any]]:
-    """Every trial's conditions (seeded by the set's seed): thumb mu on the grid."""
+    """Every trial's conditions (seeded by the set's seed): thumb mu on the grid.
+
+    Each face's kinetic friction is mu_d = share x mu, the share drawn per face and trial
+    from ``mu_dynamic_share`` by a generator of its own (so the faces' mu, the masses,
+    sizes and angles are those of the same seed without it).
+    """
     mus = datasets.mu_values(params)
+    lo, hi = (float(v) for v in params["mu_dynamic_share"])
+    if not 0.0 < lo <= hi <= 1.0:
+        raise UserError(f"grasp dataset: mu_dynamic_share must be 0 < low <= high <= 1, "
+                        f"got {params['mu_dynamic_share']}")
     rng = np.random.default_rng(np.random.SeedSequence([int(params["seed"]), 11]))
+    rng_d = np.random.default_rng(np.random.SeedSequence([int(params["seed"]), 13]))
     out = []
     for mu in mus:
         others = mus[np.abs(mus - mu) > 1e-9]
@@ -166,7 +183,10 @@ def trial_conditions(params: dict[str, Any]) -> list[dict[str, Any]]:
             swap = diff and rng.uniform() < 0.5          # the odd mu on either digit
             mu_t, mu_f = (mu_f, float(mu)) if swap else (float(mu), mu_f)
             k = len(out)
+            share_t, share_f = rng_d.uniform(lo, hi, 2)
             out.append({"k": k, "mu_thumb": round(mu_t, 6), "mu_finger": round(mu_f, 6),
+                        "mu_dynamic_thumb": round(float(mu_t * share_t), 4),
+                        "mu_dynamic_finger": round(float(mu_f * share_f), 4),
                         "mass_kg": float(rng.choice(params["mass_kg"])),
                         "size": int(rng.integers(len(params["sizes_m"]))),
                         "angle_deg": float(rng.choice(params["angles_deg"])),
@@ -178,10 +198,12 @@ def spec_of(cond: dict[str, Any], params: dict[str, Any]):
     from dexgrip_ros.core.materials import Material
     from dexgrip_ros.core.objects import ObjectSpec
 
+    def face(d: str) -> Material:
+        mu, mu_d = cond[f"mu_{d}"], cond[f"mu_dynamic_{d}"]
+        return Material.uniform(mu, f"mu={mu:g}/{mu_d:g}", mu_dynamic=mu_d)
+
     return ObjectSpec(size_m=tuple(params["sizes_m"][cond["size"]]),
-                      material=Material.uniform(cond["mu_thumb"], f"mu={cond['mu_thumb']:g}"),
-                      material_finger=Material.uniform(cond["mu_finger"],
-                                                       f"mu={cond['mu_finger']:g}"),
+                      material=face("thumb"), material_finger=face("finger"),
                       mass_kg=cond["mass_kg"], surface_angle_deg=cond["angle_deg"],
                       name=f"grasp-{cond['k']}")
 
@@ -303,6 +325,8 @@ def generate(params: dict[str, Any], jobs: int | None = None) -> datasets.Datase
     trial = np.repeat(np.arange(n, dtype=np.int32), 2)
     trials = {"mu": np.array([c["mu_thumb"] for c in conds]),
               "mu_finger": np.array([c["mu_finger"] for c in conds]),
+              "mu_dynamic": np.array([c["mu_dynamic_thumb"] for c in conds]),
+              "mu_dynamic_finger": np.array([c["mu_dynamic_finger"] for c in conds]),
               "seed": np.array([c["seed"] for c in conds], np.int64),
               "object": np.array([f"box {c['size']} {c['mass_kg']:g} kg {c['angle_deg']:+g} deg"
                                   for c in conds]),

@@ -67,6 +67,46 @@ def test_trials_run_the_preload_and_keep_both_faces(small):
     np.testing.assert_array_equal(again, trials[1]["X"])
 
 
+def test_faces_slide_at_a_kinetic_friction_below_their_static_one(small, monkeypatch):
+    """Real materials have mu_d = 0.80-0.90 mu_s (config/materials.yaml): so do the grasps'
+    faces (drawn per face from ``mu_dynamic_share``), and the target stays mu_s."""
+    params = GD.default_params()
+    lo, hi = params["mu_dynamic_share"]
+    assert (lo, hi) == (0.8, 1.0)
+    conds = GD.trial_conditions(params)
+    mu = np.array([[c["mu_thumb"], c["mu_finger"]] for c in conds])
+    mu_d = np.array([[c["mu_dynamic_thumb"], c["mu_dynamic_finger"]] for c in conds])
+    share = mu_d / mu
+    assert (mu_d < mu).mean() > 0.99                      # = only where rounding gives mu
+    assert (mu_d <= mu).all()
+    assert share.min() >= lo - 5e-4 / mu.min() and share.max() <= hi
+    assert 0.88 < share.mean() < 0.92 and share.std() > 0.05           # spread over the range
+    assert np.abs(share[:, 0] - share[:, 1]).mean() > 0.03             # drawn per face
+    # the draw has a generator of its own: the rest of the grid does not depend on it
+    fixed = GD.trial_conditions(dict(params, mu_dynamic_share=[0.85, 0.85]))
+    drop = ("mu_dynamic_thumb", "mu_dynamic_finger")
+    assert [{k: v for k, v in c.items() if k not in drop} for c in fixed] == \
+        [{k: v for k, v in c.items() if k not in drop} for c in conds]
+    assert fixed[7]["mu_dynamic_finger"] == round(0.85 * fixed[7]["mu_finger"], 4)
+    # the world's object carries them
+    for c in conds[:50]:
+        faces = GD.spec_of(c, params).face_materials
+        for d in ("thumb", "finger"):
+            assert faces[d].mu_static == c[f"mu_{d}"]
+            assert faces[d].mu_dynamic == c[f"mu_dynamic_{d}"]
+    # the trial table records them, the target is the static mu
+    sp, sconds, strials, _ = small
+    monkeypatch.setattr(GD.datasets, "run_trials", lambda fn, work, *a, **k: strials)
+    ds = GD.generate(sp)
+    np.testing.assert_array_equal(ds.trials["mu_dynamic"], [c["mu_dynamic_thumb"] for c in sconds])
+    np.testing.assert_array_equal(ds.trials["mu_dynamic_finger"],
+                                  [c["mu_dynamic_finger"] for c in sconds])
+    assert (ds.trials["mu_dynamic"] < ds.trials["mu"]).all()
+    np.testing.assert_array_equal(ds.y[0::2], np.float32(ds.trials["mu"]))
+    with pytest.raises(UserError, match="mu_dynamic_share"):
+        GD.trial_conditions(dict(params, mu_dynamic_share=[0.9, 1.1]))
+
+
 @pytest.mark.parametrize("inputs", [grasp.INPUTS,
                                     {"sources": ["SA_I", "FA_I"], "ticks": [3, 12],
                                      "compress": 2, "log": True}])

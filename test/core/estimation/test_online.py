@@ -147,8 +147,9 @@ def test_friction_once_per_grasp_at_the_windows_end_as_the_grasp_estimator_reads
     from dexgrip_ros.sim.world import GripperWorld
 
     params = GD.default_params()
-    cond = {"k": 0, "mu_thumb": 0.35, "mu_finger": 0.95, "mass_kg": 0.3, "size": 0,
-            "angle_deg": 0.0, "seed": 123457}
+    cond = {"k": 0, "mu_thumb": 0.35, "mu_finger": 0.95, "mu_dynamic_thumb": 0.3,
+            "mu_dynamic_finger": 0.8, "mass_kg": 0.3, "size": 0, "angle_deg": 0.0,
+            "seed": 123457}
     core = OnlineEstimators()
     assert core.friction_enabled
     pre = Preload()
