@@ -217,6 +217,14 @@ class PhaseParams:
     #: mu 0.2 block read 0.068, the grip law asked 45 N for a 0.5 kg block and the
     #: object twisted out of the grasp at lift-off; docs/CONTROL.md)
     mu_estimate_min: float = 0.10
+    #: the share of the estimated (static) friction the grip law counts on: a contact
+    #: that has slid anywhere carries mu_d there, and a hold the arm's moves slide whole
+    #: holds only mu_d P (config/materials.yaml: mu_d / mu_s 0.80-0.90; the hold's search
+    #: then finds the margin on the skin). Measured over the partial-failure study
+    #: (docs/CONTROL.md, "The grip law counts on kinetic friction"): 1.0 gives 6 drops
+    #: (30 % dead taxels 3, stale memory 2, 10 % dead + noise x2 1), 0.92 none but the
+    #: intact suite's median margin 0.407 (above the human band), 0.95 none and 0.358
+    kinetic_share: float = 0.95
     # -- loading (Algorithm 4)
     #: load shared between the digits by their faces' friction (1: LF_d proportional to
     #: mu_d, thesis Alg. 4's per-digit ratios; 0: equal halves). With equal halves the
@@ -550,6 +558,8 @@ class PhaseParams:
         if self.afferent_onset_spikes < 1:
             raise UserError("phase controller: afferent_onset_spikes must be >= 1 (0 would "
                             "take a silent tick for the contact's onset)")
+        if not 0.0 < self.kinetic_share <= 1.0:
+            raise UserError("phase controller: kinetic_share must be in (0, 1]")
         if self.taper_cap_mu_error >= 1.0:
             raise UserError("phase controller: taper_cap_mu_error must be in [0, 1)")
         # divisors (a ramp's length, a speed, a tick): 0 has no meaning for them
@@ -1270,7 +1280,7 @@ class PhaseController:
         mu = getattr(self, "mu_ann", None)
         ann = None
         if mu is not None and all(math.isfinite(m) and m > 0 for m in mu):
-            ann = tuple(1.0 / max(m, p.mu_estimate_min) for m in mu)
+            ann = tuple(1.0 / (max(m, p.mu_estimate_min) * p.kinetic_share) for m in mu)
             if self.sensing_faults:
                 ann, self.estimate_ignored = None, True
         mem = self.ratio_memory

@@ -147,7 +147,8 @@ def test_ratio_fuses_estimate_and_memory_and_adapts_to_shape():
     assert rep.metrics["friction_source"] == "fused"
     assert rep.metrics["weight_source"] == "memory density"
     load = [o for o in outs if o.phase == LOADING][-1]
-    want = [(1 + p.safety_margin) * (p.k_ann * (1 / mu) + (1 - p.k_ann) * 1.5)
+    # the estimate's ratio counts on kinetic_share of its (static) friction
+    want = [(1 + p.safety_margin) * (p.k_ann / (mu * p.kinetic_share) + (1 - p.k_ann) * 1.5)
             for mu in (0.5, 1.0)]
     assert load.force_ratio == pytest.approx(tuple(want))
     # shape adaptation (thesis §4.4): flat faces keep SR, a face narrowing upwards needs
@@ -188,7 +189,7 @@ def test_a_late_or_incomplete_spike_stream_is_not_trusted_for_friction_or_the_ma
     """The estimators answer wrongly on a late or incomplete stream (docs/CONTROL.md): the
     friction estimate is not used (the impaired prior instead, no cap from it) and the
     steady hold keeps the full safety margin instead of searching below it."""
-    p = PhaseParams()
+    p = PhaseParams(kinetic_share=1.0)
     goal = LiftGoal(target_height_m=0.02, hold_duration_s=1.5)
     fr = {"thumb": 1.0, "finger": 1.0}     # what the estimator reads on such a stream
 
@@ -245,7 +246,7 @@ def test_memory_that_disagrees_with_the_estimate_is_not_fused():
     rep = ctl.report()
     assert rep.metrics["memory_ignored"] and rep.metrics["friction_source"] == "estimate"
     load = [o for o in outs if o.phase == LOADING][-1]
-    assert load.force_ratio == pytest.approx(((1 + p.safety_margin) * 1.0,) * 2)
+    assert load.force_ratio == pytest.approx(((1 + p.safety_margin) / p.kinetic_share,) * 2)
 
 
 def test_slip_corrections_never_ratchet_past_the_estimates_cap():
@@ -259,7 +260,7 @@ def test_slip_corrections_never_ratchet_past_the_estimates_cap():
             for j in range(2):
                 peak[j] = max(peak[j], ctl.dig[j].ratio_slip)
 
-    p = PhaseParams()
+    p = PhaseParams(kinetic_share=1.0)
     ctl = PhaseController(p)
     run(ctl, ToyPlant(weight_n=2.0), goal=LiftGoal(0.02, 2.0), hook=hook,
         friction={"thumb": 0.5, "finger": 0.5})
@@ -504,7 +505,7 @@ def test_giving_up_lowers_the_object_before_opening():
 
 
 def test_hold_margin_decays_until_the_skin_reads_the_bands_share():
-    p = PhaseParams()
+    p = PhaseParams(kinetic_share=1.0)
     seen = {"m": []}
     band = mindlin_share(1 / (1 + p.hold_band_margin))       # 0.80 at a margin of 0.1
 
@@ -560,7 +561,7 @@ class SlidingPlant(ToyPlant):
 def test_probe_increments_are_not_stored_to_memory():
     # the estimate says mu 1.0, the faces hold 0.7: the grip probes find the digits
     # sliding and raise the ratio until it lifts; memory gets the estimate's ratio
-    ctl = PhaseController()
+    ctl = PhaseController(PhaseParams(kinetic_share=1.0))
     run(ctl, SlidingPlant(weight_n=2.0, mu=0.7), friction={"thumb": 1.0, "finger": 1.0})
     rep = ctl.report()
     assert rep.outcome == RELEASED and rep.metrics["probe_slips"] >= 1
@@ -570,7 +571,7 @@ def test_probe_increments_are_not_stored_to_memory():
 
 def test_an_estimate_below_the_networks_training_range_is_not_extrapolated():
     # the finger's estimate 0.03 (below the network's mu 0.10-1.30 grid): taken as 0.10
-    p = PhaseParams()
+    p = PhaseParams(kinetic_share=1.0)
     ctl = PhaseController(p)
     outs = run(ctl, ToyPlant(), friction={"thumb": 0.5, "finger": 0.03})
     load = [o for o in outs if o.phase == LOADING][-1]
@@ -665,7 +666,7 @@ def test_the_taper_cap_allows_the_estimates_error_near_the_friction_cone():
     # mu 0.45 estimated on a face narrowing upward at 15 deg (tan 0.27): 1.5 x the
     # estimate's shaped ratio would be the ratio of mu 0.43, a 5 % error; the cap is at
     # least the shaped ratio of a face taper_cap_mu_error slipperier (mu 0.36)
-    p = PhaseParams()
+    p = PhaseParams(kinetic_share=1.0)
     a = math.radians(15)
     caps = {}
     for alpha in (a, 0.0):
@@ -692,3 +693,22 @@ def test_a_zero_divisor_is_refused_at_validation_not_mid_lift(name):
 
     with pytest.raises(UserError, match=f"{name} must be > 0"):
         replace(PhaseParams(), **{name: 0.0}).validate()
+
+
+def test_the_grip_law_counts_on_kinetic_share_of_the_estimated_friction():
+    """A contact that has slid carries mu_d: the law's ratio is 1 / (mu_estimate x
+    kinetic_share), 1 giving the bare estimate; kinetic_share is a share in (0, 1]."""
+    from dataclasses import replace
+
+    from dexgrip_ros.errors import UserError
+
+    ratios = {}
+    for ks in (1.0, 0.8):
+        p = replace(PhaseParams(), kinetic_share=ks)
+        outs = run(PhaseController(p), ToyPlant(), friction={"thumb": 0.5, "finger": 0.5})
+        ratios[ks] = [o for o in outs if o.phase == LOADING][-1].force_ratio
+    assert ratios[1.0] == pytest.approx(((1 + PhaseParams().safety_margin) / 0.5,) * 2)
+    assert ratios[0.8] == pytest.approx(tuple(r / 0.8 for r in ratios[1.0]))
+    for bad in (0.0, 1.1, -0.5):
+        with pytest.raises(UserError, match="kinetic_share"):
+            replace(PhaseParams(), kinetic_share=bad).validate()

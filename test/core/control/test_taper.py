@@ -89,9 +89,9 @@ def test_a_face_near_the_friction_cone_gets_a_margin_on_the_friction():
     # silk (mu 0.35) at +15 deg (tan 0.27): the shaped slip ratio is 13.3; 1.2 x it is
     # the ratio of mu 0.336, a 4 % margin in friction. The law asks at least the shaped
     # ratio of mu 0.35 / 1.1 (21.6)
-    p = PhaseParams()
+    p = PhaseParams(kinetic_share=1.0)   # the rule at the bare estimate
     a = math.radians(15)
-    ctl, outs = _lift(a)
+    ctl, outs = _lift(a, p)
     assert ctl.report().outcome == RELEASED
     floor = shape_ratio((1 + p.taper_friction_margin) / SILK_MU, a, 1e9)
     grip_only = (1 + p.safety_margin) * shape_ratio(1 / SILK_MU, a, p.max_ratio)
@@ -104,9 +104,9 @@ def test_a_face_near_the_friction_cone_gets_a_margin_on_the_friction():
 
 
 def test_the_hold_keeps_the_friction_margin_after_its_search():
-    p = PhaseParams()
+    p = PhaseParams(kinetic_share=1.0)   # the rule at the bare estimate
     a = math.radians(15)
-    ctl, outs = _lift(a, hold_s=2.5)
+    ctl, outs = _lift(a, p, hold_s=2.5)
     # the search brought the grip margin below the friction margin
     assert min(m for ph, m in ctl.margins if ph == HOLD) < p.taper_friction_margin
     floor = shape_ratio((1 + p.taper_friction_margin) / SILK_MU, a, 1e9)
@@ -115,9 +115,9 @@ def test_the_hold_keeps_the_friction_margin_after_its_search():
 
 @pytest.mark.parametrize("deg", [0.0, -15.0])
 def test_flat_and_widening_faces_keep_the_grip_margin(deg):
-    p = PhaseParams()
+    p = PhaseParams(kinetic_share=1.0)   # the rule at the bare estimate
     a = math.radians(deg)
-    ctl, outs = _lift(a)
+    ctl, outs = _lift(a, p)
     load = [o for o in outs if o.phase == LOADING][-1]
     want = (1 + p.safety_margin) * shape_ratio(1 / SILK_MU, a, p.max_ratio)
     assert load.force_ratio == pytest.approx((want, want))
@@ -263,8 +263,9 @@ def test_the_silk_taper_is_lifted_only_with_the_taper_rules():
     suite = Path(__file__).resolve().parents[3] / "config" / "suites" / "standard.yaml"
     spec = {o.name: o.spec for o in load_suite(suite)[1]}["taper_+15deg_silk"]
     with_margin = score(run_lift(PhaseController(), spec, seed=0).trace)
-    # neither the friction margin nor the sliding friction's ratio (main before them)
-    old = PhaseParams(taper_friction_margin=0.0, slide_measure_share=2.0)
+    # neither the friction margin nor the sliding friction's ratio (main before them),
+    # nor the kinetic share of the estimate (it is a margin on the friction too)
+    old = PhaseParams(taper_friction_margin=0.0, slide_measure_share=2.0, kinetic_share=1.0)
     without = score(run_lift(PhaseController(old), spec, seed=0).trace)
     assert with_margin["released"] and not with_margin["dropped"]
     assert not with_margin["tilted"]
