@@ -42,6 +42,8 @@ class NodeSpec:
 
     cls: type
     parameters: Mapping[str, Any] = field(default_factory=dict)
+    #: arguments before ``--ros-args`` when it runs as a process (``python -m module``)
+    args: tuple[str, ...] = ()
 
     @property
     def name(self) -> str:
@@ -193,7 +195,8 @@ class NodeProcesses:
         params = self.dir / f"{spec.name}-{len(self.children)}.yaml"
         params.write_text(_params_yaml(spec))
         child = Child(NodeEntry(spec.name, spec.module, spec.cls.__name__),
-                      ["--ros-args", "--params-file", str(params), "--log-level", self.log_level],
+                      [*spec.args, "--ros-args", "--params-file", str(params),
+                       "--log-level", self.log_level],
                       dict(os.environ), out=lambda line: None, log_dir=self.log_dir)
         child.start()
         self.children.append(child)
@@ -204,6 +207,18 @@ class NodeProcesses:
         dead = [f"{c.name} (exit code {c.poll()})" for c in self.children if c.poll() is not None]
         if dead:
             raise UserError("node process exited: " + ", ".join(dead))
+
+    def cpu_s(self) -> dict[str, float]:
+        """CPU seconds (user + system) each node process has used so far, from /proc."""
+        out = {}
+        tick = os.sysconf("SC_CLK_TCK")
+        for child in self.children:
+            try:
+                fields = Path(f"/proc/{child.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+                out[child.name] = (int(fields[11]) + int(fields[12])) / tick
+            except (OSError, IndexError, ValueError):
+                out[child.name] = float("nan")
+        return out
 
     def stop(self, name: str | None = None, timeout: float = 10.0) -> None:
         """Stop the processes of node ``name`` (default: all)."""

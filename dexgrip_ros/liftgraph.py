@@ -117,6 +117,79 @@ class _Collector:
         lst.append(msg)
 
 
+def client_streams(node, col: _Collector, timing: bool, estimates: bool, sensing: bool,
+                   on_state: Callable[[int], None] | None = None) -> list:
+    """The lift client's subscriptions to the tick's streams, filling ``col``; their hops.
+
+    GripCommand and GraspState (``on_state`` is called with each state's tick), the
+    ground truth, the estimator's estimates (``estimates``) and, with ``sensing``, the
+    taxels and spikes (kept); with ``timing`` every message's arrival is stamped
+    (``time.perf_counter``) into ``col.arrival``, and without ``sensing`` the taxels and
+    spikes are subscribed raw, only to be stamped. ``dexgrip bench loop`` and ``dexgrip
+    bench floor`` (control/floorbench.py) stamp through this one function.
+    """
+    from dexgrip_interfaces.msg import (
+        AfferentSpikes,
+        FrictionEstimate,
+        GraspState,
+        GripCommand,
+        ObjectGroundTruth,
+        SlipEstimate,
+        TaxelArray,
+        TaxelGroundTruth,
+    )
+
+    from dexgrip_ros.lockstep import CLIENT, SIM_NODE, Hop
+
+    q = topics.STREAM_QOS
+    hops = []
+
+    def ticked(name, msg_type, topic, source):
+        def cb(m, name=name):
+            col.put(name, int(m.tick), m, time.perf_counter() if timing else None)
+        node.create_subscription(msg_type, topic, cb, q)
+        hops.append(Hop(topic, source, CLIENT))
+
+    def counted(name, msg_type, topic, source):
+        def cb(m, name=name):
+            col.count(name, m, time.perf_counter() if timing else None)
+        node.create_subscription(msg_type, topic, cb, q)
+        hops.append(Hop(topic, source, CLIENT))
+
+    def arrived(name, msg_type, topic, source):
+        # only when each message came (bench loop): a raw subscription, so the
+        # stamp costs no deserialisation of the large sensing messages; the n-th
+        # message of the lift is tick n's (lockstep: one per tick, from tick 0)
+        def cb(_raw, name=name):
+            col.arrived(name, time.perf_counter())
+        node.create_subscription(msg_type, topic, cb, q, raw=True)
+        hops.append(Hop(topic, source, CLIENT))
+
+    ticked("command", GripCommand, topics.GRIP_COMMAND, CONTROLLER_NODE)
+
+    def state(m) -> None:     # one subscription: each message is deserialised once
+        tick = int(m.tick)
+        col.put("state", tick, m, time.perf_counter() if timing else None)
+        if on_state is not None:
+            on_state(tick)
+    node.create_subscription(GraspState, topics.GRASP_STATE, state, q)
+    hops.append(Hop(topics.GRASP_STATE, CONTROLLER_NODE, CLIENT))
+    ticked("object_truth", ObjectGroundTruth, topics.OBJECT_TRUTH, SIM_NODE)
+    for d in DIGITS:
+        ticked(f"truth/{d}", TaxelGroundTruth, topics.taxel_truth(d), SIM_NODE)
+        if estimates:
+            ticked(f"slip/{d}", SlipEstimate, topics.slip_estimate(d), ESTIMATOR_NODE)
+            ticked(f"friction/{d}", FrictionEstimate, topics.friction_estimate(d),
+                   ESTIMATOR_NODE)
+        if sensing:
+            ticked(f"taxels/{d}", TaxelArray, topics.taxels(d), SIM_NODE)
+            counted(f"spikes/{d}", AfferentSpikes, topics.spikes(d), "afferent_node")
+        elif timing:
+            arrived(f"taxels/{d}", TaxelArray, topics.taxels(d), SIM_NODE)
+            arrived(f"spikes/{d}", AfferentSpikes, topics.spikes(d), "afferent_node")
+    return hops
+
+
 class LiftGraph:
     """The node graph up once; :meth:`lift` as often as wanted; :meth:`close` at the end."""
 
@@ -204,76 +277,26 @@ class LiftGraph:
 
     def _client_node(self) -> None:
         from dexgrip_interfaces.action import Lift
-        from dexgrip_interfaces.msg import (
-            AfferentSpikes,
-            FrictionEstimate,
-            GraspState,
-            GripCommand,
-            ObjectGroundTruth,
-            ObjectPercept,
-            SlipEstimate,
-            TaxelArray,
-            TaxelGroundTruth,
-        )
+        from dexgrip_interfaces.msg import ObjectPercept
         from rclpy.action import ActionClient
         from rclpy.node import Node
 
         from dexgrip_ros.controller_node import controller_hops
-        from dexgrip_ros.lockstep import CLIENT, SIM_NODE, Hop, ReadinessProbe
+        from dexgrip_ros.lockstep import CLIENT, Hop, ReadinessProbe
         from dexgrip_ros.nodeutil import Spinner
 
         self.node = Node("lift_client", context=self.context)
         self.executor.add_node(self.node)
         self.spinner = Spinner(self.executor)
         self.col = _Collector()
-        timing = self.opts.timing
-        q = topics.STREAM_QOS
-        hops = []
-
-        def ticked(name, msg_type, topic, source):
-            def cb(m, name=name):
-                self.col.put(name, int(m.tick), m, time.perf_counter() if timing else None)
-            self.node.create_subscription(msg_type, topic, cb, q)
-            hops.append(Hop(topic, source, CLIENT))
-
-        def counted(name, msg_type, topic, source):
-            def cb(m, name=name):
-                self.col.count(name, m, time.perf_counter() if timing else None)
-            self.node.create_subscription(msg_type, topic, cb, q)
-            hops.append(Hop(topic, source, CLIENT))
-
-        def arrived(name, msg_type, topic, source):
-            # only when each message came (bench loop): a raw subscription, so the
-            # stamp costs no deserialisation of the large sensing messages; the n-th
-            # message of the lift is tick n's (lockstep: one per tick, from tick 0)
-            def cb(_raw, name=name):
-                self.col.arrived(name, time.perf_counter())
-            self.node.create_subscription(msg_type, topic, cb, q, raw=True)
-            hops.append(Hop(topic, source, CLIENT))
-
-        ticked("command", GripCommand, topics.GRIP_COMMAND, CONTROLLER_NODE)
         self._on_tick: Callable[[int], None] | None = None
 
-        def state(m) -> None:     # one subscription: each message is deserialised once
-            tick = int(m.tick)
-            self.col.put("state", tick, m, time.perf_counter() if timing else None)
+        def on_state(tick: int) -> None:
             if self._on_tick is not None:
                 self._on_tick(tick)
-        self.node.create_subscription(GraspState, topics.GRASP_STATE, state, q)
-        hops.append(Hop(topics.GRASP_STATE, CONTROLLER_NODE, CLIENT))
-        ticked("object_truth", ObjectGroundTruth, topics.OBJECT_TRUTH, SIM_NODE)
-        for d in DIGITS:
-            ticked(f"truth/{d}", TaxelGroundTruth, topics.taxel_truth(d), SIM_NODE)
-            if self.require:
-                ticked(f"slip/{d}", SlipEstimate, topics.slip_estimate(d), ESTIMATOR_NODE)
-                ticked(f"friction/{d}", FrictionEstimate, topics.friction_estimate(d),
-                       ESTIMATOR_NODE)
-            if self.opts.sensing:
-                ticked(f"taxels/{d}", TaxelArray, topics.taxels(d), SIM_NODE)
-                counted(f"spikes/{d}", AfferentSpikes, topics.spikes(d), "afferent_node")
-            elif timing:
-                arrived(f"taxels/{d}", TaxelArray, topics.taxels(d), SIM_NODE)
-                arrived(f"spikes/{d}", AfferentSpikes, topics.spikes(d), "afferent_node")
+        hops = client_streams(self.node, self.col, timing=self.opts.timing,
+                              estimates=self.require, sensing=self.opts.sensing,
+                              on_state=on_state)
         self._percepts: list = []
         self._unknown = False
         self.node.create_subscription(ObjectPercept, topics.PERCEPT, self._percepts.append,
@@ -479,14 +502,7 @@ class LiftGraph:
         if self.procs is None:
             t = os.times()
             return {"graph (composed)": t.user + t.system}
-        out = {}
-        tick = os.sysconf("SC_CLK_TCK")
-        for child in self.procs.children:
-            try:
-                fields = Path(f"/proc/{child.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
-                out[child.name] = (int(fields[11]) + int(fields[12])) / tick
-            except (OSError, IndexError, ValueError):
-                out[child.name] = math.nan
+        out = self.procs.cpu_s()
         t = os.times()
         out["lift_client"] = t.user + t.system
         return out

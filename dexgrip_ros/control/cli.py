@@ -1,4 +1,4 @@
-"""``dexgrip lift``, ``dexgrip suite`` and ``dexgrip bench loop``: the closed loop.
+"""``dexgrip lift``, ``suite``, ``bench loop`` and ``bench floor``: the closed loop.
 
 Each brings up the node graph through :mod:`dexgrip_ros.liftgraph`.
 """
@@ -305,6 +305,32 @@ def _bench_loop(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_floor(args: argparse.Namespace) -> int:
+    from dexgrip_ros.control.floorbench import bench_floor, parse_burn
+
+    modes = ("composed", "processes") if args.mode == "both" else (args.mode,)
+    burn = parse_burn(args.burn)
+    res = bench_floor(modes=modes, ticks=args.ticks, warmup=args.warmup, burn_ms=burn)
+    lines = [f"bench floor: relays with no computation, {res['ticks']} ticks after "
+             f"{res['warmup']}, burn {burn or 'none'}, load average "
+             f"{res['load_average'][0]:.2f}"]
+    for m in modes:
+        r = res[m]
+        e = r["latency_ms"]
+        lines.append(f"  {m:>9}: taxels -> GripCommand median {e['median']:.2f} ms, p99 "
+                     f"{e['p99']:.2f} ms; tick median {r['tick_ms']['median']:.2f} ms, p99 "
+                     f"{r['tick_ms']['p99']:.2f} ms; real-time factor "
+                     f"{r['real_time_factor']:.2f}")
+        lines.append("             per hop (median ms): " + ", ".join(
+            f"{k} {v['median']:.2f}" for k, v in r["hops_ms"].items()))
+        lines.append("             CPU ms per tick: " + ", ".join(
+            f"{k} {v:.2f}" for k, v in r["cpu_ms_per_tick"].items()))
+        if not r["chain"]["every_command_answers_its_tick"]:
+            lines.append(f"             chain incomplete: {r['chain']['messages']}")
+    emit(args, res, "\n".join(lines))
+    return 0 if all(res[m]["chain"]["every_command_answers_its_tick"] for m in modes) else 1
+
+
 def _add_graph_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--processes", action="store_true",
                    help="one process per node (default: every node in this process on one "
@@ -370,7 +396,8 @@ def register_commands(sub) -> None:
 
 
 def register_benches(subparsers) -> None:
-    """Add ``loop`` to ``dexgrip bench``."""
+    """Add ``loop`` and ``floor`` to ``dexgrip bench``."""
+    from dexgrip_ros.cliutil import bounded
     from dexgrip_ros.control.registry import CONTROLLERS
 
     p = subparsers.add_parser("loop", help="the closed loop's latency (taxels -> GripCommand), "
@@ -382,3 +409,26 @@ def register_benches(subparsers) -> None:
                    help="controller (default phase)")
     add_output_args(p, plot=False)
     p.set_defaults(func=_bench_loop)
+
+    p = subparsers.add_parser(
+        "floor", help="the loop's latency floor: the lift graph's topology with no computation",
+        description="The lift graph's per-tick chain (sim -> afferent -> estimator -> "
+        "controller -> sim) rebuilt from relays: the real nodes' names, topics, message "
+        "types and sizes, QoS, subscriptions and executor, one process per node (or "
+        "composed), each relay republishing a prebuilt message as soon as the tick's "
+        "inputs are in (dexgrip_ros/control/floorbench.py). Stamped and summarised as "
+        "'dexgrip bench loop' (latency_ms, hops_ms, tick_ms, real_time_factor, "
+        "cpu_ms_per_tick); 'chain' checks every command answered its tick. Exit 1 when "
+        "it did not.")
+    p.add_argument("--mode", choices=("both", "composed", "processes"), default="processes",
+                   help="one process per relay (default), composed on one executor, or both")
+    p.add_argument("--ticks", type=bounded(int, 2, 100000), default=500,
+                   help="lockstep ticks measured (default 500)")
+    p.add_argument("--warmup", type=bounded(int, 0, 100000), default=50,
+                   help="ticks run first and left out of the figures (default 50)")
+    p.add_argument("--burn", default=None, metavar="NODE=MS,...",
+                   help="CPU time (ms per tick, a busy loop) a relay spends before it "
+                        "publishes, e.g. sim_node=2.5,afferent_node=1.5 (afferent and "
+                        "estimator: half per digit's message); default none")
+    add_output_args(p, plot=False)
+    p.set_defaults(func=_bench_floor)
