@@ -310,9 +310,11 @@ def _bench_floor(args: argparse.Namespace) -> int:
 
     modes = ("composed", "processes") if args.mode == "both" else (args.mode,)
     burn = parse_burn(args.burn)
-    res = bench_floor(modes=modes, ticks=args.ticks, warmup=args.warmup, burn_ms=burn)
+    res = bench_floor(modes=modes, ticks=args.ticks, warmup=args.warmup, burn_ms=burn,
+                      samples=args.samples)
     lines = [f"bench floor: relays with no computation, {res['ticks']} ticks after "
-             f"{res['warmup']}, burn {burn or 'none'}, load average "
+             f"{res['warmup']}, burn {burn or 'none'}, TaxelArray "
+             f"{res['message_bytes']['taxels']} bytes, load average "
              f"{res['load_average'][0]:.2f}"]
     for m in modes:
         r = res[m]
@@ -430,5 +432,8 @@ def register_benches(subparsers) -> None:
                    help="CPU time (ms per tick, a busy loop) a relay spends before it "
                         "publishes, e.g. sim_node=2.5,afferent_node=1.5 (afferent and "
                         "estimator: half per digit's message); default none")
+    p.add_argument("--samples", type=bounded(int, 1, 100), default=10,
+                   help="samples per TaxelArray and TaxelGroundTruth (default 10, the real "
+                        "lift's: 43 kB; 1: 4.4 kB), to see what the message size costs")
     add_output_args(p, plot=False)
     p.set_defaults(func=_bench_floor)

@@ -71,16 +71,19 @@ def burn(seconds: float) -> None:
         pass
 
 
-def prebuilt(digit: str) -> dict[str, Any]:
-    """One digit's messages of the real sizes (values arbitrary, sizes exact)."""
+def prebuilt(digit: str, samples: int = SAMPLES) -> dict[str, Any]:
+    """One digit's messages of the real sizes (values arbitrary, sizes exact).
+
+    ``samples``: samples per TaxelArray and TaxelGroundTruth (the real 10: 43 kB).
+    """
     from dexgrip_interfaces.msg import AfferentSpikes, SlipEstimate, TaxelArray, TaxelGroundTruth
     from geometry_msgs.msg import WrenchStamped
 
-    n = ROWS * COLS * SAMPLES
+    n = ROWS * COLS * samples
     rng = np.random.default_rng(len(digit))
     field = lambda: rng.random(n).astype(np.float32)   # noqa: E731
     tax = TaxelArray(digit=digit, rows=ROWS, cols=COLS, pitch_m=1e-3, sample_period_s=1e-3,
-                     num_samples=SAMPLES)
+                     num_samples=samples)
     tax.header.frame_id = f"{digit}_pad"
     tax.normal_n, tax.shear_x_n, tax.shear_y_n = field(), field(), field()
     spk = AfferentSpikes(digit=digit, bin_width_s=1e-3, num_bins=SAMPLES)
@@ -90,11 +93,11 @@ def prebuilt(digit: str) -> dict[str, Any]:
     spk.spike_unit = rng.integers(0, UNITS, SPIKES).astype(np.uint32)
     spk.spike_bin = rng.integers(0, SAMPLES, SPIKES).astype(np.uint32)
     truth = TaxelGroundTruth(digit=digit, rows=ROWS, cols=COLS, sample_period_s=1e-3,
-                             num_samples=SAMPLES)
+                             num_samples=samples)
     truth.contact = np.ones(n, np.uint8)
     truth.slipping = np.zeros(n, np.uint8)
-    truth.slip_share = np.zeros(SAMPLES, np.float32)
-    truth.contact_normal_n = truth.tangential_x_n = truth.tangential_y_n = np.zeros(SAMPLES)
+    truth.slip_share = np.zeros(samples, np.float32)
+    truth.contact_normal_n = truth.tangential_x_n = truth.tangential_y_n = np.zeros(samples)
     spk.header.frame_id = f"{digit}_pad"
     wrench = WrenchStamped()
     wrench.header.frame_id = "world"
@@ -118,11 +121,11 @@ def prebuilt_shared() -> dict[str, Any]:
             "object_truth": obj}
 
 
-def message_bytes() -> dict[str, int]:
+def message_bytes(samples: int = SAMPLES) -> dict[str, int]:
     """Serialised size of each prebuilt message (a digit's and the shared ones)."""
     from rclpy.serialization import serialize_message
 
-    msgs = prebuilt(DIGITS[0]) | prebuilt_shared()
+    msgs = prebuilt(DIGITS[0], samples) | prebuilt_shared()
     return {k: len(serialize_message(m)) for k, m in msgs.items()}
 
 
@@ -132,13 +135,15 @@ class _Relay(Node):
     NAME = ""
 
     def __init__(self, **kwargs) -> None:
-        from dexgrip_ros.nodeutil import EndpointReporter, float_param
+        from dexgrip_ros.nodeutil import EndpointReporter, float_param, int_param
 
         super().__init__(self.NAME, **kwargs)
         self.declare_parameter("burn_ms", 0.0, float_param(
             "CPU time burnt per tick before publishing", 0.0, 1000.0, unit="ms"))
+        self.declare_parameter("samples", SAMPLES, int_param(
+            "samples per TaxelArray (the real lift's 10: 43 kB)", 1, 100))
         self.burn_s = float(self.get_parameter("burn_ms").value) * 1e-3
-        self.msgs = {d: prebuilt(d) for d in DIGITS}
+        self.msgs = {d: prebuilt(d, int(self.get_parameter("samples").value)) for d in DIGITS}
         EndpointReporter(self)
 
     def sub(self, msg_type, topic: str, cb, qos=topics.STREAM_QOS) -> None:
@@ -391,16 +396,17 @@ def parse_burn(text: str | None) -> dict[str, float]:
     return out
 
 
-def _specs(burn_ms: Mapping[str, float]) -> list:
+def _specs(burn_ms: Mapping[str, float], samples: int) -> list:
     from dexgrip_ros.compose import NodeSpec
 
-    return [NodeSpec(RELAY_CLASSES[n], {"burn_ms": float(burn_ms.get(n, 0.0))},
+    return [NodeSpec(RELAY_CLASSES[n], {"burn_ms": float(burn_ms.get(n, 0.0)),
+                                        "samples": int(samples)},
                      args=("--relay", n)) for n in RELAYS]
 
 
 def run_floor(mode: str = "processes", ticks: int = 500, warmup: int = 50,
-              burn_ms: Mapping[str, float] | None = None, ready_timeout_s: float = 60.0,
-              stall_timeout_s: float = 10.0) -> dict[str, Any]:
+              burn_ms: Mapping[str, float] | None = None, samples: int = SAMPLES,
+              ready_timeout_s: float = 60.0, stall_timeout_s: float = 10.0) -> dict[str, Any]:
     """One graph of relays up and ``warmup + ticks`` lockstep ticks through it.
 
     The figures of the last ``ticks``, as :func:`dexgrip_ros.control.loopbench.bench_loop`
@@ -429,10 +435,10 @@ def run_floor(mode: str = "processes", ticks: int = 500, warmup: int = 50,
     t0 = time.monotonic()
     try:
         if mode == "processes":
-            procs = NodeProcesses(_specs(burn_ms))
+            procs = NodeProcesses(_specs(burn_ms, samples))
             executor = make_executor(context)
         else:
-            composed = compose(_specs(burn_ms), context)
+            composed = compose(_specs(burn_ms, samples), context)
             executor = composed.executor
         node = Node("lift_client", context=context)
         executor.add_node(node)
@@ -525,13 +531,14 @@ def chain(col, total: int) -> dict[str, Any]:
 
 
 def bench_floor(modes=("processes",), ticks: int = 500, warmup: int = 50,
-                burn_ms: Mapping[str, float] | None = None) -> dict[str, Any]:
+                burn_ms: Mapping[str, float] | None = None,
+                samples: int = SAMPLES) -> dict[str, Any]:
     """The JSON of ``dexgrip bench floor``: per mode, :func:`run_floor`'s figures."""
     out: dict[str, Any] = {"ticks": ticks, "warmup": warmup, "burn_ms": dict(burn_ms or {}),
-                           "message_bytes": message_bytes(),
+                           "samples": samples, "message_bytes": message_bytes(samples),
                            "load_average": list(os.getloadavg())}
     for mode in modes:
-        out[mode] = run_floor(mode, ticks, warmup, burn_ms)
+        out[mode] = run_floor(mode, ticks, warmup, burn_ms, samples)
     out["load_average_after"] = list(os.getloadavg())
     top = out[modes[-1]]
     out["latency_ms"], out["hops_ms"], out["tick_ms"] = (top["latency_ms"], top["hops_ms"],
