@@ -35,6 +35,24 @@ _FA_I, _SA_I, _FA_II, _SA_II = 0, 1, 2, 3
 _MIN_THR = np.float32(0.05)
 
 
+def compiled_entry(dispatcher, args):
+    """The compiled code ``dispatcher`` runs for ``args``, callable without dispatch; or None.
+
+    A numba dispatcher types every argument on every call to choose its compiled
+    version; :func:`run_block`'s tuple of four ``Generator`` objects has no fast typing
+    path, which costs ≈ 40 µs a call (a third of a 10-sample block of a 19 x 19 pad).
+    Called once the dispatcher has run ``args`` (so their version exists), this returns
+    that version's entry point, which unboxes its arguments by their compiled types
+    and so may only be called with arguments of exactly the same numba types (the
+    caller keeps them so); None when numba does not expose it.
+    """
+    try:
+        sig = tuple(dispatcher.typeof_pyval(a) for a in args)
+        return dispatcher.overloads[sig].entry_point
+    except (AttributeError, KeyError, TypeError):
+        return None
+
+
 @numba.njit(cache=True, inline="always")
 def draw_threshold(rng, kind, cv, shape):
     """One spike threshold (mean 1) of distribution ``kind``.

@@ -255,6 +255,8 @@ class AfferentPopulation:
         self._istate = np.zeros(2, dtype=np.int64)  # ring slot, started
         self._t_next: float | None = None
         self.samples_processed = 0
+        # run_block's compiled entry for this state's argument types (:meth:`process`)
+        self._run_entry = None
 
     @property
     def time_next(self) -> float | None:
@@ -381,13 +383,26 @@ class AfferentPopulation:
             return SpikeBlock(e, e.copy(), 0, self.n_units, t_start, dt)
         Z, Y, X = self._load(zyx)  # raises before any state is touched
         # one kernel call: the state arrays and the generators are updated in place
-        u_idx, b_idx = kernels.run_block(
-            Z, Y, X, float(gap), dt, self._k, self._lay, self._sa2_ptr, self._sa2_idx,
-            self._sos, self._zi_unit, float(self.params.fa_ii_contact_n),
-            self.params.fa_ii_combine == "vector", self._coef, self._offset, self._cap,
-            self._cls_p, self._cls, self._use_noise, self._ring, self._ring2,
-            self._ring_gap, self._zi, self._fstate, self._istate, self._v, self._thr,
-            self._refr_left, self._rngs)
+        args = (Z, Y, X, float(gap), dt, self._k, self._lay, self._sa2_ptr, self._sa2_idx,
+                self._sos, self._zi_unit, float(self.params.fa_ii_contact_n),
+                self.params.fa_ii_combine == "vector", self._coef, self._offset, self._cap,
+                self._cls_p, self._cls, self._use_noise, self._ring, self._ring2,
+                self._ring_gap, self._zi, self._fstate, self._istate, self._v, self._thr,
+                self._refr_left, self._rngs)
+        # The frames are the only arguments whose numba type can change between calls
+        # (_load makes them C-contiguous float32 [T, n_tax]; a read-only or unaligned
+        # buffer passes through as such); every other one is this population's own
+        # state, of fixed types until reset(). Frames that are writable and aligned go
+        # straight to the compiled code found on the first such call (the dispatcher's
+        # typing of the Generators is ≈ 40 µs a call); any others take the dispatcher.
+        plain = all(a.flags.writeable and a.flags.aligned for a in (Z, Y, X))
+        run = self._run_entry if plain else None
+        if run is not None:
+            u_idx, b_idx = run(*args)
+        else:
+            u_idx, b_idx = kernels.run_block(*args)
+            if plain:
+                self._run_entry = kernels.compiled_entry(kernels.run_block, args)
         self._t_next = t_start + T * dt
         self.samples_processed += T
         return SpikeBlock(u_idx, b_idx, T, self.n_units, t_start, dt)

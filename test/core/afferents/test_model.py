@@ -121,6 +121,41 @@ def test_block_size_does_not_change_the_spikes():
         assert np.array_equal(run(AfferentPopulation(R, C, seed=2), z, x, y, block), whole)
 
 
+def test_the_compiled_entry_gives_the_dispatchers_spikes_and_odd_frames_take_the_dispatcher(
+        monkeypatch):
+    """process() calls run_block's compiled code directly after its first block
+    (model.py: the dispatcher's typing of the Generators is a third of a block's cost);
+    the spikes are those of the dispatcher, bit for bit, and frames of another numba
+    type (read-only) still go through the dispatcher."""
+    from dexgrip_ros.afferents import kernels
+
+    t, z, x, y, _ = ramp_hold_release()
+    frozen = [np.array(a, np.float32) for a in (z, x, y)]
+    for a in frozen:
+        a.setflags(write=False)
+    blocks = range(0, len(z), 10)
+    slow = AfferentPopulation(R, C, seed=2)
+    via_dispatcher = np.concatenate([slow.process(*(a[i:i + 10] for a in frozen)).dense()
+                                     for i in blocks])
+    assert slow._run_entry is None                     # read-only frames: never bypassed
+    fast = AfferentPopulation(R, C, seed=2)
+    out = [fast.process(z[:10], x[:10], y[:10]).dense()]
+    assert fast._run_entry is not None
+    dispatcher = kernels.run_block
+
+    def no_dispatch(*args):
+        raise AssertionError("the dispatcher was called for plain frames")
+    monkeypatch.setattr(kernels, "run_block", no_dispatch)
+    out += [fast.process(z[i:i + 10], x[i:i + 10], y[i:i + 10]).dense() for i in blocks[1:30]]
+    monkeypatch.setattr(kernels, "run_block", dispatcher)
+    out += [fast.process(*(a[i:i + 10] for a in frozen)).dense() for i in blocks[30:40]]
+    out += [fast.process(z[i:i + 10], x[i:i + 10], y[i:i + 10]).dense() for i in blocks[40:]]
+    assert np.array_equal(np.concatenate(out), via_dispatcher)
+    assert via_dispatcher.sum() > 100
+    fast.reset()
+    assert fast._run_entry is None                     # looked up again after a reset
+
+
 def test_reset_repeats_the_stream():
     t, z, x, y, _ = ramp_hold_release()
     pop = AfferentPopulation(R, C, seed=5)
