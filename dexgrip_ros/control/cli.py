@@ -308,7 +308,8 @@ def _bench_loop(args: argparse.Namespace) -> int:
 def _bench_floor(args: argparse.Namespace) -> int:
     from dexgrip_ros.control.floorbench import bench_floor, parse_burn
 
-    modes = ("composed", "processes") if args.mode == "both" else (args.mode,)
+    modes = {"both": ("composed", "processes"), "all": ("composed", "split", "processes")
+             }.get(args.mode, (args.mode,))
     burn = parse_burn(args.burn)
     res = bench_floor(modes=modes, ticks=args.ticks, warmup=args.warmup, burn_ms=burn,
                       samples=args.samples)
@@ -422,8 +423,12 @@ def register_benches(subparsers) -> None:
         "'dexgrip bench loop' (latency_ms, hops_ms, tick_ms, real_time_factor, "
         "cpu_ms_per_tick); 'chain' checks every command answered its tick. Exit 1 when "
         "it did not.")
-    p.add_argument("--mode", choices=("both", "composed", "processes"), default="processes",
-                   help="one process per relay (default), composed on one executor, or both")
+    p.add_argument("--mode", choices=("processes", "split", "composed", "both", "all"),
+                   default="processes",
+                   help="one process per relay (default); split: sim in one process, "
+                        "afferent, estimator and controller in another; composed: all on "
+                        "one executor in this process; both: composed and processes; all: "
+                        "the three")
     p.add_argument("--ticks", type=bounded(int, 2, 100000), default=500,
                    help="lockstep ticks measured (default 500)")
     p.add_argument("--warmup", type=bounded(int, 0, 100000), default=50,

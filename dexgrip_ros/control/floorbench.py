@@ -396,12 +396,25 @@ def parse_burn(text: str | None) -> dict[str, float]:
     return out
 
 
-def _specs(burn_ms: Mapping[str, float], samples: int) -> list:
+#: ``mode`` -> the relays of each process (composed: all in this one).
+PROCESS_GROUPS = {"processes": tuple((n,) for n in RELAYS),
+                  "split": (("sim_node",), ("afferent_node", "estimator_node",
+                                            "controller_node"))}
+MODES = ("processes", "split", "composed")
+
+
+def _specs(burn_ms: Mapping[str, float], samples: int, groups=None) -> list:
+    """One NodeSpec per relay (``groups`` None) or per group of relays sharing a process."""
     from dexgrip_ros.compose import NodeSpec
 
-    return [NodeSpec(RELAY_CLASSES[n], {"burn_ms": float(burn_ms.get(n, 0.0)),
-                                        "samples": int(samples)},
-                     args=("--relay", n)) for n in RELAYS]
+    if groups is None:
+        return [NodeSpec(RELAY_CLASSES[n], {"burn_ms": float(burn_ms.get(n, 0.0)),
+                                            "samples": int(samples)},
+                         args=("--relay", n)) for n in RELAYS]
+    burn = ",".join(f"{n}={ms!r}" for n, ms in burn_ms.items())
+    return [NodeSpec(RELAY_CLASSES[g[0]], {},
+                     args=("--relay", ",".join(g), "--samples", str(int(samples)))
+                     + (("--burn", burn) if burn else ())) for g in groups]
 
 
 def run_floor(mode: str = "processes", ticks: int = 500, warmup: int = 50,
@@ -423,8 +436,8 @@ def run_floor(mode: str = "processes", ticks: int = 500, warmup: int = 50,
     from dexgrip_ros.lockstep import ReadinessProbe
     from dexgrip_ros.nodeutil import Spinner, make_executor
 
-    if mode not in ("processes", "composed"):
-        raise UserError(f"mode must be processes or composed, got {mode!r}")
+    if mode not in MODES:
+        raise UserError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
     burn_ms = dict(burn_ms or {})
     total = warmup + ticks
     private_domain()
@@ -434,12 +447,13 @@ def run_floor(mode: str = "processes", ticks: int = 500, warmup: int = 50,
     executor = None
     t0 = time.monotonic()
     try:
-        if mode == "processes":
-            procs = NodeProcesses(_specs(burn_ms, samples))
-            executor = make_executor(context)
-        else:
+        if mode == "composed":
             composed = compose(_specs(burn_ms, samples), context)
             executor = composed.executor
+        else:
+            procs = NodeProcesses(_specs(burn_ms, samples, PROCESS_GROUPS[mode]
+                                         if mode == "split" else None))
+            executor = make_executor(context)
         node = Node("lift_client", context=context)
         executor.add_node(node)
         spinner = Spinner(executor)
@@ -502,8 +516,16 @@ def run_floor(mode: str = "processes", ticks: int = 500, warmup: int = 50,
             "tick_ms": _stats(raw["tick"]),
             "real_time_factor": len(raw["tick"]) * tick_s / wall if wall else 0.0,
             "ticks": ticks, "warmup": warmup, "startup_s": startup,
-            "cpu_ms_per_tick": {k: (cpu1[k] - cpu0.get(k, 0.0)) * 1e3 / total for k in cpu1},
+            "processes": [list(g) for g in PROCESS_GROUPS.get(mode, (RELAYS,))],
+            "cpu_ms_per_tick": {_group_name(k, mode): (cpu1[k] - cpu0.get(k, 0.0)) * 1e3 / total
+                                for k in cpu1},
             "chain": chain(col, total)}
+
+
+def _group_name(name: str, mode: str) -> str:
+    """A process's name in ``cpu_ms_per_tick``: its relays' names joined by '+'."""
+    group = next((g for g in PROCESS_GROUPS.get(mode, ()) if g[0] == name), None)
+    return "+".join(group) if group else name
 
 
 def _cpu(procs) -> dict[str, float]:
@@ -547,17 +569,39 @@ def bench_floor(modes=("processes",), ticks: int = 500, warmup: int = 50,
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m dexgrip_ros.control.floorbench --relay NODE [--ros-args ...]``: one relay."""
-    from dexgrip_ros.nodeutil import run_node
+    """``python -m dexgrip_ros.control.floorbench``: relays in this process, one executor.
+
+    Arguments: ``--relay NODE[,NODE...] [--burn NODE=MS,...] [--samples N] [--ros-args
+    ...]``. One relay takes its parameters from ``--ros-args`` (a params file); several share
+    the process and take ``--burn`` and ``--samples`` (a params file sets every node's).
+    """
+    from functools import partial
+
+    from rclpy.parameter import Parameter
+
+    from dexgrip_ros.nodeutil import run_nodes
 
     argv = list(sys.argv if argv is None else argv)
-    if "--relay" not in argv or argv.index("--relay") + 1 >= len(argv) \
-            or argv[argv.index("--relay") + 1] not in RELAY_CLASSES:
-        print(f"error: --relay NODE is required (one of {', '.join(RELAYS)})", file=sys.stderr)
+    ros = argv.index("--ros-args") if "--ros-args" in argv else len(argv)
+    own, rest = argv[1:ros], [argv[0], *argv[ros:]]
+    opts = dict(zip(own[::2], own[1::2], strict=False))
+    names = [n for n in opts.get("--relay", "").split(",") if n]
+    if len(own) % 2 or set(opts) - {"--relay", "--burn", "--samples"} or not names \
+            or any(n not in RELAY_CLASSES for n in names):
+        print(f"error: --relay NODE[,NODE...] is required (of {', '.join(RELAYS)}), then "
+              "optionally --burn NODE=MS,... and --samples N", file=sys.stderr)
         return 2
-    i = argv.index("--relay")
-    cls = RELAY_CLASSES[argv[i + 1]]
-    return run_node(cls, argv[:i] + argv[i + 2:])
+    try:
+        burn = parse_burn(opts.get("--burn"))
+        samples = int(opts.get("--samples", SAMPLES))
+    except (UserError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if len(names) == 1 and {"--burn", "--samples"}.isdisjoint(opts):
+        return run_nodes([RELAY_CLASSES[names[0]]], rest)
+    return run_nodes([partial(RELAY_CLASSES[n], parameter_overrides=[
+        Parameter("burn_ms", value=float(burn.get(n, 0.0))),
+        Parameter("samples", value=samples)]) for n in names], rest)
 
 
 if __name__ == "__main__":

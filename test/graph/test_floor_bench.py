@@ -96,7 +96,22 @@ def test_burn_spends_cpu_time_and_bad_burns_are_one_line_errors(capfd):
     assert "--burn sim_node" in err and err.count("\n") == 1 and "Traceback" not in err
 
 
-def test_a_relay_without_its_name_is_a_one_line_error(capfd):
-    assert floorbench.main(["floorbench"]) == 2
+def test_split_floor_runs_three_relays_in_one_process():
+    res = floorbench.bench_floor(modes=("split",), ticks=4, warmup=1,
+                                 burn_ms={"estimator_node": 0.1}, samples=2)
+    _check_mode(res["split"], 4, 1)
+    assert res["split"]["processes"] == [["sim_node"], ["afferent_node", "estimator_node",
+                                                        "controller_node"]]
+    assert set(res["split"]["cpu_ms_per_tick"]) == {
+        "sim_node", "afferent_node+estimator_node+controller_node", "lift_client"}
+    assert res["message_bytes"]["taxels"] < 43412 / 4           # 2 samples, not 10
+
+
+@pytest.mark.parametrize("argv", [["floorbench"], ["floorbench", "--relay", "memory_node"],
+                                  ["floorbench", "--relay", "sim_node", "--burn"],
+                                  ["floorbench", "--relay", "sim_node", "--bogus", "1"],
+                                  ["floorbench", "--relay", "sim_node", "--samples", "x"]])
+def test_a_relay_process_with_bad_arguments_is_a_one_line_error(capfd, argv):
+    assert floorbench.main(argv) == 2
     err = capfd.readouterr().err
-    assert "--relay NODE is required" in err and err.count("\n") == 1
+    assert err.startswith("error: ") and err.count("\n") == 1, err
