@@ -418,8 +418,9 @@ def register_benches(subparsers) -> None:
         description="The lift graph's per-tick chain (sim -> afferent -> estimator -> "
         "controller -> sim) rebuilt from relays: the real nodes' names, topics, message "
         "types and sizes, QoS, subscriptions and executor, one process per node (or "
-        "composed), each relay republishing a prebuilt message as soon as the tick's "
-        "inputs are in (dexgrip_ros/control/floorbench.py). Stamped and summarised as "
+        "split in two processes, or composed), each relay republishing a prebuilt "
+        "message as soon as the tick's inputs are in (dexgrip_ros/control/floorbench.py). "
+        "Stamped and summarised as "
         "'dexgrip bench loop' (latency_ms, hops_ms, tick_ms, real_time_factor, "
         "cpu_ms_per_tick); 'chain' checks every command answered its tick. Exit 1 when "
         "it did not.")

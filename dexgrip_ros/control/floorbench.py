@@ -5,7 +5,8 @@ controller_node -> sim_node) rebuilt from *relays*: nodes with the real nodes' n
 topics, message types, QoS (:mod:`dexgrip_ros.topics`), subscriptions and publishers
 (the same fan-out: both digits' 43 kB TaxelArray go to afferent, estimator, controller
 and the client), spun by the same executor (:func:`~dexgrip_ros.nodeutil.make_executor`)
-and run one process per node (or composed, on one executor), but computing nothing.
+and run one process per node (``split``: sim in one process, the other three in another;
+``composed``: all on one executor in this process), but computing nothing.
 Each relay republishes messages of the real sizes, built once at start-up
 (:func:`prebuilt`; sizes from a real lift of the 0.2 kg plastic box: 19 x 19 taxels x
 10 samples, 772 afferent units and the median 27 spikes a message), as soon as the
