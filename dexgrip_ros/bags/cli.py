@@ -23,14 +23,10 @@ def _bag_info(args: argparse.Namespace) -> int:
 
 
 def _bag_repair(args: argparse.Namespace) -> int:
-    from dexgrip_ros.bags.repair import repair
+    from dexgrip_ros.bags.repair import describe, repair
 
     result = repair(args.bag, compression=args.compression)
-    state = (f"cut short ({result['stopped_at']}); kept every complete chunk"
-             if result["truncated"] else "was complete")
-    emit(args, result, f"{args.bag}: {state}: {result['message_count']} messages on "
-                       f"{len(result['topics'])} topics; summary, index and metadata.yaml "
-                       f"rewritten")
+    emit(args, result, f"{args.bag}: {describe(result)}")
     return 0
 
 
@@ -128,8 +124,10 @@ def register_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("bag", type=Path, help="bag directory or .mcap file")
     add_output_args(p, plot=False)
     p.set_defaults(func=_bag_info)
-    p = bags.add_parser("repair", help="rebuild the summary, index and metadata.yaml of a bag "
-                                       "whose recording was cut short")
+    p = bags.add_parser("repair", help="rebuild a bag whose recording was cut short or whose "
+                                       "chunks are damaged: keeps every readable chunk, the "
+                                       "original as <file>.orig; a sound bag is left "
+                                       "untouched, one being recorded refused")
     p.add_argument("bag", type=Path, help="bag directory or .mcap file")
     p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
                    help="chunk compression of the rewritten file (default zstd)")

@@ -21,15 +21,18 @@ import yaml
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
 from mcap.summary import Summary
+from zstandard import ZstdError
 
 from dexgrip_ros.bags import qos as qos_yaml
 from dexgrip_ros.bags.writer import METADATA_FILE
 from dexgrip_ros.errors import UserError
 
 MAGIC = b"\x89MCAP0\r\n"
-# what a damaged file raises inside the mcap reader
+# what a damaged file raises inside the mcap reader: its own errors, struct and
+# decoding errors, a length field too large for a read (OverflowError), a chunk
+# that does not decompress (zstandard.ZstdError; lz4.frame raises RuntimeError)
 READ_ERRORS = (McapError, struct.error, EOFError, ValueError, KeyError, IndexError,
-               UnicodeDecodeError)
+               UnicodeDecodeError, OverflowError, ZstdError, RuntimeError)
 
 
 def mcap_file(path: str | Path) -> Path:
@@ -245,8 +248,8 @@ def info(path: str | Path) -> dict[str, Any]:
                     channel.metadata.get("offered_qos_profiles", ""))})
         root = Path(path)
         files = [bag.path]
-        size = sum(p.stat().st_size for p in (root.iterdir() if root.is_dir() else files)
-                   if p.is_file())
+        # the bag's own files: not what else lies in its directory (a repair's .orig)
+        size = sum(p.stat().st_size for p in files + [root / METADATA_FILE] if p.is_file())
         return {
             "path": str(root), "files": [f.name for f in files], "size_bytes": size,
             "storage_id": "mcap", "ros_distro": distro,

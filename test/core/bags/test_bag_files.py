@@ -25,6 +25,7 @@ from dexgrip_ros.cli import main as dexgrip
 from dexgrip_ros.errors import UserError
 
 TAXELS = "dexgrip_interfaces/msg/TaxelArray"
+SAMPLE = Path(__file__).resolve().parents[3] / "bags" / "scripted_lift"
 
 
 def taxel(k: int) -> dict:
@@ -156,13 +157,106 @@ def test_cut_recording_is_repaired_up_to_its_last_flush(tmp_path):
     # the channel's QoS came through the rewrite
     with open_bag(bag) as b:
         assert b.qos_profiles("/tactile/thumb/taxels") == [qos.profile()]
-    again = repair(bag)  # a complete bag is rewritten unchanged in content
-    assert not again["truncated"] and again["message_count"] == 61
+    assert (bag / "cut_0.mcap.orig").read_bytes() == data + data[-100:-37]  # the original
     lone = tmp_path / "lone" / "x.mcap"  # a bare file: no metadata.yaml beside it
     lone.parent.mkdir()
     lone.write_bytes(data)
     assert repair(lone)["message_count"] == 61
-    assert sorted(p.name for p in lone.parent.iterdir()) == ["x.mcap"]
+    assert sorted(p.name for p in lone.parent.iterdir()) == ["x.mcap", "x.mcap.orig"]
+
+
+def test_a_complete_bag_is_left_untouched(tmp_path, capsys):
+    write_bag(tmp_path / "bag", n=50)
+    before = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in (tmp_path / "bag").iterdir()}
+    assert dexgrip(["bag", "repair", str(tmp_path / "bag")]) == 0
+    assert "nothing to repair" in capsys.readouterr().out
+    after = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in (tmp_path / "bag").iterdir()}
+    assert after == before
+
+
+def _damaged_sample(tmp_path: Path, summary: bool = True, at: float = 1 / 3,
+                    flip: int = 0xFF) -> Path:
+    """The sample bag with one byte of a middle chunk flipped (without summary and
+    metadata.yaml: a recording cut short at the end of its data section)."""
+    bag = tmp_path / "damaged"
+    shutil.copytree(SAMPLE, bag)
+    mcap = bag / "scripted_lift_0.mcap"
+    data = bytearray(mcap.read_bytes())
+    if not summary:
+        with open_bag(SAMPLE) as b:
+            end = max(c.chunk_start_offset + c.chunk_length for c in b.summary.chunk_indexes)
+        data = data[:end]
+        (bag / "metadata.yaml").unlink()
+    data[int(len(data) * at)] ^= flip
+    mcap.write_bytes(bytes(data))
+    return bag
+
+
+def _sample_chunk_counts() -> tuple[int, list[int]]:
+    """The sample's message count and its chunks' message counts, from its index."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Chunk, Message
+    from mcap.stream_reader import breakup_chunk
+
+    counts = []
+    with open_bag(SAMPLE) as b:
+        for c in sorted(b.summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+            b.stream.seek(c.chunk_start_offset + 9)  # past the opcode and the length
+            chunk = Chunk.read(ReadDataStream(b.stream))
+            counts.append(sum(isinstance(r, Message) for r in breakup_chunk(chunk)))
+        return int(b.summary.statistics.message_count), counts
+
+
+@pytest.mark.parametrize("summary", [True, False], ids=["chunk-index", "scan"])
+def test_repair_skips_only_the_damaged_chunk(tmp_path, capsys, summary):
+    total, per_chunk = _sample_chunk_counts()
+    bag = _damaged_sample(tmp_path, summary=summary)
+    original = (bag / "scripted_lift_0.mcap").read_bytes()
+    if not summary:
+        with pytest.raises(UserError, match="truncated"):
+            open_bag(bag)
+    assert dexgrip(["bag", "repair", str(bag)]) == 0
+    out = capsys.readouterr().out
+    kept = info(bag)["message_count"]
+    # exactly one chunk's messages are missing (a middle one), every other chunk is kept
+    assert total - kept in per_chunk[1:-1] and kept > max(per_chunk)
+    assert (f"kept {kept} of {'' if summary else 'at least '}{total} messages "
+            f"(1 chunk unreadable)") in out, out
+    assert "every complete chunk" not in out
+    assert (bag / "scripted_lift_0.mcap.orig").read_bytes() == original
+    assert len(rosbags_messages(bag)["/tactile/thumb/taxels"]) < 250
+    # a second run finds nothing to repair and keeps the one .orig
+    assert dexgrip(["bag", "repair", str(bag)]) == 0
+    assert "nothing to repair" in capsys.readouterr().out
+
+
+def test_repair_resynchronises_after_a_damaged_record_length(tmp_path, capsys):
+    # no summary, and the second chunk's own length field damaged: the scan must find
+    # the chunks after it by resynchronising, not stop there
+    total, per_chunk = _sample_chunk_counts()
+    with open_bag(SAMPLE) as b:
+        second = sorted(c.chunk_start_offset for c in b.summary.chunk_indexes)[1]
+    bag = _damaged_sample(tmp_path, summary=False, at=0, flip=0)
+    mcap = bag / "scripted_lift_0.mcap"
+    data = bytearray(mcap.read_bytes())
+    data[second + 4] ^= 0x5A
+    mcap.write_bytes(bytes(data))
+    result = repair(bag)
+    assert result["unreadable_chunks"] == 0 and not result["exact"]
+    # the later chunks are read; topics whose channel record was in the lost chunk are not
+    assert result["message_count"] > sum(per_chunk[:2])
+    assert result["message_count"] <= total - per_chunk[1]
+
+
+def test_repair_refuses_over_an_earlier_original(tmp_path, capsys):
+    bag = _damaged_sample(tmp_path)
+    (bag / "scripted_lift_0.mcap.orig").write_bytes(b"earlier")
+    before = (bag / "scripted_lift_0.mcap").read_bytes()
+    _fails(["bag", "repair", str(bag)], capsys, "exists")
+    assert (bag / "scripted_lift_0.mcap.orig").read_bytes() == b"earlier"
+    assert (bag / "scripted_lift_0.mcap").read_bytes() == before
+    assert sorted(p.name for p in bag.iterdir()) == [
+        "metadata.yaml", "scripted_lift_0.mcap", "scripted_lift_0.mcap.orig"]
 
 
 # -- bad input: one line, exit 2 -------------------------------------------------------------
