@@ -11,6 +11,11 @@ The layout is rosbag2's (storage ``mcap``, metadata version 9), so ``ros2 bag``,
   ``serialized_metadata``), the summary and index (by the ``mcap`` writer) and
   ``metadata.yaml`` next to the MCAP file.
 
+While a :class:`BagWriter` is open it holds an exclusive ``flock`` on its MCAP
+file, so a tool that rewrites a bag in place (``dexgrip bag repair``) can tell
+the bag is being recorded and refuse (the recorder would go on writing to the
+replaced file). A killed recorder's lock goes with its process.
+
 Messages go into chunks of ``chunk_size`` bytes; :meth:`BagWriter.flush` closes
 the chunk in progress and hands everything to the OS, so a writer killed
 without closing loses at most what came after its last flush
@@ -19,6 +24,7 @@ without closing loses at most what came after its last flush
 
 from __future__ import annotations
 
+import fcntl
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -131,6 +137,12 @@ class BagWriter:
             self._stream = open(mcap_path, "wb")  # noqa: SIM115 (closed in close())
         except OSError as exc:
             raise UserError(f"cannot write '{mcap_path}': {exc.strerror}") from None
+        try:  # held until the file is closed: in-place rewriters (bag repair) refuse meanwhile
+            fcntl.flock(self._stream.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            self._stream.close()
+            why = "another process holds it" if isinstance(exc, BlockingIOError) else exc.strerror
+            raise UserError(f"cannot lock '{mcap_path}': {why}") from None
         self._writer = Writer(self._stream, chunk_size=chunk_size,
                               compression=COMPRESSIONS[compression])
         self._writer.start(profile=PROFILE, library=f"dexgrip {__version__}")

@@ -174,6 +174,35 @@ def test_a_complete_bag_is_left_untouched(tmp_path, capsys):
     assert after == before
 
 
+def test_repair_refuses_a_bag_being_recorded(tmp_path, capsys):
+    import subprocess
+    import sys
+
+    write_bag(tmp_path / "done", n=5)
+    writer = BagWriter(tmp_path / "live", chunk_size=1024)  # a recording in progress
+    topic = writer.add_topic("/x", "std_msgs/msg/Header", [qos.profile()])
+    for k in range(40):
+        writer.write(topic, b"\x00" * 64, 1_000 + k)
+    writer.flush()
+    mcap = tmp_path / "live" / writer.file_name
+    before = mcap.read_bytes()
+    _fails(["bag", "repair", str(tmp_path / "live")], capsys, "bag is being recorded")
+    assert mcap.read_bytes() == before and sorted(p.name for p in mcap.parent.iterdir()) == [
+        mcap.name]
+    # another process sees the lock too (what a separate 'dexgrip bag repair' does)
+    probe = ("import fcntl, sys\n"
+             "f = open(sys.argv[1], 'rb')\n"
+             "try:\n    fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)\n"
+             "except BlockingIOError:\n    sys.exit(3)\n")
+    assert subprocess.run([sys.executable, "-c", probe, str(mcap)]).returncode == 3
+    writer.write(topic, b"\x00" * 64, 2_000)
+    writer.close()                                     # the lock goes with the file
+    assert subprocess.run([sys.executable, "-c", probe, str(mcap)]).returncode == 0
+    assert dexgrip(["bag", "repair", str(tmp_path / "live")]) == 0
+    assert "nothing to repair" in capsys.readouterr().out
+    assert info(tmp_path / "live")["message_count"] == 41
+
+
 def _damaged_sample(tmp_path: Path, summary: bool = True, at: float = 1 / 3,
                     flip: int = 0xFF) -> Path:
     """The sample bag with one byte of a middle chunk flipped (without summary and
