@@ -23,7 +23,8 @@ def filter_bag(source: str | Path, output: str | Path, topics: Iterable[str] = (
     """Copy ``source``'s topics that pass the filter into the new bag ``output``.
 
     ``topics``: names or patterns to keep (empty: all); ``exclude``: names or patterns
-    to leave out. UserError if nothing would be kept, or on a bad bag or output.
+    to leave out. UserError if nothing would be kept, or on a bad bag or output; a
+    failure part-way (a damaged chunk) removes the output written so far.
     """
     keep = TopicFilter(topics, exclude, include_hidden=True)
     with open_bag(source) as bag:
@@ -50,8 +51,8 @@ def filter_bag(source: str | Path, output: str | Path, topics: Iterable[str] = (
             for t in chosen:                        # topics without messages stay listed
                 if t not in records:
                     writer.add_topic(t, bag.topics[t], bag.qos_profiles(t), bag.type_hash(t))
-        except BaseException:
-            writer.abort()
+        except BaseException:  # a damaged chunk, Ctrl-C: no half-written output is left
+            writer.discard()
             raise
         meta = writer.close()
     return {"source": str(source), "output": str(output), "topics": chosen,

@@ -2,8 +2,10 @@
 
 Every problem with the input is a :class:`UserError` with one line: a missing
 path, a file that is not MCAP, a file cut short (no summary: run
-``dexgrip bag repair``), a topic filter naming a topic the bag lacks, a type
-whose schema cannot be decoded.
+``dexgrip bag repair``), a damaged chunk (it fails its CRC, does not decompress
+or its records do not parse: every chunk read is checked; the command stops and
+names ``dexgrip bag repair``, which keeps the other chunks), a topic filter
+naming a topic the bag lacks, a type whose schema cannot be decoded.
 """
 
 from __future__ import annotations
@@ -30,9 +32,10 @@ from dexgrip_ros.errors import UserError
 MAGIC = b"\x89MCAP0\r\n"
 # what a damaged file raises inside the mcap reader: its own errors, struct and
 # decoding errors, a length field too large for a read (OverflowError), a chunk
-# that does not decompress (zstandard.ZstdError; lz4.frame raises RuntimeError)
+# that does not decompress (zstandard.ZstdError; lz4.frame raises RuntimeError, and
+# MemoryError for a frame header claiming an absurd size)
 READ_ERRORS = (McapError, struct.error, EOFError, ValueError, KeyError, IndexError,
-               UnicodeDecodeError, OverflowError, ZstdError, RuntimeError)
+               UnicodeDecodeError, OverflowError, ZstdError, RuntimeError, MemoryError)
 
 
 def mcap_file(path: str | Path) -> Path:
@@ -208,7 +211,9 @@ def open_bag(path: str | Path) -> Bag:
         if tail != MAGIC:
             raise UserError(f"'{file}' is truncated (the recording did not finish): "
                             f"run 'dexgrip bag repair {Path(path)}'")
-        reader = SeekingReader(stream)
+        # every chunk read is checked against its CRC: a damaged chunk that still
+        # decompresses is an error, not garbage bytes handed on
+        reader = SeekingReader(stream, validate_crcs=True)
         try:
             summary = reader.get_summary()
         except READ_ERRORS as exc:
@@ -231,7 +236,11 @@ def info(path: str | Path) -> dict[str, Any]:
         counts = dict(stats.channel_message_counts) if stats else {}
         compressions = sorted({c.compression or "none" for c in summary.chunk_indexes})
         distro = ""
-        for meta in bag.reader.iter_metadata():
+        try:
+            records = list(bag.reader.iter_metadata())
+        except READ_ERRORS:  # a damaged metadata record: the distro is unknown
+            records = []
+        for meta in records:
             if meta.name == "rosbag2":
                 try:
                     distro = yaml.safe_load(meta.metadata.get("serialized_metadata", "")

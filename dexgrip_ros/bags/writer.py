@@ -126,11 +126,15 @@ class BagWriter:
         if not (isinstance(chunk_size, int) and 1024 <= chunk_size <= 1 << 30):
             raise UserError(f"chunk size must be 1 KiB .. 1 GiB, got {chunk_size!r}")
         self.directory = Path(directory)
+        #: whether this writer made its directory (:meth:`discard` then removes it)
+        self.created_directory = False
         if mcap_path is None:  # a new bag (repair passes the file it rewrites into)
+            self.created_directory = not self.directory.exists()
             make_bag_directory(self.directory)
             mcap_path = self.directory / f"{self.directory.resolve().name}_0.mcap"
         #: the MCAP file's name in metadata.yaml (repair writes a temporary file first)
         self.file_name = file_name or mcap_path.name
+        self.mcap_path = mcap_path
         self.compression = compression
         self.metadata_file = metadata_file
         try:
@@ -214,6 +218,20 @@ class BagWriter:
             try:
                 self._stream.close()
             except OSError:      # the buffered tail could not be written (a full disk)
+                pass
+
+    def discard(self) -> None:
+        """Abort and remove what this writer wrote.
+
+        Its file, and its directory if it made it: a failed conversion leaves nothing
+        that would make a re-run refuse.
+        """
+        self.abort()
+        self.mcap_path.unlink(missing_ok=True)
+        if self.created_directory:
+            try:
+                self.directory.rmdir()
+            except OSError:      # something else was put in it meanwhile: left as it is
                 pass
 
     def close(self) -> dict[str, Any]:

@@ -203,7 +203,7 @@ def test_repair_refuses_a_bag_being_recorded(tmp_path, capsys):
     assert info(tmp_path / "live")["message_count"] == 41
 
 
-def _damaged_sample(tmp_path: Path, summary: bool = True, at: float = 1 / 3,
+def _damaged_sample(tmp_path: Path, summary: bool = True, at: float | int = 1 / 3,
                     flip: int = 0xFF) -> Path:
     """The sample bag with one byte of a middle chunk flipped (without summary and
     metadata.yaml: a recording cut short at the end of its data section)."""
@@ -216,7 +216,7 @@ def _damaged_sample(tmp_path: Path, summary: bool = True, at: float = 1 / 3,
             end = max(c.chunk_start_offset + c.chunk_length for c in b.summary.chunk_indexes)
         data = data[:end]
         (bag / "metadata.yaml").unlink()
-    data[int(len(data) * at)] ^= flip
+    data[at if isinstance(at, int) else int(len(data) * at)] ^= flip
     mcap.write_bytes(bytes(data))
     return bag
 
@@ -416,3 +416,73 @@ def test_replay_window_and_schedule():
         window(1_000_000_000, 3_000_000_000, 2.5, None)
     assert schedule([1_000_000_000, 1_500_000_000, 2_000_000_000], 1_000_000_000, 2.0) == [
         0.0, 0.25, 0.5]
+
+
+# -- damaged chunks: the readers stop in one line ---------------------------------------------
+# byte 1191858 of the sample: its chunk no longer decompresses (zstandard.ZstdError);
+# a third of the way in, 0xff: it decompresses, only its CRC tells
+@pytest.mark.parametrize("flip", [(1191858, 0x01), (1 / 3, 0xFF)], ids=["zstd-error", "crc-only"])
+def test_reading_commands_on_a_damaged_chunk_fail_in_one_line(tmp_path, capsys, flip):
+    at, x = flip
+    bag = _damaged_sample(tmp_path, at=at, flip=x)
+    _fails(["replay", str(bag)], capsys, "is damaged")
+    _fails(["plot", str(bag), "-o", str(tmp_path / "lift.png")], capsys, "is damaged")
+    assert not (tmp_path / "lift.png").exists()
+    out = tmp_path / "filtered"
+    for _ in range(2):  # nothing half-written is left behind: a re-run says the same
+        _fails(["bag", "filter", str(bag), str(out)], capsys, "is damaged")
+        assert not out.exists()
+    made = tmp_path / "made"  # an empty directory given as output stays, empty
+    made.mkdir()
+    _fails(["bag", "filter", str(bag), str(made)], capsys, "is damaged")
+    assert made.is_dir() and not any(made.iterdir())
+
+
+def test_damaged_records_inside_a_chunk_are_read_errors(tmp_path):
+    # a chunk without CRC (uncompressed, CRC field 0) whose records' lengths are damaged
+    # (the top bit flipped: OverflowError inside mcap), or any byte of a message record
+    import struct
+
+    write_bag(tmp_path / "b", n=4, compression="none", chunk_size=1 << 20)
+    mcap = tmp_path / "b" / "b_0.mcap"
+    data = bytearray(mcap.read_bytes())
+    with open_bag(tmp_path / "b") as b:
+        (c,) = b.summary.chunk_indexes
+    start = c.chunk_start_offset
+    data[start + 9 + 24:start + 9 + 28] = bytes(4)     # uncompressed_crc = 0: not checked
+    records = start + 9 + 8 + 8 + 8 + 4 + 4 + 0 + 8    # past the chunk's fixed fields
+    offsets, at = [], records
+    while at < start + c.chunk_length:                 # each inner record: opcode, length
+        (length,) = struct.unpack_from("<Q", data, at + 1)
+        offsets.append((data[at], at))
+        at += 9 + length
+    flips = [at + 8 for _op, at in offsets]            # the top byte of every length
+    flips += [i for op, at in offsets if op == 5 for i in range(at, at + 30)]  # messages
+    failed = 0
+    for i in flips:
+        d = bytearray(data)
+        d[i] ^= 0x80
+        mcap.write_bytes(bytes(d))
+        try:
+            with open_bag(tmp_path / "b") as b:
+                list(b.messages())
+        except UserError:
+            failed += 1
+    assert failed >= len(offsets)
+
+
+@pytest.mark.parametrize("offset", [4, 12], ids=["RuntimeError", "MemoryError"])
+def test_a_damaged_lz4_chunk_is_a_read_error(tmp_path, offset):
+    # lz4.frame raises RuntimeError on a frame that does not decode, MemoryError on a
+    # header whose content size came out huge
+    write_bag(tmp_path / "b", n=30, compression="lz4", chunk_size=1 << 20)
+    mcap = tmp_path / "b" / "b_0.mcap"
+    data = bytearray(mcap.read_bytes())
+    with open_bag(tmp_path / "b") as b:
+        (c,) = b.summary.chunk_indexes
+    # the chunk's compressed data start after opcode, length, 32 bytes of fixed fields,
+    # "lz4" (length-prefixed) and the data length: bytes of the lz4 frame's header
+    data[c.chunk_start_offset + 9 + 32 + 4 + 3 + 8 + offset] ^= 0xFF
+    mcap.write_bytes(bytes(data))
+    with pytest.raises(UserError, match="is damaged"), open_bag(tmp_path / "b") as b:
+        list(b.messages())
