@@ -33,7 +33,8 @@ def _bag_repair(args: argparse.Namespace) -> int:
 def _bag_filter(args: argparse.Namespace) -> int:
     from dexgrip_ros.bags.convert import filter_bag
 
-    result = filter_bag(args.bag, args.output, args.topics, args.exclude, args.compression)
+    result = filter_bag(args.bag, args.output, args.topics or (), args.exclude or (),
+                        args.compression)
     result.pop("metadata", None)
     emit(args, result, f"{args.output}: {result['message_count']} messages on "
                        f"{len(result['topics'])} topics from {args.bag}")
@@ -137,9 +138,9 @@ def register_commands(sub: argparse._SubParsersAction) -> None:
                                        "QoS and timing kept)")
     p.add_argument("bag", type=Path, help="bag directory or .mcap file to read")
     p.add_argument("output", type=Path, help="bag directory to create (must not exist)")
-    p.add_argument("--topics", nargs="+", metavar="TOPIC", default=(),
+    p.add_argument("--topics", nargs="+", action="extend", metavar="TOPIC", default=None,
                    help="topic names or shell patterns to keep (default: every topic)")
-    p.add_argument("--exclude", nargs="+", metavar="TOPIC", default=(),
+    p.add_argument("--exclude", nargs="+", action="extend", metavar="TOPIC", default=None,
                    help="topic names or shell patterns to leave out")
     p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
                    help="chunk compression of the new bag (default zstd)")
@@ -150,9 +151,9 @@ def register_commands(sub: argparse._SubParsersAction) -> None:
                                       "until Ctrl-C: recorder_node in this process")
     p.add_argument("-o", "--output", type=Path, default=None, metavar="DIR",
                    help="bag directory to create (default rosbag2_<date>-<time>)")
-    p.add_argument("--topics", nargs="+", metavar="TOPIC", default=None,
+    p.add_argument("--topics", nargs="+", action="extend", metavar="TOPIC", default=None,
                    help="topic names or shell patterns to record (default: every topic)")
-    p.add_argument("--exclude", nargs="+", metavar="TOPIC", default=None,
+    p.add_argument("--exclude", nargs="+", action="extend", metavar="TOPIC", default=None,
                    help="topic names or shell patterns not to record")
     p.add_argument("--include-hidden", action="store_true", help="also record hidden topics")
     p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
@@ -171,7 +172,7 @@ def register_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--clock", action="store_true",
                    help="publish /clock with the bag's time (for use_sim_time nodes)")
     p.add_argument("--clock-hz", type=float, default=100.0, help="/clock rate (default 100 Hz)")
-    p.add_argument("--topics", nargs="+", metavar="TOPIC", default=None,
+    p.add_argument("--topics", nargs="+", action="extend", metavar="TOPIC", default=None,
                    help="replay only these topics (default: all)")
     p.add_argument("--loop", action="store_true", help="start again at the end, until Ctrl-C")
     p.add_argument("--start", type=float, default=0.0, metavar="S",
@@ -180,7 +181,7 @@ def register_commands(sub: argparse._SubParsersAction) -> None:
                    help="replay D seconds of the bag")
     p.add_argument("--delay", type=float, default=0.0, metavar="S",
                    help="sleep S seconds before playing (after --wait-for-subscribers)")
-    p.add_argument("--remap", nargs="+", metavar="FROM:=TO", default=None,
+    p.add_argument("--remap", nargs="+", action="extend", metavar="FROM:=TO", default=None,
                    help="publish a topic under another name (ROS remapping rules)")
     p.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
                    help="wait up to S seconds for a subscriber on every topic before starting")

@@ -486,3 +486,22 @@ def test_a_damaged_lz4_chunk_is_a_read_error(tmp_path, offset):
     mcap.write_bytes(bytes(data))
     with pytest.raises(UserError, match="is damaged"), open_bag(tmp_path / "b") as b:
         list(b.messages())
+
+
+# -- the command line ---------------------------------------------------------------------------
+def test_repeated_list_options_add_up():
+    from dexgrip_ros.cli import build_parser
+
+    parse = build_parser().parse_args
+    a = parse(["record", "-o", "r", "--exclude", "/rosout", "--exclude", "/x", "/y",
+               "--topics", "/a", "--topics", "/b"])
+    assert a.exclude == ["/rosout", "/x", "/y"] and a.topics == ["/a", "/b"]
+    a = parse(["bag", "filter", "in", "out", "--exclude", "/a", "--exclude", "/b",
+               "--topics", "/c", "--topics", "/d"])
+    assert a.exclude == ["/a", "/b"] and a.topics == ["/c", "/d"]
+    a = parse(["replay", "bag", "--topics", "/a", "--topics", "/b", "--remap", "/a:=/x",
+               "--remap", "/b:=/y"])
+    assert a.topics == ["/a", "/b"] and a.remap == ["/a:=/x", "/b:=/y"]
+    a = parse(["bag", "filter", "in", "out"])  # unset: every topic, nothing excluded
+    assert not a.topics and not a.exclude
+    assert parse(["record"]).exclude is None and parse(["replay", "b"]).remap is None
