@@ -168,23 +168,28 @@ def register_commands(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("replay", help="republish a bag's messages with their timing and QoS")
     p.add_argument("bag", type=Path, help="bag directory or .mcap file")
-    p.add_argument("--rate", type=float, default=1.0, help="speed factor (default 1)")
+    p.add_argument("--rate", type=float, default=1.0,
+                   help="speed factor, 0.001 to 1000 (default 1)")
     p.add_argument("--clock", action="store_true",
                    help="publish /clock with the bag's time (for use_sim_time nodes)")
     p.add_argument("--clock-hz", type=float, default=100.0, help="/clock rate (default 100 Hz)")
     p.add_argument("--topics", nargs="+", action="extend", metavar="TOPIC", default=None,
                    help="replay only these topics (default: all)")
-    p.add_argument("--loop", action="store_true", help="start again at the end, until Ctrl-C")
+    p.add_argument("--loop", action="store_true",
+                   help="start again at the end of the window, until Ctrl-C (a window "
+                        "without messages or of no length is refused)")
     p.add_argument("--start", type=float, default=0.0, metavar="S",
-                   help="skip the first S seconds of the bag")
+                   help="skip the first S seconds of the bag (at most 1e9)")
     p.add_argument("--duration", type=float, default=None, metavar="D",
                    help="replay D seconds of the bag")
     p.add_argument("--delay", type=float, default=0.0, metavar="S",
-                   help="sleep S seconds before playing (after --wait-for-subscribers)")
+                   help="sleep S seconds (at most 3600) before playing (after "
+                        "--wait-for-subscribers)")
     p.add_argument("--remap", nargs="+", action="extend", metavar="FROM:=TO", default=None,
                    help="publish a topic under another name (ROS remapping rules)")
     p.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
-                   help="wait up to S seconds for a subscriber on every topic before starting")
+                   help="wait up to S seconds (at most 3600) for a subscriber on every topic "
+                        "before starting")
     add_output_args(p, plot=False)
     p.set_defaults(func=_replay)
 

@@ -321,6 +321,28 @@ def test_unknown_topic_and_bad_options(tmp_path, capsys):
     _fails(["replay", str(tmp_path / "bag"), "--remap", "/a/b"], capsys, "--remap expects")
 
 
+@pytest.mark.parametrize("args, match", [
+    (["--remap", "foo bar:=x"], "'foo bar' is not a topic name"),
+    (["--remap", "/a:=/b:=/c"], "--remap expects FROM:=TO"),
+    (["--remap", "/clock:=1abc"], "'1abc' is not a topic name"),
+    (["--remap", "a//b:=/x"], "--remap: rcl refuses the rules a//b:=/x"),  # rcl's own check
+    (["--start", "1e300"], "--start must be in"),
+    (["--duration", "1e300"], "--duration must be in"),
+    (["--rate", "1e-300"], "--rate must be in"),
+    (["--rate", "1e300"], "--rate must be in"),
+    (["--wait-for-subscribers", "-1"], "--wait-for-subscribers must be in"),
+    (["--wait-for-subscribers", "nan"], "--wait-for-subscribers must be in"),
+    (["--wait-for-subscribers", "inf"], "--wait-for-subscribers must be in"),
+    (["--loop", "--start", "0.055", "--duration", "0.001"], "nothing to loop over"),  # empty
+    (["--loop", "--start", "0.09"], "nothing to loop over"),  # the last instant only
+], ids=["remap-space", "remap-twice", "remap-digit", "remap-rcl", "start-huge", "duration-huge",
+        "rate-tiny", "rate-huge", "wait-negative", "wait-nan", "wait-inf", "loop-empty",
+        "loop-instant"])
+def test_bad_replay_options_fail_in_one_line(tmp_path, capsys, args, match):
+    write_bag(tmp_path / "bag", n=10)   # messages at 1.00, 1.01, ... 1.09 s
+    _fails(["replay", str(tmp_path / "bag"), *args], capsys, match)
+
+
 def _bag_with_type(path: Path, type_name: str, definition: str) -> None:
     writer = BagWriter(path)
     topic = writer.add_topic("/strange", type_name, [qos.profile()], definition=definition)
