@@ -17,6 +17,7 @@ with SIGINT (a complete bag), and reports from the bag:
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
@@ -57,6 +58,15 @@ def _stop(proc: subprocess.Popen, timeout: float = 20.0) -> int:
     return proc.returncode
 
 
+def recorder_params(bag: Path) -> list[str]:
+    """recorder_node's ``-p output:=...`` for ``bag``.
+
+    A YAML (JSON) string, as ``dexgrip record`` passes it: ``2026`` stays a path, not
+    an integer, ``a #b`` keeps its ``#b``.
+    """
+    return ["-p", f"output:={json.dumps(str(bag))}"]
+
+
 def bench_record(duration_s: float = 60.0, real_time_factor: float = 1.0,
                  warmup_s: float = 5.0, out_dir: Path | None = None) -> dict[str, Any]:
     """Record the free-running default graph; counts, drops, MB per sim second, CPU shares."""
@@ -65,14 +75,18 @@ def bench_record(duration_s: float = 60.0, real_time_factor: float = 1.0,
     if not 0.1 <= real_time_factor <= 100.0:
         raise UserError(f"--real-time-factor must be in [0.1, 100], got {real_time_factor:g}")
     work = Path(out_dir) if out_dir else Path(tempfile.mkdtemp(prefix="dexgrip-bench-record-"))
-    work.mkdir(parents=True, exist_ok=True)
+    try:
+        work.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # a file in the way, no permission
+        raise UserError(f"--keep '{work}': cannot make that directory "
+                        f"({exc.strerror or type(exc).__name__})") from None
     bag = work / "bag"
     if bag.exists():
         raise UserError(f"'{bag}' already exists")
     procs = []
     try:
         procs.append(_start("dexgrip_ros.afferent_node", log=work / "afferent.log"))
-        rec = _start("dexgrip_ros.recorder_node", "-p", f"output:={bag}",
+        rec = _start("dexgrip_ros.recorder_node", *recorder_params(bag),
                      log=work / "recorder.log")
         procs.append(rec)
         time.sleep(warmup_s)  # the afferent model's JIT cache and the recorder are ready

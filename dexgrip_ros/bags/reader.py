@@ -52,6 +52,9 @@ def mcap_file(path: str | Path) -> Path:
             files = doc["rosbag2_bagfile_information"]["relative_file_paths"]
         except (yaml.YAMLError, KeyError, TypeError, UnicodeDecodeError):
             raise UserError(f"'{meta}' is not rosbag2 metadata") from None
+        if not (isinstance(files, list) and all(isinstance(f, str) and f for f in files)):
+            raise UserError(f"'{meta}': relative_file_paths must be a list of file names, "
+                            f"got {files!r:.80}")
         if len(files) != 1:
             raise UserError(f"bag '{path}' has {len(files)} files; one is supported")
         if (path / files[0]).is_file():

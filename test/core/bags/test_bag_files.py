@@ -527,3 +527,39 @@ def test_repeated_list_options_add_up():
     a = parse(["bag", "filter", "in", "out"])  # unset: every topic, nothing excluded
     assert not a.topics and not a.exclude
     assert parse(["record"]).exclude is None and parse(["replay", "b"]).remap is None
+
+
+def test_metadata_file_list_must_be_file_names(tmp_path, capsys):
+    write_bag(tmp_path / "bag", n=3)
+    meta = tmp_path / "bag" / "metadata.yaml"
+    doc = yaml.safe_load(meta.read_text())
+    for bad in (5, "bag_0.mcap", [5], [None], {"a": 1}):
+        doc["rosbag2_bagfile_information"]["relative_file_paths"] = bad
+        meta.write_text(yaml.safe_dump(doc))
+        _fails(["bag", "info", str(tmp_path / "bag")], capsys,
+               "relative_file_paths must be a list of file names")
+
+
+def test_bench_record_keep_must_be_a_directory(tmp_path, capsys):
+    (tmp_path / "afile").write_text("")
+    _fails(["bench", "record", "--keep", str(tmp_path / "afile")], capsys,
+           "cannot make that directory")
+
+
+@pytest.mark.parametrize("bag", ["2026", "a #b/bag", "yes", "[x]", "{a: 1}", "1e3"])
+def test_bench_record_passes_the_bag_path_as_a_string(bag):
+    # what rcl makes of the recorder's -p argument: the path as given, a string
+    import rclpy
+    from rclpy.context import Context
+
+    from dexgrip_ros.bags.bench import recorder_params
+
+    context = Context()
+    rclpy.init(context=context, args=["--ros-args", *recorder_params(Path(bag))])
+    try:
+        node = rclpy.create_node("bench_args_check", context=context,
+                                 automatically_declare_parameters_from_overrides=True)
+        assert node.get_parameter("output").value == bag
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
