@@ -44,10 +44,18 @@ from rclpy.parameter import Parameter
 
 from dexgrip_ros.bags.filters import TopicFilter
 from dexgrip_ros.bags.ros import message_class, offered_profile, reader_qos
-from dexgrip_ros.bags.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, BagWriter
+from dexgrip_ros.bags.writer import (
+    CHUNK_SIZE_MAX,
+    CHUNK_SIZE_MIN,
+    COMPRESSIONS,
+    DEFAULT_CHUNK_SIZE,
+    BagWriter,
+)
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.nodeutil import float_param, int_param, plain_param, run_nodes
 
+#: the range of ``flush_period_s`` [s] (``dexgrip record --flush-period`` checks it too)
+FLUSH_PERIOD_S = (0.05, 60.0)
 #: after this long, include entries that match no topic are reported (once)
 UNMATCHED_WARN_S = 5.0
 
@@ -74,9 +82,9 @@ class RecorderNode(Node):
         p("include_hidden", False, plain_param("also record hidden topics", read_only=True))
         p("compression", "zstd", plain_param(
             f"MCAP chunk compression: {', '.join(COMPRESSIONS)}", read_only=True))
-        p("chunk_size", DEFAULT_CHUNK_SIZE, int_param("MCAP chunk size [bytes]", 1024, 1 << 30,
-                                                      read_only=True))
-        p("flush_period_s", 1.0, float_param("longest time between chunk writes", 0.05, 60.0,
+        p("chunk_size", DEFAULT_CHUNK_SIZE, int_param("MCAP chunk size [bytes]", CHUNK_SIZE_MIN,
+                                                      CHUNK_SIZE_MAX, read_only=True))
+        p("flush_period_s", 1.0, float_param("longest time between chunk writes", *FLUSH_PERIOD_S,
                                              True, "s"))
         p("queue_depth", 1000, int_param("subscription history per topic", 1, 100000,
                                          read_only=True))

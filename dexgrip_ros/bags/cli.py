@@ -69,8 +69,17 @@ def _record(args: argparse.Namespace) -> int:
 
     from dexgrip_ros import recorder_node
     from dexgrip_ros.bags.filters import TopicFilter
-    from dexgrip_ros.bags.writer import make_bag_directory
+    from dexgrip_ros.bags.writer import CHUNK_SIZE_MAX, CHUNK_SIZE_MIN, make_bag_directory
+    from dexgrip_ros.errors import UserError
 
+    # the node's own ranges, checked here so the message names the option (exit 2)
+    lo, hi = recorder_node.FLUSH_PERIOD_S
+    if not lo <= args.flush_period <= hi:  # NaN fails too
+        raise UserError(f"--flush-period must be in [{lo:g}, {hi:g}] s, "
+                        f"got {args.flush_period:g}")
+    if not CHUNK_SIZE_MIN <= args.chunk_size <= CHUNK_SIZE_MAX:
+        raise UserError(f"--chunk-size must be in [{CHUNK_SIZE_MIN}, {CHUNK_SIZE_MAX}] bytes "
+                        f"(1 KiB to 1 GiB), got {args.chunk_size}")
     TopicFilter(args.topics or [], args.exclude or [])  # a bad entry: one line, exit 2
     output = args.output or Path(recorder_node.default_bag_name())
     make_bag_directory(output)  # unwritable or existing: one line, exit 2
@@ -159,9 +168,10 @@ def register_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
                    help="MCAP chunk compression (default zstd)")
     p.add_argument("--chunk-size", type=int, default=1024 * 1024, metavar="BYTES",
-                   help="MCAP chunk size (default 1 MiB)")
+                   help="MCAP chunk size, 1024 to 1073741824 (default 1 MiB)")
     p.add_argument("--flush-period", type=float, default=1.0, metavar="S",
-                   help="write a chunk at least every S seconds (what a crash can lose)")
+                   help="write a chunk at least every S seconds, 0.05 to 60 (what a crash "
+                        "can lose)")
     p.add_argument("--use-sim-time", action="store_true",
                    help="stamp messages with /clock time instead of the wall clock")
     p.set_defaults(func=_record)

@@ -46,6 +46,7 @@ ROS_DISTRO = "jazzy"
 COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                 "none": CompressionType.NONE}
 DEFAULT_CHUNK_SIZE = 1024 * 1024
+CHUNK_SIZE_MIN, CHUNK_SIZE_MAX = 1024, 1 << 30
 
 
 @dataclass
@@ -123,7 +124,7 @@ class BagWriter:
         if compression not in COMPRESSIONS:
             raise UserError(f"compression must be one of {', '.join(COMPRESSIONS)}, "
                             f"got '{compression}'")
-        if not (isinstance(chunk_size, int) and 1024 <= chunk_size <= 1 << 30):
+        if not (isinstance(chunk_size, int) and CHUNK_SIZE_MIN <= chunk_size <= CHUNK_SIZE_MAX):
             raise UserError(f"chunk size must be 1 KiB .. 1 GiB, got {chunk_size!r}")
         self.directory = Path(directory)
         #: whether this writer made its directory (:meth:`discard` then removes it)

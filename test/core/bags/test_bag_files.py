@@ -383,6 +383,19 @@ def test_unwritable_output(tmp_path, capsys):
            "not a topic name")
 
 
+@pytest.mark.parametrize("args, match", [
+    (["--flush-period", "0"], "--flush-period must be in [0.05, 60] s"),
+    (["--flush-period", "nan"], "--flush-period must be in"),
+    (["--flush-period", "inf"], "--flush-period must be in"),
+    (["--flush-period", "61"], "--flush-period must be in"),
+    (["--chunk-size", "10"], "--chunk-size must be in [1024, 1073741824]"),
+    (["--chunk-size", str(2 << 30)], "--chunk-size must be in"),
+], ids=["flush-0", "flush-nan", "flush-inf", "flush-61", "chunk-10", "chunk-2GiB"])
+def test_bad_record_options_exit_2_naming_the_option(tmp_path, capsys, args, match):
+    _fails(["record", "-o", str(tmp_path / "r"), *args], capsys, match)
+    assert not (tmp_path / "r").exists()   # refused before the bag directory is made
+
+
 def test_info_json_and_text(tmp_path, capsys):
     write_bag(tmp_path / "bag", n=12)
     assert dexgrip(["bag", "info", str(tmp_path / "bag"), "--json"]) == 0
