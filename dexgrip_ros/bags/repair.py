@@ -15,8 +15,9 @@ with their QoS, messages) is written into a complete bag in the same place:
 summary, chunk and message indexes, the ``rosbag2`` metadata record and (for a
 bag directory) ``metadata.yaml``. The original file is kept beside it as
 ``<file>.orig`` (never overwritten: a repair refuses while one exists). A bag
-that is complete and undamaged (every record and CRC checks, and a directory
-has its ``metadata.yaml``) is left untouched. A bag whose recorder is still
+that is complete and undamaged (every record and CRC checks) is left untouched
+(a bag directory missing only its ``metadata.yaml`` gets it back from the file's
+``rosbag2`` record). A bag whose recorder is still
 running (it holds an exclusive ``flock`` on the file) is refused.
 """
 
@@ -41,7 +42,7 @@ from mcap.summary import Summary
 
 from dexgrip_ros.bags import qos as qos_yaml
 from dexgrip_ros.bags.reader import MAGIC, READ_ERRORS, check_magic, mcap_file
-from dexgrip_ros.bags.writer import METADATA_FILE, BagWriter, TopicRecord
+from dexgrip_ros.bags.writer import METADATA_FILE, BagWriter, TopicRecord, write_metadata_file
 from dexgrip_ros.errors import UserError
 
 ORIG_SUFFIX = ".orig"
@@ -94,12 +95,23 @@ def repair(path: str | Path, compression: str = "zstd") -> dict[str, Any]:
         raise UserError(f"cannot read '{source}': {exc.strerror}") from None
     with handle:
         lock_exclusive(handle, source)
-        if _intact(handle, size) and (not is_dir or (directory / METADATA_FILE).is_file()):
+        intact = _intact(handle, size)
+        wrote_metadata = False
+        if intact and is_dir and not (directory / METADATA_FILE).is_file():
+            # a recorder stopped between closing the file and writing metadata.yaml: the
+            # file's own rosbag2 record is that metadata
+            meta = _rosbag2_record(handle, source.name)
+            if meta is not None:
+                write_metadata_file(directory, meta)
+                wrote_metadata = True
+            intact = meta is not None
+        if intact:
             from dexgrip_ros.bags.reader import info
 
             d = info(path)
             return {"path": str(path), "file": source.name, "original_bytes": size,
-                    "repaired": False, "truncated": False, "stopped_at": None,
+                    "repaired": False, "metadata_written": wrote_metadata,
+                    "truncated": False, "stopped_at": None,
                     "message_count": d["message_count"], "expected_count": d["message_count"],
                     "exact": True, "unreadable_chunks": 0, "original": None,
                     "topics": {t["name"]: t["count"] for t in d["topics"]}}
@@ -143,8 +155,6 @@ def repair(path: str | Path, compression: str = "zstd") -> dict[str, Any]:
             shutil.copy2(source, orig)
         os.replace(tmp, source)
     if is_dir:
-        from dexgrip_ros.bags.writer import write_metadata_file
-
         write_metadata_file(directory, meta)
     kept = meta["message_count"]
     expected = found.expected if found.expected is not None else kept + found.lost_messages
@@ -163,19 +173,38 @@ def describe(result: dict[str, Any]) -> str:
     n, m = result["message_count"], result["expected_count"]
     if not result["repaired"]:
         return (f"nothing to repair (complete and undamaged: {n} messages on "
-                f"{len(result['topics'])} topics); left untouched")
+                f"{len(result['topics'])} topics); "
+                + ("metadata.yaml, which was missing, written from the file's rosbag2 record"
+                   if result.get("metadata_written") else "left untouched"))
     k = result["unreadable_chunks"]
     counts = (f"kept {n} of {m} messages" if result["exact"]
               else f"kept {n} of at least {m} messages" if m > n
               else f"kept {n} messages, an unknown number lost")
     state = (f"cut short at byte {result['stopped_at']}" if result["truncated"]
-             else "damaged")
+             else "damaged" if k else "damaged outside its chunks (index, summary)")
     return (f"{state}: {counts} ({k} chunk{'' if k == 1 else 's'} unreadable) on "
             f"{len(result['topics'])} topics; summary, index and metadata rewritten; "
             f"the original is kept as {result['original']}")
 
 
 # -- checking ------------------------------------------------------------------------
+def _rosbag2_record(handle: io.BufferedReader, file_name: str) -> dict[str, Any] | None:
+    """The ``rosbag2`` metadata record of a sound file, if it describes this one file."""
+    import yaml
+    from mcap.reader import SeekingReader
+
+    try:
+        handle.seek(0)
+        for record in SeekingReader(handle).iter_metadata():
+            if record.name == "rosbag2":
+                meta = yaml.safe_load(record.metadata.get("serialized_metadata", ""))
+                if isinstance(meta, dict) and meta.get("relative_file_paths") == [file_name]:
+                    return meta
+    except (*READ_ERRORS, yaml.YAMLError):
+        return None
+    return None
+
+
 def _intact(handle: io.BufferedReader, size: int) -> bool:
     """Every record parses, every CRC (chunks, data section, summary) holds, a footer ends it."""
     handle.seek(0)

@@ -203,6 +203,20 @@ def test_repair_refuses_a_bag_being_recorded(tmp_path, capsys):
     assert info(tmp_path / "live")["message_count"] == 41
 
 
+def test_a_sound_file_missing_only_its_metadata_yaml_gets_it_back(tmp_path, capsys):
+    write_bag(tmp_path / "bag", n=20)
+    meta = tmp_path / "bag" / "metadata.yaml"
+    expected = yaml.safe_load(meta.read_text())
+    mcap = (tmp_path / "bag" / "bag_0.mcap").read_bytes()
+    meta.unlink()
+    assert dexgrip(["bag", "repair", str(tmp_path / "bag")]) == 0
+    assert "metadata.yaml, which was missing, written" in capsys.readouterr().out
+    assert yaml.safe_load(meta.read_text()) == expected
+    assert (tmp_path / "bag" / "bag_0.mcap").read_bytes() == mcap   # the file untouched
+    assert sorted(p.name for p in (tmp_path / "bag").iterdir()) == ["bag_0.mcap",
+                                                                    "metadata.yaml"]
+
+
 def _damaged_sample(tmp_path: Path, summary: bool = True, at: float | int = 1 / 3,
                     flip: int = 0xFF) -> Path:
     """The sample bag with one byte of a middle chunk flipped (without summary and
