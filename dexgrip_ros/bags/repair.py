@@ -286,6 +286,7 @@ def _decode_chunk(body: bytes) -> list | None:
     uncompressed_size = struct.unpack_from("<Q", body, 16)[0]
     (comp_len,) = struct.unpack_from("<I", body, 28)
     if uncompressed_size > _MAX_UNCOMPRESSED or comp_len > 4 \
+            or len(body) < _CHUNK_FIXED + comp_len + 8 \
             or bytes(body[32:32 + comp_len]).decode("latin-1") not in _COMPRESSIONS:
         return None
     (data_len,) = struct.unpack_from("<Q", body, 32 + comp_len)

@@ -590,3 +590,32 @@ def test_bench_record_passes_the_bag_path_as_a_string(bag):
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def test_repair_of_randomly_damaged_bags_gives_a_readable_bag(tmp_path):
+    # bit flips, cuts and overwritten stretches anywhere past the magic: repair either
+    # refuses in one line or leaves a bag that reads, holding what it says it kept
+    import random
+
+    write_bag(tmp_path / "src", n=60, chunk_size=2048)
+    src = (tmp_path / "src" / "src_0.mcap").read_bytes()
+    rng = random.Random(1)
+    for trial in range(60):
+        d = bytearray(src)
+        if trial % 3 == 0:
+            for _ in range(rng.randint(1, 3)):
+                d[rng.randrange(8, len(d))] ^= 1 << rng.randrange(8)
+        elif trial % 3 == 1:
+            d = d[:rng.randrange(9, len(d))]
+        else:
+            i, n = rng.randrange(8, len(d)), rng.randint(1, 40)
+            d[i:i + n] = bytes(rng.randrange(256) for _ in range(n))
+        bag = tmp_path / f"t{trial}"
+        bag.mkdir()
+        (bag / "t_0.mcap").write_bytes(bytes(d))
+        try:
+            result = repair(bag)
+        except UserError:
+            continue
+        with open_bag(bag) as b:
+            assert sum(1 for _ in b.messages()) == result["message_count"] <= 60
