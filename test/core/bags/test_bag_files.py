@@ -619,3 +619,12 @@ def test_repair_of_randomly_damaged_bags_gives_a_readable_bag(tmp_path):
             continue
         with open_bag(bag) as b:
             assert sum(1 for _ in b.messages()) == result["message_count"] <= 60
+
+
+def test_a_chunk_too_short_for_its_fields_is_unreadable():
+    import struct
+
+    from dexgrip_ros.bags.repair import _decode_chunk
+
+    body = struct.pack("<QQQII", 0, 0, 10, 0, 4) + b"zstd"  # no room for the data length
+    assert _decode_chunk(body) is None and _decode_chunk(body[:20]) is None
