@@ -626,5 +626,6 @@ def test_a_chunk_too_short_for_its_fields_is_unreadable():
 
     from dexgrip_ros.bags.repair import _decode_chunk
 
-    body = struct.pack("<QQQII", 0, 0, 10, 0, 4) + b"zstd"  # no room for the data length
+    # 40 bytes: the fixed fields, "zstd", and 4 of the data length's 8
+    body = struct.pack("<QQQII", 0, 0, 10, 0, 4) + b"zstd" + bytes(4)
     assert _decode_chunk(body) is None and _decode_chunk(body[:20]) is None
