@@ -23,21 +23,18 @@ def _bag_info(args: argparse.Namespace) -> int:
 
 
 def _bag_repair(args: argparse.Namespace) -> int:
-    from dexgrip_ros.bags.repair import repair
+    from dexgrip_ros.bags.repair import describe, repair
 
     result = repair(args.bag, compression=args.compression)
-    state = (f"cut short ({result['stopped_at']}); kept every complete chunk"
-             if result["truncated"] else "was complete")
-    emit(args, result, f"{args.bag}: {state}: {result['message_count']} messages on "
-                       f"{len(result['topics'])} topics; summary, index and metadata.yaml "
-                       f"rewritten")
+    emit(args, result, f"{args.bag}: {describe(result)}")
     return 0
 
 
 def _bag_filter(args: argparse.Namespace) -> int:
     from dexgrip_ros.bags.convert import filter_bag
 
-    result = filter_bag(args.bag, args.output, args.topics, args.exclude, args.compression)
+    result = filter_bag(args.bag, args.output, args.topics or (), args.exclude or (),
+                        args.compression)
     result.pop("metadata", None)
     emit(args, result, f"{args.output}: {result['message_count']} messages on "
                        f"{len(result['topics'])} topics from {args.bag}")
@@ -72,8 +69,17 @@ def _record(args: argparse.Namespace) -> int:
 
     from dexgrip_ros import recorder_node
     from dexgrip_ros.bags.filters import TopicFilter
-    from dexgrip_ros.bags.writer import make_bag_directory
+    from dexgrip_ros.bags.writer import CHUNK_SIZE_MAX, CHUNK_SIZE_MIN, make_bag_directory
+    from dexgrip_ros.errors import UserError
 
+    # the node's own ranges, checked here so the message names the option (exit 2)
+    lo, hi = recorder_node.FLUSH_PERIOD_S
+    if not lo <= args.flush_period <= hi:  # NaN fails too
+        raise UserError(f"--flush-period must be in [{lo:g}, {hi:g}] s, "
+                        f"got {args.flush_period:g}")
+    if not CHUNK_SIZE_MIN <= args.chunk_size <= CHUNK_SIZE_MAX:
+        raise UserError(f"--chunk-size must be in [{CHUNK_SIZE_MIN}, {CHUNK_SIZE_MAX}] bytes "
+                        f"(1 KiB to 1 GiB), got {args.chunk_size}")
     TopicFilter(args.topics or [], args.exclude or [])  # a bad entry: one line, exit 2
     output = args.output or Path(recorder_node.default_bag_name())
     make_bag_directory(output)  # unwritable or existing: one line, exit 2
@@ -128,8 +134,10 @@ def register_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("bag", type=Path, help="bag directory or .mcap file")
     add_output_args(p, plot=False)
     p.set_defaults(func=_bag_info)
-    p = bags.add_parser("repair", help="rebuild the summary, index and metadata.yaml of a bag "
-                                       "whose recording was cut short")
+    p = bags.add_parser("repair", help="rebuild a bag whose recording was cut short or whose "
+                                       "chunks are damaged: keeps every readable chunk, the "
+                                       "original as <file>.orig; a sound bag is left "
+                                       "untouched, one being recorded refused")
     p.add_argument("bag", type=Path, help="bag directory or .mcap file")
     p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
                    help="chunk compression of the rewritten file (default zstd)")
@@ -139,9 +147,9 @@ def register_commands(sub: argparse._SubParsersAction) -> None:
                                        "QoS and timing kept)")
     p.add_argument("bag", type=Path, help="bag directory or .mcap file to read")
     p.add_argument("output", type=Path, help="bag directory to create (must not exist)")
-    p.add_argument("--topics", nargs="+", metavar="TOPIC", default=(),
+    p.add_argument("--topics", nargs="+", action="extend", metavar="TOPIC", default=None,
                    help="topic names or shell patterns to keep (default: every topic)")
-    p.add_argument("--exclude", nargs="+", metavar="TOPIC", default=(),
+    p.add_argument("--exclude", nargs="+", action="extend", metavar="TOPIC", default=None,
                    help="topic names or shell patterns to leave out")
     p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
                    help="chunk compression of the new bag (default zstd)")
@@ -152,40 +160,46 @@ def register_commands(sub: argparse._SubParsersAction) -> None:
                                       "until Ctrl-C: recorder_node in this process")
     p.add_argument("-o", "--output", type=Path, default=None, metavar="DIR",
                    help="bag directory to create (default rosbag2_<date>-<time>)")
-    p.add_argument("--topics", nargs="+", metavar="TOPIC", default=None,
+    p.add_argument("--topics", nargs="+", action="extend", metavar="TOPIC", default=None,
                    help="topic names or shell patterns to record (default: every topic)")
-    p.add_argument("--exclude", nargs="+", metavar="TOPIC", default=None,
+    p.add_argument("--exclude", nargs="+", action="extend", metavar="TOPIC", default=None,
                    help="topic names or shell patterns not to record")
     p.add_argument("--include-hidden", action="store_true", help="also record hidden topics")
     p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
                    help="MCAP chunk compression (default zstd)")
     p.add_argument("--chunk-size", type=int, default=1024 * 1024, metavar="BYTES",
-                   help="MCAP chunk size (default 1 MiB)")
+                   help="MCAP chunk size, 1024 to 1073741824 (default 1 MiB)")
     p.add_argument("--flush-period", type=float, default=1.0, metavar="S",
-                   help="write a chunk at least every S seconds (what a crash can lose)")
+                   help="write a chunk at least every S seconds, 0.05 to 60 (what a crash "
+                        "can lose)")
     p.add_argument("--use-sim-time", action="store_true",
                    help="stamp messages with /clock time instead of the wall clock")
     p.set_defaults(func=_record)
 
     p = sub.add_parser("replay", help="republish a bag's messages with their timing and QoS")
     p.add_argument("bag", type=Path, help="bag directory or .mcap file")
-    p.add_argument("--rate", type=float, default=1.0, help="speed factor (default 1)")
+    p.add_argument("--rate", type=float, default=1.0,
+                   help="speed factor, 0.001 to 1000 (default 1)")
     p.add_argument("--clock", action="store_true",
                    help="publish /clock with the bag's time (for use_sim_time nodes)")
     p.add_argument("--clock-hz", type=float, default=100.0, help="/clock rate (default 100 Hz)")
-    p.add_argument("--topics", nargs="+", metavar="TOPIC", default=None,
+    p.add_argument("--topics", nargs="+", action="extend", metavar="TOPIC", default=None,
                    help="replay only these topics (default: all)")
-    p.add_argument("--loop", action="store_true", help="start again at the end, until Ctrl-C")
+    p.add_argument("--loop", action="store_true",
+                   help="start again at the end of the window, until Ctrl-C (a window "
+                        "without messages or of no length is refused)")
     p.add_argument("--start", type=float, default=0.0, metavar="S",
-                   help="skip the first S seconds of the bag")
+                   help="skip the first S seconds of the bag (at most 1e9)")
     p.add_argument("--duration", type=float, default=None, metavar="D",
                    help="replay D seconds of the bag")
     p.add_argument("--delay", type=float, default=0.0, metavar="S",
-                   help="sleep S seconds before playing (after --wait-for-subscribers)")
-    p.add_argument("--remap", nargs="+", metavar="FROM:=TO", default=None,
+                   help="sleep S seconds (at most 3600) before playing (after "
+                        "--wait-for-subscribers)")
+    p.add_argument("--remap", nargs="+", action="extend", metavar="FROM:=TO", default=None,
                    help="publish a topic under another name (ROS remapping rules)")
     p.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
-                   help="wait up to S seconds for a subscriber on every topic before starting")
+                   help="wait up to S seconds (at most 3600) for a subscriber on every topic "
+                        "before starting")
     add_output_args(p, plot=False)
     p.set_defaults(func=_replay)
 

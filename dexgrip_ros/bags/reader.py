@@ -2,8 +2,10 @@
 
 Every problem with the input is a :class:`UserError` with one line: a missing
 path, a file that is not MCAP, a file cut short (no summary: run
-``dexgrip bag repair``), a topic filter naming a topic the bag lacks, a type
-whose schema cannot be decoded.
+``dexgrip bag repair``), a damaged chunk (it fails its CRC, does not decompress
+or its records do not parse: every chunk read is checked; the command stops and
+names ``dexgrip bag repair``, which keeps the other chunks), a topic filter
+naming a topic the bag lacks, a type whose schema cannot be decoded.
 """
 
 from __future__ import annotations
@@ -21,15 +23,19 @@ import yaml
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
 from mcap.summary import Summary
+from zstandard import ZstdError
 
 from dexgrip_ros.bags import qos as qos_yaml
 from dexgrip_ros.bags.writer import METADATA_FILE
 from dexgrip_ros.errors import UserError
 
 MAGIC = b"\x89MCAP0\r\n"
-# what a damaged file raises inside the mcap reader
+# what a damaged file raises inside the mcap reader: its own errors, struct and
+# decoding errors, a length field too large for a read (OverflowError), a chunk
+# that does not decompress (zstandard.ZstdError; lz4.frame raises RuntimeError, and
+# MemoryError for a frame header claiming an absurd size)
 READ_ERRORS = (McapError, struct.error, EOFError, ValueError, KeyError, IndexError,
-               UnicodeDecodeError)
+               UnicodeDecodeError, OverflowError, ZstdError, RuntimeError, MemoryError)
 
 
 def mcap_file(path: str | Path) -> Path:
@@ -46,6 +52,9 @@ def mcap_file(path: str | Path) -> Path:
             files = doc["rosbag2_bagfile_information"]["relative_file_paths"]
         except (yaml.YAMLError, KeyError, TypeError, UnicodeDecodeError):
             raise UserError(f"'{meta}' is not rosbag2 metadata") from None
+        if not (isinstance(files, list) and all(isinstance(f, str) and f for f in files)):
+            raise UserError(f"'{meta}': relative_file_paths must be a list of file names, "
+                            f"got {files!r:.80}")
         if len(files) != 1:
             raise UserError(f"bag '{path}' has {len(files)} files; one is supported")
         if (path / files[0]).is_file():
@@ -205,7 +214,9 @@ def open_bag(path: str | Path) -> Bag:
         if tail != MAGIC:
             raise UserError(f"'{file}' is truncated (the recording did not finish): "
                             f"run 'dexgrip bag repair {Path(path)}'")
-        reader = SeekingReader(stream)
+        # every chunk read is checked against its CRC: a damaged chunk that still
+        # decompresses is an error, not garbage bytes handed on
+        reader = SeekingReader(stream, validate_crcs=True)
         try:
             summary = reader.get_summary()
         except READ_ERRORS as exc:
@@ -228,7 +239,11 @@ def info(path: str | Path) -> dict[str, Any]:
         counts = dict(stats.channel_message_counts) if stats else {}
         compressions = sorted({c.compression or "none" for c in summary.chunk_indexes})
         distro = ""
-        for meta in bag.reader.iter_metadata():
+        try:
+            records = list(bag.reader.iter_metadata())
+        except READ_ERRORS:  # a damaged metadata record: the distro is unknown
+            records = []
+        for meta in records:
             if meta.name == "rosbag2":
                 try:
                     distro = yaml.safe_load(meta.metadata.get("serialized_metadata", "")
@@ -245,8 +260,8 @@ def info(path: str | Path) -> dict[str, Any]:
                     channel.metadata.get("offered_qos_profiles", ""))})
         root = Path(path)
         files = [bag.path]
-        size = sum(p.stat().st_size for p in (root.iterdir() if root.is_dir() else files)
-                   if p.is_file())
+        # the bag's own files: not what else lies in its directory (a repair's .orig)
+        size = sum(p.stat().st_size for p in files + [root / METADATA_FILE] if p.is_file())
         return {
             "path": str(root), "files": [f.name for f in files], "size_bytes": size,
             "storage_id": "mcap", "ros_distro": distro,

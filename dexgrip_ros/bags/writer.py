@@ -11,6 +11,11 @@ The layout is rosbag2's (storage ``mcap``, metadata version 9), so ``ros2 bag``,
   ``serialized_metadata``), the summary and index (by the ``mcap`` writer) and
   ``metadata.yaml`` next to the MCAP file.
 
+While a :class:`BagWriter` is open it holds an exclusive ``flock`` on its MCAP
+file, so a tool that rewrites a bag in place (``dexgrip bag repair``) can tell
+the bag is being recorded and refuse (the recorder would go on writing to the
+replaced file). A killed recorder's lock goes with its process.
+
 Messages go into chunks of ``chunk_size`` bytes; :meth:`BagWriter.flush` closes
 the chunk in progress and hands everything to the OS, so a writer killed
 without closing loses at most what came after its last flush
@@ -19,6 +24,7 @@ without closing loses at most what came after its last flush
 
 from __future__ import annotations
 
+import fcntl
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,6 +46,7 @@ ROS_DISTRO = "jazzy"
 COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                 "none": CompressionType.NONE}
 DEFAULT_CHUNK_SIZE = 1024 * 1024
+CHUNK_SIZE_MIN, CHUNK_SIZE_MAX = 1024, 1 << 30
 
 
 @dataclass
@@ -117,20 +124,30 @@ class BagWriter:
         if compression not in COMPRESSIONS:
             raise UserError(f"compression must be one of {', '.join(COMPRESSIONS)}, "
                             f"got '{compression}'")
-        if not (isinstance(chunk_size, int) and 1024 <= chunk_size <= 1 << 30):
+        if not (isinstance(chunk_size, int) and CHUNK_SIZE_MIN <= chunk_size <= CHUNK_SIZE_MAX):
             raise UserError(f"chunk size must be 1 KiB .. 1 GiB, got {chunk_size!r}")
         self.directory = Path(directory)
+        #: whether this writer made its directory (:meth:`discard` then removes it)
+        self.created_directory = False
         if mcap_path is None:  # a new bag (repair passes the file it rewrites into)
+            self.created_directory = not self.directory.exists()
             make_bag_directory(self.directory)
             mcap_path = self.directory / f"{self.directory.resolve().name}_0.mcap"
         #: the MCAP file's name in metadata.yaml (repair writes a temporary file first)
         self.file_name = file_name or mcap_path.name
+        self.mcap_path = mcap_path
         self.compression = compression
         self.metadata_file = metadata_file
         try:
             self._stream = open(mcap_path, "wb")  # noqa: SIM115 (closed in close())
         except OSError as exc:
             raise UserError(f"cannot write '{mcap_path}': {exc.strerror}") from None
+        try:  # held until the file is closed: in-place rewriters (bag repair) refuse meanwhile
+            fcntl.flock(self._stream.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            self._stream.close()
+            why = "another process holds it" if isinstance(exc, BlockingIOError) else exc.strerror
+            raise UserError(f"cannot lock '{mcap_path}': {why}") from None
         self._writer = Writer(self._stream, chunk_size=chunk_size,
                               compression=COMPRESSIONS[compression])
         self._writer.start(profile=PROFILE, library=f"dexgrip {__version__}")
@@ -202,6 +219,20 @@ class BagWriter:
             try:
                 self._stream.close()
             except OSError:      # the buffered tail could not be written (a full disk)
+                pass
+
+    def discard(self) -> None:
+        """Abort and remove what this writer wrote.
+
+        Its file, and its directory if it made it: a failed conversion leaves nothing
+        that would make a re-run refuse.
+        """
+        self.abort()
+        self.mcap_path.unlink(missing_ok=True)
+        if self.created_directory:
+            try:
+                self.directory.rmdir()
+            except OSError:      # something else was put in it meanwhile: left as it is
                 pass
 
     def close(self) -> dict[str, Any]:
