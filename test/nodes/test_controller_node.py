@@ -155,9 +155,12 @@ def test_a_goal_without_its_graph_is_rejected(tmp_path):
     ctx = Context()
     rclpy.init(context=ctx)
     ex = make_executor(ctx)
-    ctl = ControllerNode(context=ctx, parameter_overrides=[
+    # in a namespace of its own: the module's graph serves controller/lift in this domain
+    # too, and a goal sent there would start a lift of that graph's (the next test's
+    # goal was then refused: "another goal is running")
+    ctl = ControllerNode(context=ctx, namespace="/alone", parameter_overrides=[
         Parameter("graph_timeout_s", value=0.5), Parameter("controller", value="fixed_low")])
-    client = Node("alone_client", context=ctx)
+    client = Node("alone_client", context=ctx, namespace="/alone")
     ex.add_node(ctl)
     ex.add_node(client)
     try:
