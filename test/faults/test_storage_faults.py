@@ -135,6 +135,9 @@ def test_memory_on_a_read_only_filesystem_refuses_to_serve_in_one_line(graph, ti
     disk = tiny_fs(1024)
     db = disk / "memory.sqlite3"
     mem = Memory(graph, db)
+    # the node is up and matched (a lookup is sent again until answered; the first update
+    # is sent once, and one sent before its service matched both ways was lost in CI)
+    assert not mem.lookup("none").found
     for i in range(3):
         assert mem.send("suede", 0.5 + 0.01 * i), mem.failures
     assert mem.proc.stop(signal.SIGINT) == 0, mem.proc.output()
