@@ -280,6 +280,18 @@ def _suite_faults(args: argparse.Namespace, name: str, objects) -> int:
     return 0
 
 
+def _mode_lines(mode: str, r: dict) -> list[str]:
+    """One mode's figures of ``bench loop`` / ``bench floor`` (the same JSON per mode)."""
+    e = r["latency_ms"]
+    return [f"  {mode:>9}: taxels -> GripCommand median {e['median']:.2f} ms, p99 "
+            f"{e['p99']:.2f} ms; tick median {r['tick_ms']['median']:.2f} ms, p99 "
+            f"{r['tick_ms']['p99']:.2f} ms; real-time factor {r['real_time_factor']:.2f}",
+            "             per hop (median ms): " + ", ".join(
+                f"{k} {v['median']:.2f}" for k, v in r["hops_ms"].items()),
+            "             CPU ms per tick: " + ", ".join(
+                f"{k} {v:.2f}" for k, v in r["cpu_ms_per_tick"].items())]
+
+
 def _bench_loop(args: argparse.Namespace) -> int:
     from dexgrip_ros.control.loopbench import bench_loop
 
@@ -290,16 +302,7 @@ def _bench_loop(args: argparse.Namespace) -> int:
     lines = [f"bench loop: {res['lifts']} lift(s) per mode, controller {res['controller']}, "
              f"load average {res['load_average'][0]:.2f}"]
     for m in modes:
-        r = res[m]
-        e = r["latency_ms"]
-        lines.append(f"  {m:>9}: taxels -> GripCommand median {e['median']:.2f} ms, p99 "
-                     f"{e['p99']:.2f} ms; tick median {r['tick_ms']['median']:.2f} ms, p99 "
-                     f"{r['tick_ms']['p99']:.2f} ms; real-time factor "
-                     f"{r['real_time_factor']:.2f}")
-        lines.append("             per hop (median ms): " + ", ".join(
-            f"{k} {v['median']:.2f}" for k, v in r["hops_ms"].items()))
-        lines.append("             CPU ms per tick: " + ", ".join(
-            f"{k} {v:.2f}" for k, v in r["cpu_ms_per_tick"].items()))
+        lines += _mode_lines(m, res[m])
     top = res[modes[-1]]
     res["latency_ms"] = top["latency_ms"]
     res["real_time_factor"] = res[modes[0]]["real_time_factor"]
@@ -321,15 +324,7 @@ def _bench_floor(args: argparse.Namespace) -> int:
              f"{res['load_average'][0]:.2f}"]
     for m in modes:
         r = res[m]
-        e = r["latency_ms"]
-        lines.append(f"  {m:>9}: taxels -> GripCommand median {e['median']:.2f} ms, p99 "
-                     f"{e['p99']:.2f} ms; tick median {r['tick_ms']['median']:.2f} ms, p99 "
-                     f"{r['tick_ms']['p99']:.2f} ms; real-time factor "
-                     f"{r['real_time_factor']:.2f}")
-        lines.append("             per hop (median ms): " + ", ".join(
-            f"{k} {v['median']:.2f}" for k, v in r["hops_ms"].items()))
-        lines.append("             CPU ms per tick: " + ", ".join(
-            f"{k} {v:.2f}" for k, v in r["cpu_ms_per_tick"].items()))
+        lines += _mode_lines(m, r)
         if not r["chain"]["every_command_answers_its_tick"]:
             lines.append(f"             chain incomplete: {r['chain']['messages']}")
     emit(args, res, "\n".join(lines))
