@@ -41,14 +41,18 @@ class TickSamples:
         self.state: StepResult | None = None
 
     def run(self, command: GripCommand) -> StepResult:
-        """Step the world ``samples_per_tick`` times with ``command``; the last state."""
+        """Step the world ``samples_per_tick`` times with ``command``; the last state.
+
+        The command is checked once, before the first step (UserError: nothing ran).
+        """
         world = self.world
+        command.validate()
         self.first = world.t + world.dt
         skin = slice(V_SKIN, V_SKIN + len(DIGITS) * N_SKIN_SUMS)
         sums = self.sums.reshape(self.n, -1)
         state = None
         for i in range(self.n):
-            state = world.step(command)
+            state = world.step(command, validated=True)
             self.forces[i] = state.taxel_forces
             self.flags[i] = state.taxel_flags
             sums[i] = state.values[skin]

@@ -485,17 +485,22 @@ class GripperWorld:
                                          forces=[ARM_MAX_FORCE_N] * 3, physicsClientId=cid)
             self._v_arm = v_arm
 
-    def step(self, cmd: GripCommand) -> StepResult:
+    def step(self, cmd: GripCommand, *, validated: bool = False) -> StepResult:
         """Advance one ``dt`` and return the state after the step.
 
         Stages: the skin (both digits, one kernel) from the contact geometry of the
         current state; torsion, wrench split and actuator forces, applied in Bullet;
         one Bullet step; the new state read and its contact geometry computed (the
         next step's skin input); the readout (:class:`StepResult`).
+
+        ``validated``: the caller has just run ``cmd.validate()`` on this command and
+        not changed it since (:meth:`TickSamples.run <dexgrip_ros.sim.ticks.TickSamples.run>`
+        checks a tick's command once for its steps); otherwise it is checked here.
         """
         if self.spec is None:
             raise UserError("GripperWorld.step called before reset(spec)")
-        cmd.validate()
+        if not validated:
+            cmd.validate()
         t0 = time.perf_counter()
         self.skin.advance(self._same_mu, True, self.dt)
         t1 = time.perf_counter()

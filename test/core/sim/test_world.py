@@ -126,6 +126,26 @@ def test_step_before_reset_and_bad_command():
         w.close()
 
 
+def test_a_tick_checks_its_command_once_before_any_step():
+    """TickSamples.run validates the tick's command, then steps with validated=True:
+    a bad command runs no step at all (and a good one runs them all)."""
+    from dexgrip_ros.sim.ticks import TickSamples
+
+    w = GripperWorld()
+    try:
+        w.reset(ObjectSpec())
+        ticks = TickSamples(w, 10)
+        with pytest.raises(UserError, match="grip_force_n must be finite"):
+            ticks.run(GripCommand(grip_force_n=float("nan")))
+        with pytest.raises(UserError, match="exceeds"):
+            ticks.run(GripCommand(load_force_thumb_n=80.0))
+        assert (w.steps, w.t) == (0, 0.0)
+        ticks.run(GripCommand(grip_force_n=1.0))
+        assert w.steps == 10
+    finally:
+        w.close()
+
+
 def test_world_deterministic():
     out = []
     for seed in (1, 1, 2):
