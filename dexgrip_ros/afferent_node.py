@@ -37,7 +37,7 @@ from dexgrip_ros.afferents.params import CLASS_NAMES, AfferentParams
 from dexgrip_ros.core.sensing import TaxelBlock, UnitTable, repair_dead_taxels
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.faults import MAX_LATENCY_TICKS, MAX_NOISE_SCALE, SpikeChannel, parse_silence
-from dexgrip_ros.msgconv import seconds, spikes_to_msg, taxels_from_msg
+from dexgrip_ros.msgconv import MessageCache, seconds, spikes_to_msg, taxels_from_msg
 from dexgrip_ros.nodeutil import (
     EndpointReporter,
     ParameterValidator,
@@ -112,6 +112,7 @@ class AfferentNode(Node):
         #: samples silently; here they are counted and reported).
         self.lost: dict[str, int] = dict.fromkeys(topics.DIGITS, 0)
         self._last_tick: dict[str, int] = {}
+        self._msgs = MessageCache()     # each digit's AfferentSpikes, refilled per message
         EndpointReporter(self)
 
     def _warm_up(self) -> None:
@@ -203,7 +204,8 @@ class AfferentNode(Node):
                 f"{digit}: {pop.n_units} afferent units on a {taxels.rows}x{taxels.cols} grid, "
                 f"dt {taxels.sample_period_s * 1e3:g} ms")
         self._count_lost(digit, taxels.tick)
-        self.publishers_[digit].publish(spikes_to_msg(digit, self._units[digit], block))
+        self.publishers_[digit].publish(spikes_to_msg(digit, self._units[digit], block,
+                                                      self._msgs.get(digit, AfferentSpikes)))
 
     def _count_lost(self, digit: str, tick: int) -> None:
         last = self._last_tick.get(digit)

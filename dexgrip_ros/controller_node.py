@@ -96,6 +96,7 @@ from dexgrip_ros.core.state import GraspState
 from dexgrip_ros.errors import UserError, echo
 from dexgrip_ros.lockstep import AFFERENT_NODE, CLIENT, SIM_NODE, Hop, ReadinessProbe
 from dexgrip_ros.msgconv import (
+    MessageCache,
     command_to_msg,
     friction_from_msg,
     grasp_state_to_msg,
@@ -227,6 +228,8 @@ class ControllerNode(Node):
         #: stream messages dropped (wrong digit, a tick not waited for)
         self.dropped = 0
         self._percept: ObjectPercept | None = None
+        #: GraspState and GripCommand, one message each, refilled every tick
+        self._msgs = MessageCache()
         q = topics.STREAM_QOS
         self._cmd = self.create_publisher(GripCommandMsg, topics.GRIP_COMMAND, topics.COMMAND_QOS)
         self._state = self.create_publisher(GraspStateMsg, topics.GRASP_STATE, q)
@@ -459,7 +462,8 @@ class ControllerNode(Node):
                                load_force_n=(cmd.load_force_thumb_n, cmd.load_force_finger_n),
                                force_ratio=out.force_ratio,
                                estimated_weight_n=out.estimated_weight_n, events=out.events)
-            self._state.publish(grasp_state_to_msg(state))
+            self._state.publish(grasp_state_to_msg(state, self._msgs.get("state",
+                                                                          GraspStateMsg)))
             if k % FEEDBACK_EVERY == 0 or out.phase != run.last_phase:
                 self._feedback(out.phase, cmd, slip)
             run.last_phase = out.phase
@@ -477,7 +481,7 @@ class ControllerNode(Node):
 
     def _publish_command(self, run: _Run, cmd, tick: int) -> None:
         try:
-            msg = command_to_msg(cmd, tick)
+            msg = command_to_msg(cmd, tick, self._msgs.get("command", GripCommandMsg))
         except UserError as exc:
             self._stop(run, f"controller gave an invalid command for tick {tick}: {exc}")
             return

@@ -43,6 +43,7 @@ from dexgrip_ros.core import estimates
 from dexgrip_ros.core.sensing import repair_dead_taxels
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.msgconv import (
+    MessageCache,
     friction_to_msg,
     seconds,
     slip_to_msg,
@@ -103,6 +104,7 @@ class EstimatorNode(Node):
             self.get_logger().warning(f"friction estimates off ({why})")
         self.rejected = 0
         self._lost_reported = 0
+        self._msgs = MessageCache()     # each digit's SlipEstimate, refilled per tick
         self._slip_pub = {d: self.create_publisher(SlipEstimate, topics.slip_estimate(d),
                                                    topics.STREAM_QOS) for d in topics.DIGITS}
         self._friction_pub = {d: self.create_publisher(FrictionEstimate,
@@ -162,7 +164,8 @@ class EstimatorNode(Node):
                 self._friction_pub[est.digit].publish(friction_to_msg(est))
                 self.get_logger().info(f"{est.digit}: friction {est.mu:.3f} at tick {est.tick}")
             else:
-                self._slip_pub[est.digit].publish(slip_to_msg(est))
+                self._slip_pub[est.digit].publish(
+                    slip_to_msg(est, self._msgs.get(est.digit, SlipEstimate)))
 
     def _on_reset(self, msg: Header) -> None:
         self.core.reset()

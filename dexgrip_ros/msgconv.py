@@ -31,6 +31,14 @@ Lift feedback          a dict (phase, grip_force_n, load_force_n, slip_share)
 Numeric arrays: rosidl's Python messages store sequences as ``array.array``;
 :func:`to_field` and :func:`from_field` go through bytes, which avoids a
 Python-level loop over every element.
+
+The conversions of the streams published every tick (taxels, wrenches, ground truth,
+spikes, slip estimates, grasp state, commands) take an optional ``msg`` to fill instead
+of building a new message: a publisher can keep one message and refill it each tick
+(:class:`MessageCache`; rclpy serialises a message when it is published, so the next
+fill cannot change what was sent). A fill writes every field a new message's
+conversion writes; the others (a GripCommand's header) keep their defaults, which
+nothing else writes.
 """
 
 from __future__ import annotations
@@ -88,15 +96,43 @@ def to_field(values: np.ndarray, dtype: type) -> array.array:
     return out
 
 
-def to_time(seconds: float) -> Time:
-    """Seconds (sim or wall time) as a ``builtin_interfaces/Time``, to the nanosecond."""
+def set_time(t: Time, seconds: float) -> Time:
+    """Write ``seconds`` into the ``builtin_interfaces/Time`` ``t`` (to the ns); ``t``.
+
+    For a message's own stamp (``msg.header.stamp``): no new Time object.
+    """
     # whole seconds first: seconds * 1e9 of a wall-clock time (~1.7e18) is only good
     # to a few hundred ns in float64
     sec = math.floor(seconds)
     nanosec = int(round((seconds - sec) * 1e9))
     if nanosec >= 1_000_000_000:
         sec, nanosec = sec + 1, nanosec - 1_000_000_000
-    return Time(sec=int(sec), nanosec=nanosec)
+    t.sec, t.nanosec = int(sec), nanosec
+    return t
+
+
+def to_time(seconds: float) -> Time:
+    """Seconds (sim or wall time) as a ``builtin_interfaces/Time``, to the nanosecond."""
+    return set_time(Time(), seconds)
+
+
+class MessageCache:
+    """One message per key (a publisher's), refilled on every tick instead of rebuilt.
+
+    ``get(key, cls)`` returns the message made for ``key`` on the first call (``cls()``)
+    and the same object after, for the ``*_to_msg(..., msg=...)`` conversions to fill.
+    Safe for publishing: rclpy serialises a message inside ``publish``. Never hand a
+    cached message to anything that keeps it (a store, a queue, an action's feedback).
+    """
+
+    def __init__(self) -> None:
+        self._msgs: dict = {}
+
+    def get(self, key, cls):
+        msg = self._msgs.get(key)
+        if msg is None:
+            msg = self._msgs[key] = cls()
+        return msg
 
 
 def seconds(t: Time) -> float:
@@ -131,12 +167,18 @@ def _sized(msg, name: str, size: int, dtype: type, what: str) -> np.ndarray:
     return from_field(values, dtype)
 
 
-def taxels_to_msg(block: TaxelBlock) -> TaxelArray:
-    """A taxel block as the TaxelArray the simulator publishes (frame ``<digit>_pad``)."""
-    msg = TaxelArray(digit=block.digit, tick=int(block.tick), rows=block.rows, cols=block.cols,
-                     pitch_m=float(block.pitch_m), sample_period_s=float(block.sample_period_s),
-                     num_samples=block.samples)
-    msg.header.stamp, msg.header.frame_id = to_time(block.stamp), f"{block.digit}_pad"
+def taxels_to_msg(block: TaxelBlock, msg: TaxelArray | None = None) -> TaxelArray:
+    """A taxel block as the TaxelArray the simulator publishes (frame ``<digit>_pad``).
+
+    Fills ``msg`` (every field) if given.
+    """
+    msg = TaxelArray() if msg is None else msg
+    n, rows, cols = block.normal_n.shape
+    msg.digit, msg.tick, msg.rows, msg.cols = block.digit, int(block.tick), int(rows), int(cols)
+    msg.pitch_m, msg.sample_period_s = float(block.pitch_m), float(block.sample_period_s)
+    msg.num_samples = int(n)
+    set_time(msg.header.stamp, block.stamp)
+    msg.header.frame_id = f"{block.digit}_pad"
     msg.normal_n = to_field(block.normal_n, np.float32)
     msg.shear_x_n = to_field(block.shear_x_n, np.float32)
     msg.shear_y_n = to_field(block.shear_y_n, np.float32)
@@ -159,12 +201,18 @@ def taxels_from_msg(msg: TaxelArray) -> TaxelBlock:
                       shear_y_n=_sized(msg, "shear_y_n", size, np.float32, what).reshape(shape))
 
 
-def taxel_truth_to_msg(truth: TaxelTruth) -> TaxelGroundTruth:
-    """The simulator's contact truth of one pad (``sim/ground_truth/<digit>/taxels``)."""
+def taxel_truth_to_msg(truth: TaxelTruth, msg: TaxelGroundTruth | None = None
+                       ) -> TaxelGroundTruth:
+    """The simulator's contact truth of one pad (``sim/ground_truth/<digit>/taxels``).
+
+    Fills ``msg`` (every field) if given.
+    """
     n, rows, cols = truth.contact.shape
-    msg = TaxelGroundTruth(digit=truth.digit, tick=int(truth.tick), rows=rows, cols=cols,
-                           sample_period_s=float(truth.sample_period_s), num_samples=n)
-    msg.header.stamp, msg.header.frame_id = to_time(truth.stamp), f"{truth.digit}_pad"
+    msg = TaxelGroundTruth() if msg is None else msg
+    msg.digit, msg.tick, msg.rows, msg.cols = truth.digit, int(truth.tick), rows, cols
+    msg.sample_period_s, msg.num_samples = float(truth.sample_period_s), n
+    set_time(msg.header.stamp, truth.stamp)
+    msg.header.frame_id = f"{truth.digit}_pad"
     msg.contact = to_field(truth.contact, np.uint8)
     msg.slipping = to_field(truth.slipping, np.uint8)
     msg.slip_share = to_field(truth.slip_share, np.float32)
@@ -211,16 +259,20 @@ def _unit_fields(units: UnitTable) -> tuple[array.array, array.array, array.arra
     return fields
 
 
-def spikes_to_msg(digit: str, units: UnitTable, block) -> AfferentSpikes:
+def spikes_to_msg(digit: str, units: UnitTable, block,
+                  msg: AfferentSpikes | None = None) -> AfferentSpikes:
     """A block of the afferent model's spikes with its population's unit table.
 
     ``block`` is an :class:`afferents.SpikeBlock`; the message's stamp is its ``t0``.
+    Fills ``msg`` (every field) if given.
     """
     check_digit(digit, "AfferentSpikes")
     if block.n_units != len(units):
         raise UserError(f"AfferentSpikes: block has {block.n_units} units, table {len(units)}")
-    msg = AfferentSpikes(digit=digit, bin_width_s=float(block.dt), num_bins=int(block.n_bins))
-    msg.header.stamp, msg.header.frame_id = to_time(block.t0), f"{digit}_pad"
+    msg = AfferentSpikes() if msg is None else msg
+    msg.digit, msg.bin_width_s, msg.num_bins = digit, float(block.dt), int(block.n_bins)
+    set_time(msg.header.stamp, block.t0)
+    msg.header.frame_id = f"{digit}_pad"
     msg.unit_class, msg.unit_x_m, msg.unit_y_m = _unit_fields(units)
     msg.spike_unit = to_field(block.unit_index, np.uint32)
     msg.spike_bin = to_field(block.bin_index, np.uint32)
@@ -289,10 +341,15 @@ def spikes_from_msg(msg: AfferentSpikes):
 
 
 # -- wrench, pose, object truth -------------------------------------------------------
-def wrench_to_msg(w: Wrench, stamp: float, frame_id: str = "world") -> WrenchStamped:
-    """A fingertip wrench (force of the object on the digit) as WrenchStamped."""
-    msg = WrenchStamped()
-    msg.header.stamp, msg.header.frame_id = to_time(stamp), frame_id
+def wrench_to_msg(w: Wrench, stamp: float, frame_id: str = "world",
+                  msg: WrenchStamped | None = None) -> WrenchStamped:
+    """A fingertip wrench (force of the object on the digit) as WrenchStamped.
+
+    Fills ``msg`` (every field) if given.
+    """
+    msg = WrenchStamped() if msg is None else msg
+    set_time(msg.header.stamp, stamp)
+    msg.header.frame_id = frame_id
     f, t = msg.wrench.force, msg.wrench.torque
     f.x, f.y, f.z = (float(x) for x in w.force)
     t.x, t.y, t.z = (float(x) for x in w.torque)
@@ -325,12 +382,17 @@ def pose_from_msg(msg: PoseMsg | PoseStamped) -> Pose:
     return Pose(np.array((p.x, p.y, p.z)), np.array((o.x, o.y, o.z, o.w)))
 
 
-def object_truth_to_msg(truth: ObjectTruth) -> ObjectGroundTruth:
-    """The object's ground truth as ObjectGroundTruth (``sim/ground_truth/object``)."""
-    msg = ObjectGroundTruth(tick=int(truth.tick), table_contact=bool(truth.table_contact),
-                            table_normal_n=float(truth.table_normal_n),
-                            mass_kg=float(truth.mass_kg))
-    msg.header.stamp, msg.header.frame_id = to_time(truth.stamp), "world"
+def object_truth_to_msg(truth: ObjectTruth, msg: ObjectGroundTruth | None = None
+                        ) -> ObjectGroundTruth:
+    """The object's ground truth as ObjectGroundTruth (``sim/ground_truth/object``).
+
+    Fills ``msg`` (every field) if given.
+    """
+    msg = ObjectGroundTruth() if msg is None else msg
+    msg.tick, msg.table_contact = int(truth.tick), bool(truth.table_contact)
+    msg.table_normal_n, msg.mass_kg = float(truth.table_normal_n), float(truth.mass_kg)
+    set_time(msg.header.stamp, truth.stamp)
+    msg.header.frame_id = "world"
     pose_to_msg(truth.pose, msg.pose)
     for d in DIGITS:
         setattr(msg, f"mu_static_{d}", float(truth.mu_static[d]))
@@ -360,14 +422,19 @@ def command_from_msg(msg: GripCommandMsg) -> GripCommand:
                        arm_velocity_mps=(v.x, v.y, v.z)).validate()
 
 
-def command_to_msg(cmd: GripCommand, tick: int) -> GripCommandMsg:
-    """A core command for lockstep tick ``tick`` as the message (validated first)."""
+def command_to_msg(cmd: GripCommand, tick: int, msg: GripCommandMsg | None = None
+                   ) -> GripCommandMsg:
+    """A core command for lockstep tick ``tick`` as the message (validated first).
+
+    Fills ``msg`` (every field) if given; on a UserError it is left untouched.
+    """
     cmd.validate()
     if int(tick) < 0:
         raise UserError(f"GripCommand: tick must be >= 0, got {tick}")
-    msg = GripCommandMsg(tick=int(tick), grip_force_n=float(cmd.grip_force_n),
-                         load_force_thumb_n=float(cmd.load_force_thumb_n),
-                         load_force_finger_n=float(cmd.load_force_finger_n))
+    msg = GripCommandMsg() if msg is None else msg
+    msg.tick, msg.grip_force_n = int(tick), float(cmd.grip_force_n)
+    msg.load_force_thumb_n = float(cmd.load_force_thumb_n)
+    msg.load_force_finger_n = float(cmd.load_force_finger_n)
     v = msg.arm_velocity_mps
     v.x, v.y, v.z = (float(x) for x in cmd.arm_velocity_mps)
     return msg
@@ -504,11 +571,13 @@ def last_object_from_msg(msg: LastObjectMsg) -> LastObject:
 
 
 # -- estimates -------------------------------------------------------------------------
-def slip_to_msg(est: SlipEstimate) -> SlipEstimateMsg:
-    """A digit's slip estimate of one tick → SlipEstimate."""
-    msg = SlipEstimateMsg(tick=int(est.tick), digit=est.digit, slip_share=float(est.share),
-                          contact_taxels=int(est.contact_taxels), onset=bool(est.onset))
-    msg.header.stamp, msg.header.frame_id = to_time(est.stamp), f"{est.digit}_pad"
+def slip_to_msg(est: SlipEstimate, msg: SlipEstimateMsg | None = None) -> SlipEstimateMsg:
+    """A digit's slip estimate of one tick → SlipEstimate (fills ``msg`` if given)."""
+    msg = SlipEstimateMsg() if msg is None else msg
+    msg.tick, msg.digit, msg.slip_share = int(est.tick), est.digit, float(est.share)
+    msg.contact_taxels, msg.onset = int(est.contact_taxels), bool(est.onset)
+    set_time(msg.header.stamp, est.stamp)
+    msg.header.frame_id = f"{est.digit}_pad"
     return msg
 
 
@@ -541,19 +610,21 @@ def friction_from_msg(msg: FrictionEstimateMsg) -> FrictionEstimate:
 
 
 # -- grasp state, the Lift action -------------------------------------------------------
-def grasp_state_to_msg(state: GraspState):
-    """Grasp state → GraspState message."""
-    from dexgrip_interfaces.msg import GraspState as GraspStateMsg
+def grasp_state_to_msg(state: GraspState, msg=None):
+    """Grasp state → GraspState message (fills ``msg`` if given; no frame id)."""
+    if msg is None:
+        from dexgrip_interfaces.msg import GraspState as GraspStateMsg
 
-    msg = GraspStateMsg(tick=int(state.tick), phase=state.phase,
-                        grip_force_n=float(state.grip_force_n),
-                        load_force_thumb_n=float(state.load_force_n[0]),
-                        load_force_finger_n=float(state.load_force_n[1]),
-                        force_ratio_thumb=float(state.force_ratio[0]),
-                        force_ratio_finger=float(state.force_ratio[1]),
-                        estimated_weight_n=float(state.estimated_weight_n),
-                        events=list(state.events))
-    msg.header.stamp = to_time(state.stamp)
+        msg = GraspStateMsg()
+    msg.tick, msg.phase, msg.grip_force_n = int(state.tick), state.phase, float(state.grip_force_n)
+    msg.load_force_thumb_n = float(state.load_force_n[0])
+    msg.load_force_finger_n = float(state.load_force_n[1])
+    msg.force_ratio_thumb = float(state.force_ratio[0])
+    msg.force_ratio_finger = float(state.force_ratio[1])
+    msg.estimated_weight_n = float(state.estimated_weight_n)
+    msg.events = list(state.events)
+    set_time(msg.header.stamp, state.stamp)
+    msg.header.frame_id = ""
     return msg
 
 

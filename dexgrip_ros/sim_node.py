@@ -65,6 +65,7 @@ from dexgrip_ros.core.truth import ObjectTruth
 from dexgrip_ros.errors import UserError, echo
 from dexgrip_ros.faults import FaultSpec, TaxelFaults
 from dexgrip_ros.msgconv import (
+    MessageCache,
     command_from_msg,
     object_truth_to_msg,
     percept_to_msg,
@@ -177,6 +178,8 @@ class SimNode(Node):
         self.dead_taxels = TaxelFaults()
         self.rejected_commands = 0
         self._last_answer: float | None = None
+        #: the tick's stream messages, one per publisher, refilled every tick
+        self._msgs = MessageCache()
 
         q = topics.STREAM_QOS
         self.pub_taxels = {d: self.create_publisher(TaxelArray, topics.taxels(d), q)
@@ -325,17 +328,20 @@ class SimNode(Node):
     def _publish(self, state: StepResult) -> None:
         """The tick's sensing, then its ground truth, then the clock."""
         last = state.t
+        msgs = self._msgs
         wrench = state.wrench          # both digits' (a property: built on each access)
         for d, block in self.samples.taxel_blocks(self.tick).items():
-            self.pub_taxels[d].publish(taxels_to_msg(self.dead_taxels.apply(block)))
-            self.pub_wrench[d].publish(wrench_to_msg(wrench[d], last))
+            self.pub_taxels[d].publish(taxels_to_msg(self.dead_taxels.apply(block),
+                                                     msgs.get(("taxels", d), TaxelArray)))
+            self.pub_wrench[d].publish(wrench_to_msg(wrench[d], last,
+                                                     msg=msgs.get(("wrench", d), WrenchStamped)))
         # Ground truth costs about 0.1 ms a tick to build; the streams are volatile, so
         # with no reader matched nothing is lost by not building it.
         for d in DIGITS:
             if self.pub_taxel_truth[d].get_subscription_count() == 0:
                 continue
             self.pub_taxel_truth[d].publish(taxel_truth_to_msg(
-                self.samples.taxel_truth(self.tick, d)))
+                self.samples.taxel_truth(self.tick, d), msgs.get(("truth", d), TaxelGroundTruth)))
         if self.pub_object_truth.get_subscription_count() > 0:
             spec = self.world.spec
             faces = spec.face_materials
@@ -344,7 +350,8 @@ class SimNode(Node):
                 pose=Pose(state.object_position, state.object_orientation),
                 table_contact=state.object_table_contact, table_normal_n=state.table_normal_n,
                 mu_static={d: faces[d].mu_static for d in DIGITS},
-                mu_dynamic={d: faces[d].mu_dynamic for d in DIGITS}, mass_kg=spec.mass)))
+                mu_dynamic={d: faces[d].mu_dynamic for d in DIGITS}, mass_kg=spec.mass),
+                msgs.get("object_truth", ObjectGroundTruth)))
         if self.pub_clock.get_subscription_count() > 0:   # volatile too: no reader, no loss
             self.pub_clock.publish(Clock(clock=to_time(last)))
 

@@ -531,3 +531,89 @@ def test_lift_feedback_roundtrip_every_field():
     msg = mc.lift_feedback_to_msg("static", 4.0, 2.0, 0.1)
     assert mc.lift_feedback_from_msg(msg) == {"phase": "static", "grip_force_n": 4.0,
                                               "load_force_n": 2.0, "slip_share": 0.1}
+
+
+# -- a publisher's message refilled every tick (MessageCache) -------------------------
+def _refills():
+    """(conversion, value A, value B) per stream: B differs from A in every field."""
+    from dexgrip_ros.core.estimates import SlipEstimate
+    from dexgrip_ros.core.state import GraspState
+
+    def block(n, digit, tick, stamp, pitch, period):
+        f = {k: RNG.normal(0, 1, (n, R + n % 2, C)).astype(np.float32)
+             for k in ("normal_n", "shear_x_n", "shear_y_n")}
+        return TaxelBlock(digit, tick, stamp, pitch, period, **f)
+
+    def truth(n, digit, tick, stamp, period):
+        shape = (n, R, C + n % 2)
+        return TaxelTruth(digit, tick, stamp, period, RNG.random(shape) > 0.3,
+                          RNG.random(shape) > 0.6, RNG.random(n), RNG.random(n),
+                          RNG.random((n, 2)))
+
+    def spikes(n_units, t0, dt, n_bins, k):
+        table = UnitTable(RNG.integers(0, 4, n_units).astype(np.uint8),
+                          RNG.random(n_units).astype(np.float32),
+                          RNG.random(n_units).astype(np.float32))
+        return table, SpikeBlock(RNG.integers(0, n_units, k), RNG.integers(0, n_bins, k),
+                                 n_bins, n_units, t0, dt)
+
+    q = np.array([0.1, -0.2, 0.3, 0.0])
+    q[3] = math.sqrt(1 - q @ q)
+    ta, tb = spikes(5, 1.25, 1e-3, 10, 4), spikes(7, 2.5, 5e-4, 3, 9)
+    return [
+        (mc.taxels_to_msg, (block(4, "finger", 17, 12.3, 1.25e-3, 5e-4),),
+         (block(3, "thumb", 18, 0.5, 1e-3, 1e-3),)),
+        (mc.taxel_truth_to_msg, (truth(4, "thumb", 3, 0.031, 1e-3),),
+         (truth(5, "finger", 4, 7.25, 5e-4),)),
+        (mc.spikes_to_msg, ("thumb", *ta), ("finger", *tb)),
+        (mc.wrench_to_msg, (Wrench(np.array([0.1, -2.5, 3.0]), np.array([-0.01, 0.02, 0.03])),
+                            2.0005), (Wrench(np.array([1.0, 2.0, -3.0]), np.array([0.3, 0.2, 0.1])),
+                                      4.5, "finger_pad")),
+        (mc.object_truth_to_msg, (object_truth(),),
+         (object_truth(tick=10, stamp=1.5, pose=Pose(np.array([0.1, 0.2, 0.3]), q),
+                       table_contact=False, table_normal_n=0.5, mu_static={"thumb": 0.9,
+                       "finger": 0.8}, mu_dynamic={"thumb": 0.7, "finger": 0.6}, mass_kg=0.3),)),
+        (mc.command_to_msg, (GripCommand(3.5, -1.25, 2.0, (0.01, -0.02, 0.1)), 42),
+         (GripCommand(1.0, 2.0, -3.0, (0.3, 0.2, -0.1)), 43)),
+        (mc.slip_to_msg, (SlipEstimate("finger", 41, 0.5, 0.375, 88, True),),
+         (SlipEstimate("thumb", 42, 0.75, 0.125, 3, False),)),
+        (mc.grasp_state_to_msg,
+         (GraspState(tick=5, stamp=0.0625, phase="load", grip_force_n=3.5,
+                     load_force_n=(1.0, 1.25), force_ratio=(3.5, 2.8), estimated_weight_n=1.96,
+                     events=("contact", "slip_thumb")),),
+         (GraspState(tick=6, stamp=0.5, phase="static", grip_force_n=4.5,
+                     load_force_n=(2.0, 2.25), force_ratio=(1.5, 1.8), estimated_weight_n=2.5,
+                     events=()),)),
+    ]
+
+
+@pytest.mark.parametrize("to_msg, a, b", _refills(),
+                         ids=lambda v: getattr(v, "__name__", "") or None)
+def test_a_refilled_message_serialises_as_a_new_one(to_msg, a, b):
+    """A publisher's message filled again (MessageCache) is field for field a fresh one,
+    as sent (serialised and read back; the raw bytes differ in CDR's padding only)."""
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    def sent(m):
+        return deserialize_message(serialize_message(m), type(m))
+
+    fresh_a, fresh_b = to_msg(*a), to_msg(*b)
+    assert fresh_a != fresh_b
+    msg = to_msg(*a)
+    assert to_msg(*b, msg=msg) is msg
+    assert msg == fresh_b and sent(msg) == sent(fresh_b)
+    assert to_msg(*a, msg=msg) == fresh_a and sent(msg) == sent(fresh_a)
+
+
+def test_message_cache_keeps_one_message_per_key():
+    cache = mc.MessageCache()
+    m = cache.get(("taxels", "thumb"), TaxelArray)
+    assert cache.get(("taxels", "thumb"), TaxelArray) is m
+    assert cache.get(("taxels", "finger"), TaxelArray) is not m
+
+
+def test_a_refused_command_leaves_the_refilled_message_alone():
+    msg = mc.command_to_msg(GripCommand(3.5), 4)
+    with pytest.raises(UserError, match="grip_force_n must be finite"):
+        mc.command_to_msg(GripCommand(float("nan")), 5, msg=msg)
+    assert msg == mc.command_to_msg(GripCommand(3.5), 4)
