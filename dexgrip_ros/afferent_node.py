@@ -37,7 +37,13 @@ from dexgrip_ros.afferents.params import CLASS_NAMES, AfferentParams
 from dexgrip_ros.core.sensing import TaxelBlock, UnitTable, repair_dead_taxels
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.faults import MAX_LATENCY_TICKS, MAX_NOISE_SCALE, SpikeChannel, parse_silence
-from dexgrip_ros.msgconv import MessageCache, seconds, spikes_to_msg, taxels_from_msg
+from dexgrip_ros.msgconv import (
+    MessageCache,
+    seconds,
+    spikes_to_msg,
+    taxel_array_from_cdr,
+    taxels_from_msg,
+)
 from dexgrip_ros.nodeutil import (
     EndpointReporter,
     ParameterValidator,
@@ -102,9 +108,11 @@ class AfferentNode(Node):
         for i, digit in enumerate(topics.DIGITS):
             self.publishers_[digit] = self.create_publisher(
                 AfferentSpikes, topics.spikes(digit), topics.STREAM_QOS)
+            # raw: read in place from the CDR bytes (msgconv.taxel_array_from_cdr)
             self.create_subscription(
                 TaxelArray, topics.taxels(digit),
-                lambda msg, d=digit, k=i: self._on_taxels(d, k, msg), topics.STREAM_QOS)
+                lambda raw, d=digit, k=i: self._on_taxel_bytes(d, k, raw), topics.STREAM_QOS,
+                raw=True)
         self.create_subscription(Header, topics.SCENE_RESET, self._on_reset, topics.LATCHED_QOS)
         self.rejected = 0
         #: Taxel messages that never arrived, per digit: a jump in the simulator's tick
@@ -180,6 +188,16 @@ class AfferentNode(Node):
             raise UserError(f"sample period or pitch changed mid-stream "
                             f"({taxels.sample_period_s:g} s, {taxels.pitch_m:g} m)")
         return pop, False
+
+    def _on_taxel_bytes(self, digit: str, index: int, raw: bytes) -> None:
+        try:
+            msg = taxel_array_from_cdr(raw)
+        except UserError as exc:
+            self.rejected += 1
+            self.get_logger().warning(f"{digit}: taxel message dropped: {exc}",
+                                      throttle_duration_sec=1.0)
+            return
+        self._on_taxels(digit, index, msg)
 
     def _on_taxels(self, digit: str, index: int, msg: TaxelArray) -> None:
         try:

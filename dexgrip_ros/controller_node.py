@@ -110,6 +110,7 @@ from dexgrip_ros.msgconv import (
     record_to_msg,
     slip_from_msg,
     spikes_from_msg,
+    taxel_array_from_cdr,
     taxels_from_msg,
     wrench_from_msg,
 )
@@ -234,8 +235,8 @@ class ControllerNode(Node):
         self._cmd = self.create_publisher(GripCommandMsg, topics.GRIP_COMMAND, topics.COMMAND_QOS)
         self._state = self.create_publisher(GraspStateMsg, topics.GRASP_STATE, q)
         for d in DIGITS:
-            self.create_subscription(TaxelArray, topics.taxels(d),
-                                     lambda m, d=d: self._on_taxels(d, m), q)
+            self.create_subscription(TaxelArray, topics.taxels(d),   # raw: read in place
+                                     lambda raw, d=d: self._on_taxel_bytes(d, raw), q, raw=True)
             self.create_subscription(AfferentSpikes, topics.spikes(d),
                                      lambda m, d=d: self._on_counted("spikes", d, m), q)
             self.create_subscription(WrenchStamped, topics.wrench(d),
@@ -303,6 +304,16 @@ class ControllerNode(Node):
             self._percept = percept_from_msg(msg)
         except UserError as exc:
             self.get_logger().warning(f"percept dropped: {exc}", throttle_duration_sec=1.0)
+
+    def _on_taxel_bytes(self, digit: str, raw: bytes) -> None:
+        if self._run is None:
+            return
+        try:
+            msg = taxel_array_from_cdr(raw)
+        except UserError as exc:
+            self._drop(f"taxels on the {digit} topic dropped: {exc}")
+            return
+        self._on_taxels(digit, msg)
 
     def _on_taxels(self, digit: str, msg: TaxelArray) -> None:
         run = self._run

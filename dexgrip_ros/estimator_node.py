@@ -48,6 +48,7 @@ from dexgrip_ros.msgconv import (
     seconds,
     slip_to_msg,
     spikes_from_msg,
+    taxel_array_from_cdr,
     taxels_from_msg,
 )
 from dexgrip_ros.nodeutil import (
@@ -112,8 +113,9 @@ class EstimatorNode(Node):
                                                        topics.COMMAND_QOS)
                               for d in topics.DIGITS}
         for d in topics.DIGITS:
-            self.create_subscription(TaxelArray, topics.taxels(d),
-                                     lambda msg, d=d: self._on_taxels(d, msg), topics.STREAM_QOS)
+            self.create_subscription(TaxelArray, topics.taxels(d),   # raw: read in place
+                                     lambda raw, d=d: self._on_taxel_bytes(d, raw),
+                                     topics.STREAM_QOS, raw=True)
             self.create_subscription(AfferentSpikes, topics.spikes(d),
                                      lambda msg, d=d: self._on_spikes(d, msg), topics.STREAM_QOS)
         self.create_subscription(Header, topics.SCENE_RESET, self._on_reset, topics.LATCHED_QOS)
@@ -131,6 +133,14 @@ class EstimatorNode(Node):
     def _drop(self, digit: str, what: str, exc: Exception) -> None:
         self.rejected += 1
         self.get_logger().warning(f"{digit}: {what} dropped: {exc}", throttle_duration_sec=1.0)
+
+    def _on_taxel_bytes(self, digit: str, raw: bytes) -> None:
+        try:
+            msg = taxel_array_from_cdr(raw)
+        except UserError as exc:
+            self._drop(digit, "taxel message", exc)
+            return
+        self._on_taxels(digit, msg)
 
     def _on_taxels(self, digit: str, msg: TaxelArray) -> None:
         try:

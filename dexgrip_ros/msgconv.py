@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import array
 import math
+import struct
 import weakref
 from collections.abc import Mapping
 
@@ -199,6 +200,128 @@ def taxels_from_msg(msg: TaxelArray) -> TaxelBlock:
                       normal_n=_sized(msg, "normal_n", size, np.float32, what).reshape(shape),
                       shear_x_n=_sized(msg, "shear_x_n", size, np.float32, what).reshape(shape),
                       shear_y_n=_sized(msg, "shear_y_n", size, np.float32, what).reshape(shape))
+
+
+# A TaxelArray straight from its serialised bytes (a raw subscription): the three nodes
+# that read every TaxelArray (afferent, estimator, controller) skip rclpy's building of a
+# Python message (its header, eleven fields, three 43 kB-message arrays copied twice).
+_CDR_LE = b"\x00\x01\x00\x00"      # encapsulation: plain CDR, little endian (XCDR1)
+_HOST_LE = np.little_endian
+_U32 = struct.Struct("<I")
+_STAMP = struct.Struct("<iII")        # header.stamp sec, nanosec, frame_id length
+_U64 = struct.Struct("<Q")
+_GRID = struct.Struct("<II")
+_PERIOD = struct.Struct("<ddI")       # pitch_m, sample_period_s, num_samples
+
+
+class _Time:
+    __slots__ = ("sec", "nanosec")
+
+    def __init__(self, sec: int, nanosec: int) -> None:
+        self.sec, self.nanosec = sec, nanosec
+
+
+class _Header:
+    __slots__ = ("stamp",)
+
+    def __init__(self, stamp: _Time) -> None:
+        self.stamp = stamp
+
+
+class TaxelArrayView:
+    """The fields of a TaxelArray read from its CDR bytes (:func:`taxel_array_from_cdr`).
+
+    Read like the message by :func:`taxels_from_msg` and the nodes: ``header.stamp``
+    (``sec``, ``nanosec``), ``tick``, ``digit``, ``rows``, ``cols``, ``pitch_m``,
+    ``sample_period_s``, ``num_samples`` and the three force fields as float32 numpy
+    arrays over one writable copy of the bytes (the header's ``frame_id`` is skipped).
+    """
+
+    __slots__ = ("header", "tick", "digit", "rows", "cols", "pitch_m", "sample_period_s",
+                 "num_samples", "normal_n", "shear_x_n", "shear_y_n")
+
+
+def _align(o: int, n: int) -> int:
+    """Offset ``o`` of the bytes (4 of encapsulation first) aligned as CDR aligns ``n``."""
+    return o + (-(o - 4) % n)
+
+
+def _cdr_string(raw, o: int) -> tuple[str, int] | None:
+    """A plain ASCII CDR string at ``o`` and the offset after it; None for any other."""
+    (n,) = _U32.unpack_from(raw, o)
+    o += 4
+    end = o + n
+    if n == 0 or end > len(raw) or raw[end - 1] != 0:
+        return None
+    text = raw[o:end - 1]
+    if not text.isascii() or 0 in text:
+        return None
+    return text.decode("ascii"), end
+
+
+def _view(raw) -> TaxelArrayView | None:
+    """The view of serialised TaxelArray ``raw``; None when it is not the plain layout."""
+    if not _HOST_LE or raw[:4] != _CDR_LE or len(raw) < 16:
+        return None
+    sec, nanosec, n_frame = _STAMP.unpack_from(raw, 4)
+    o = _align(16 + n_frame, 8)
+    if n_frame == 0 or o + 8 > len(raw):
+        return None
+    (tick,) = _U64.unpack_from(raw, o)
+    digit = _cdr_string(raw, o + 8)
+    if digit is None:
+        return None
+    v = TaxelArrayView()
+    v.digit, o = digit
+    o = _align(o, 4)
+    if o + 8 > len(raw):
+        return None
+    v.rows, v.cols = _GRID.unpack_from(raw, o)
+    o = _align(o + 8, 8)
+    if o + 20 > len(raw):
+        return None
+    v.pitch_m, v.sample_period_s, v.num_samples = _PERIOD.unpack_from(raw, o)
+    o += 20
+    spans = []
+    for _ in range(3):
+        if o + 4 > len(raw):
+            return None
+        (n,) = _U32.unpack_from(raw, o)
+        o += 4
+        spans.append((o, n))
+        o += 4 * n
+    if o != len(raw):
+        return None
+    buf = bytearray(raw)      # writable, as rclpy's own message arrays are
+    v.normal_n, v.shear_x_n, v.shear_y_n = (
+        np.frombuffer(buf, np.float32, n, start) for start, n in spans)
+    v.header = _Header(_Time(sec, nanosec))
+    v.tick = tick
+    return v
+
+
+def taxel_array_from_cdr(raw) -> TaxelArray | TaxelArrayView:
+    """A raw subscription's serialised TaxelArray, read for :func:`taxels_from_msg`.
+
+    The plain layout (little-endian CDR, ASCII digit, field lengths that add up to the
+    bytes) is read in place (:class:`TaxelArrayView`); anything else is deserialised by
+    rclpy into the message itself, so every input reads as the typed subscription read
+    it. Bytes rclpy cannot deserialise either are a UserError. Nothing is validated
+    here: :func:`taxels_from_msg` checks the result as it checks a message.
+    """
+    try:
+        v = _view(raw)
+    except (struct.error, TypeError, ValueError):
+        v = None
+    if v is not None:
+        return v
+    from rclpy.serialization import deserialize_message
+
+    try:
+        return deserialize_message(raw, TaxelArray)
+    except Exception as exc:   # noqa: BLE001 - rclpy raises its own error types
+        raise UserError(f"TaxelArray: not a serialised TaxelArray ({type(exc).__name__}, "
+                        f"{len(raw)} bytes)") from None
 
 
 def taxel_truth_to_msg(truth: TaxelTruth, msg: TaxelGroundTruth | None = None

@@ -617,3 +617,78 @@ def test_a_refused_command_leaves_the_refilled_message_alone():
     with pytest.raises(UserError, match="grip_force_n must be finite"):
         mc.command_to_msg(GripCommand(float("nan")), 5, msg=msg)
     assert msg == mc.command_to_msg(GripCommand(3.5), 4)
+
+
+# -- a TaxelArray read in place from its CDR bytes (raw subscriptions) ------------------
+def _taxel_fields(m):
+    return (m.header.stamp.sec, m.header.stamp.nanosec, m.tick, m.digit, m.rows, m.cols,
+            m.pitch_m, m.sample_period_s, m.num_samples,
+            *(np.asarray(mc.from_field(getattr(m, k), np.float32)).tobytes()
+              for k in ("normal_n", "shear_x_n", "shear_y_n")))
+
+
+@pytest.mark.parametrize("digit, frame, shape", [
+    ("finger", "finger_pad", (S, R, C)), ("thumb", "", (1, 1, 1)), ("thumb", "é" * 3, (2, 1, 3)),
+    ("toe", "x" * 7, (S, R, C)), ("", "world", (1, 2, 2)), ("ñ", "a", (1, 1, 2)),
+    ("thumb", "a", (0, 0, 0)),
+])
+def test_taxel_bytes_read_as_rclpy_reads_them(digit, frame, shape):
+    """taxel_array_from_cdr(serialised message) has the message's every field, and
+    taxels_from_msg gives the same block (or the same UserError) for both."""
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    msg = TaxelArray(digit=digit, tick=2**40 + 3, rows=shape[1], cols=shape[2],
+                     pitch_m=1.25e-3, sample_period_s=5e-4, num_samples=shape[0])
+    msg.header.stamp, msg.header.frame_id = mc.to_time(1797169337.038806728), frame
+    for k in ("normal_n", "shear_x_n", "shear_y_n"):
+        setattr(msg, k, mc.to_field(RNG.normal(0, 1, shape), np.float32))
+    raw = serialize_message(msg)
+    got, typed = mc.taxel_array_from_cdr(raw), deserialize_message(raw, TaxelArray)
+    plain = digit.isascii()     # an empty string is its NUL: read in place too
+    assert isinstance(got, mc.TaxelArrayView if plain else TaxelArray)
+    assert _taxel_fields(got) == _taxel_fields(typed) == _taxel_fields(msg)
+    try:
+        want = mc.taxels_from_msg(typed)
+    except UserError as exc:
+        with pytest.raises(UserError) as err:
+            mc.taxels_from_msg(got)
+        assert str(err.value) == str(exc)
+        return
+    block = mc.taxels_from_msg(got)
+    for k in ("digit", "tick", "stamp", "pitch_m", "sample_period_s"):
+        assert getattr(block, k) == getattr(want, k), k
+    for k in ("normal_n", "shear_x_n", "shear_y_n"):
+        a, b = getattr(block, k), getattr(want, k)
+        assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b), k
+        assert a.flags.writeable and a.flags.aligned   # as the afferent kernel's fast path needs
+
+
+@pytest.mark.parametrize("change, match", [
+    (lambda m: setattr(m, "rows", 0), "samples x rows x cols"),
+    (lambda m: setattr(m, "shear_x_n", m.shear_x_n[:-1]), "shear_x_n has 59 values, expected 60"),
+    (lambda m: m.normal_n.__setitem__(7, float("nan")), "normal_n must be finite"),
+    (lambda m: m.shear_y_n.__setitem__(0, float("-inf")), "shear_y_n must be finite"),
+    (lambda m: setattr(m, "digit", "toe"), "digit must be one of thumb, finger"),
+    (lambda m: setattr(m, "pitch_m", -1.0), "pitch_m must be > 0"),
+])
+def test_bad_taxel_bytes_are_the_same_user_errors(change, match):
+    from rclpy.serialization import serialize_message
+
+    msg = mc.taxels_to_msg(taxel_block())
+    change(msg)
+    with pytest.raises(UserError, match=match):
+        mc.taxels_from_msg(mc.taxel_array_from_cdr(serialize_message(msg)))
+
+
+def test_taxel_bytes_that_are_no_message_are_a_user_error():
+    from rclpy.serialization import serialize_message
+
+    raw = serialize_message(mc.taxels_to_msg(taxel_block()))
+    for bad in (raw[:-1], raw[:40], raw + b"\x00" * 3, b"", b"\x00\x01\x00\x00" + b"\xff" * 40):
+        try:
+            got = mc.taxel_array_from_cdr(bad)
+        except UserError as exc:
+            assert "not a serialised TaxelArray" in str(exc)
+            continue
+        # rclpy reads some (trailing padding): then it is the typed message, as before
+        assert isinstance(got, TaxelArray)
