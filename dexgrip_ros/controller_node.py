@@ -110,6 +110,7 @@ from dexgrip_ros.msgconv import (
     record_to_msg,
     slip_from_msg,
     spikes_from_msg,
+    spikes_msg_from_cdr,
     taxel_array_from_cdr,
     taxels_from_msg,
     wrench_from_msg,
@@ -237,8 +238,8 @@ class ControllerNode(Node):
         for d in DIGITS:
             self.create_subscription(TaxelArray, topics.taxels(d),   # raw: read in place
                                      lambda raw, d=d: self._on_taxel_bytes(d, raw), q, raw=True)
-            self.create_subscription(AfferentSpikes, topics.spikes(d),
-                                     lambda m, d=d: self._on_counted("spikes", d, m), q)
+            self.create_subscription(AfferentSpikes, topics.spikes(d),   # raw: in place
+                                     lambda raw, d=d: self._on_spike_bytes(d, raw), q, raw=True)
             self.create_subscription(WrenchStamped, topics.wrench(d),
                                      lambda m, d=d: self._on_counted("wrench", d, m), q)
             self.create_subscription(SlipEstimate, topics.slip_estimate(d),
@@ -326,6 +327,16 @@ class ControllerNode(Node):
             return
         run.taxels[digit][int(msg.tick)] = msg
         self._advance()
+
+    def _on_spike_bytes(self, digit: str, raw: bytes) -> None:
+        if self._run is None:
+            return
+        try:
+            msg = spikes_msg_from_cdr(raw)
+        except UserError as exc:
+            self._drop(f"spikes on the {digit} topic dropped: {exc}")
+            return
+        self._on_counted("spikes", digit, msg)
 
     def _on_counted(self, kind: str, digit: str, msg) -> None:
         run = self._run

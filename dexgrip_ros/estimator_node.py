@@ -48,6 +48,7 @@ from dexgrip_ros.msgconv import (
     seconds,
     slip_to_msg,
     spikes_from_msg,
+    spikes_msg_from_cdr,
     taxel_array_from_cdr,
     taxels_from_msg,
 )
@@ -116,8 +117,9 @@ class EstimatorNode(Node):
             self.create_subscription(TaxelArray, topics.taxels(d),   # raw: read in place
                                      lambda raw, d=d: self._on_taxel_bytes(d, raw),
                                      topics.STREAM_QOS, raw=True)
-            self.create_subscription(AfferentSpikes, topics.spikes(d),
-                                     lambda msg, d=d: self._on_spikes(d, msg), topics.STREAM_QOS)
+            self.create_subscription(AfferentSpikes, topics.spikes(d),   # raw: in place
+                                     lambda raw, d=d: self._on_spike_bytes(d, raw),
+                                     topics.STREAM_QOS, raw=True)
         self.create_subscription(Header, topics.SCENE_RESET, self._on_reset, topics.LATCHED_QOS)
         EndpointReporter(self)
 
@@ -151,6 +153,14 @@ class EstimatorNode(Node):
             self._drop(digit, "taxel message", exc)
             return
         self._publish(out)
+
+    def _on_spike_bytes(self, digit: str, raw: bytes) -> None:
+        try:
+            msg = spikes_msg_from_cdr(raw)
+        except UserError as exc:
+            self._drop(digit, "spike message", exc)
+            return
+        self._on_spikes(digit, msg)
 
     def _on_spikes(self, digit: str, msg: AfferentSpikes) -> None:
         try:

@@ -202,128 +202,6 @@ def taxels_from_msg(msg: TaxelArray) -> TaxelBlock:
                       shear_y_n=_sized(msg, "shear_y_n", size, np.float32, what).reshape(shape))
 
 
-# A TaxelArray straight from its serialised bytes (a raw subscription): the three nodes
-# that read every TaxelArray (afferent, estimator, controller) skip rclpy's building of a
-# Python message (its header, eleven fields, three 43 kB-message arrays copied twice).
-_CDR_LE = b"\x00\x01\x00\x00"      # encapsulation: plain CDR, little endian (XCDR1)
-_HOST_LE = np.little_endian
-_U32 = struct.Struct("<I")
-_STAMP = struct.Struct("<iII")        # header.stamp sec, nanosec, frame_id length
-_U64 = struct.Struct("<Q")
-_GRID = struct.Struct("<II")
-_PERIOD = struct.Struct("<ddI")       # pitch_m, sample_period_s, num_samples
-
-
-class _Time:
-    __slots__ = ("sec", "nanosec")
-
-    def __init__(self, sec: int, nanosec: int) -> None:
-        self.sec, self.nanosec = sec, nanosec
-
-
-class _Header:
-    __slots__ = ("stamp",)
-
-    def __init__(self, stamp: _Time) -> None:
-        self.stamp = stamp
-
-
-class TaxelArrayView:
-    """The fields of a TaxelArray read from its CDR bytes (:func:`taxel_array_from_cdr`).
-
-    Read like the message by :func:`taxels_from_msg` and the nodes: ``header.stamp``
-    (``sec``, ``nanosec``), ``tick``, ``digit``, ``rows``, ``cols``, ``pitch_m``,
-    ``sample_period_s``, ``num_samples`` and the three force fields as float32 numpy
-    arrays over one writable copy of the bytes (the header's ``frame_id`` is skipped).
-    """
-
-    __slots__ = ("header", "tick", "digit", "rows", "cols", "pitch_m", "sample_period_s",
-                 "num_samples", "normal_n", "shear_x_n", "shear_y_n")
-
-
-def _align(o: int, n: int) -> int:
-    """Offset ``o`` of the bytes (4 of encapsulation first) aligned as CDR aligns ``n``."""
-    return o + (-(o - 4) % n)
-
-
-def _cdr_string(raw, o: int) -> tuple[str, int] | None:
-    """A plain ASCII CDR string at ``o`` and the offset after it; None for any other."""
-    (n,) = _U32.unpack_from(raw, o)
-    o += 4
-    end = o + n
-    if n == 0 or end > len(raw) or raw[end - 1] != 0:
-        return None
-    text = raw[o:end - 1]
-    if not text.isascii() or 0 in text:
-        return None
-    return text.decode("ascii"), end
-
-
-def _view(raw) -> TaxelArrayView | None:
-    """The view of serialised TaxelArray ``raw``; None when it is not the plain layout."""
-    if not _HOST_LE or raw[:4] != _CDR_LE or len(raw) < 16:
-        return None
-    sec, nanosec, n_frame = _STAMP.unpack_from(raw, 4)
-    o = _align(16 + n_frame, 8)
-    if n_frame == 0 or o + 8 > len(raw):
-        return None
-    (tick,) = _U64.unpack_from(raw, o)
-    digit = _cdr_string(raw, o + 8)
-    if digit is None:
-        return None
-    v = TaxelArrayView()
-    v.digit, o = digit
-    o = _align(o, 4)
-    if o + 8 > len(raw):
-        return None
-    v.rows, v.cols = _GRID.unpack_from(raw, o)
-    o = _align(o + 8, 8)
-    if o + 20 > len(raw):
-        return None
-    v.pitch_m, v.sample_period_s, v.num_samples = _PERIOD.unpack_from(raw, o)
-    o += 20
-    spans = []
-    for _ in range(3):
-        if o + 4 > len(raw):
-            return None
-        (n,) = _U32.unpack_from(raw, o)
-        o += 4
-        spans.append((o, n))
-        o += 4 * n
-    if o != len(raw):
-        return None
-    buf = bytearray(raw)      # writable, as rclpy's own message arrays are
-    v.normal_n, v.shear_x_n, v.shear_y_n = (
-        np.frombuffer(buf, np.float32, n, start) for start, n in spans)
-    v.header = _Header(_Time(sec, nanosec))
-    v.tick = tick
-    return v
-
-
-def taxel_array_from_cdr(raw) -> TaxelArray | TaxelArrayView:
-    """A raw subscription's serialised TaxelArray, read for :func:`taxels_from_msg`.
-
-    The plain layout (little-endian CDR, ASCII digit, field lengths that add up to the
-    bytes) is read in place (:class:`TaxelArrayView`); anything else is deserialised by
-    rclpy into the message itself, so every input reads as the typed subscription read
-    it. Bytes rclpy cannot deserialise either are a UserError. Nothing is validated
-    here: :func:`taxels_from_msg` checks the result as it checks a message.
-    """
-    try:
-        v = _view(raw)
-    except (struct.error, TypeError, ValueError):
-        v = None
-    if v is not None:
-        return v
-    from rclpy.serialization import deserialize_message
-
-    try:
-        return deserialize_message(raw, TaxelArray)
-    except Exception as exc:   # noqa: BLE001 - rclpy raises its own error types
-        raise UserError(f"TaxelArray: not a serialised TaxelArray ({type(exc).__name__}, "
-                        f"{len(raw)} bytes)") from None
-
-
 def taxel_truth_to_msg(truth: TaxelTruth, msg: TaxelGroundTruth | None = None
                        ) -> TaxelGroundTruth:
     """The simulator's contact truth of one pad (``sim/ground_truth/<digit>/taxels``).
@@ -461,6 +339,186 @@ def spikes_from_msg(msg: AfferentSpikes):
     block = SpikeBlock(unit_index=unit, bin_index=bins, n_bins=n_bins, n_units=n,
                        t0=seconds(msg.header.stamp), dt=dt)
     return msg.digit, units, block
+
+
+# -- messages read in place from their serialised bytes (raw subscriptions) -----------
+# The nodes read every TaxelArray and AfferentSpikes of a tick (afferent, estimator and
+# controller nodes): taken raw and read here, each skips rclpy's building of a Python
+# message (its header, every field through a property, each array copied twice).
+_CDR_LE = b"\x00\x01\x00\x00"      # encapsulation: plain CDR, little endian (XCDR1)
+_HOST_LE = np.little_endian
+_U32, _I32, _U64, _F64 = (struct.Struct(f) for f in ("<I", "<i", "<Q", "<d"))
+
+
+class _NotPlain(Exception):
+    """Bytes the in-place reader does not read: rclpy deserialises them."""
+
+
+class _Cdr:
+    """Reads a CDR byte string field by field (alignment relative to the encapsulation)."""
+
+    __slots__ = ("raw", "o", "end")
+
+    def __init__(self, raw) -> None:
+        if not _HOST_LE or raw[:4] != _CDR_LE:
+            raise _NotPlain
+        self.raw, self.o, self.end = raw, 4, len(raw)
+
+    def _take(self, fmt: struct.Struct, size: int):
+        o = self.o + (-(self.o - 4) % size)
+        if o + size > self.end:
+            raise _NotPlain
+        self.o = o + size
+        return fmt.unpack_from(self.raw, o)[0]
+
+    def u32(self) -> int:
+        return self._take(_U32, 4)
+
+    def i32(self) -> int:
+        return self._take(_I32, 4)
+
+    def u64(self) -> int:
+        return self._take(_U64, 8)
+
+    def f64(self) -> float:
+        return self._take(_F64, 8)
+
+    def skip_string(self) -> None:
+        n = self.u32()
+        if n == 0 or self.o + n > self.end:
+            raise _NotPlain
+        self.o += n
+
+    def string(self) -> str:
+        """A string as rclpy reads it, for plain ASCII without NUL (else _NotPlain)."""
+        n = self.u32()
+        o, end = self.o, self.o + n
+        if n == 0 or end > self.end or self.raw[end - 1] != 0:
+            raise _NotPlain
+        text = self.raw[o:end - 1]
+        if not text.isascii() or 0 in text:
+            raise _NotPlain
+        self.o = end
+        return text.decode("ascii")
+
+    def sequence(self, itemsize: int) -> tuple[int, int]:
+        """(offset, count) of a sequence of ``itemsize``-byte numbers; skipped over."""
+        n = self.u32()
+        o = self.o          # 4-aligned after the length: items of 1 or 4 bytes only
+        if o + n * itemsize > self.end:
+            raise _NotPlain
+        self.o = o + n * itemsize
+        return o, n
+
+    def done(self) -> None:
+        if self.o != self.end:
+            raise _NotPlain
+
+
+class _Time:
+    __slots__ = ("sec", "nanosec")
+
+
+class _Header:
+    __slots__ = ("stamp",)
+
+
+def _header(r: _Cdr) -> _Header:
+    h, t = _Header(), _Time()
+    t.sec, t.nanosec = r.i32(), r.u32()
+    r.skip_string()            # frame_id: read by none of the conversions
+    h.stamp = t
+    return h
+
+
+class TaxelArrayView:
+    """A TaxelArray's fields read from its CDR bytes (:func:`taxel_array_from_cdr`).
+
+    Read like the message by :func:`taxels_from_msg` and the nodes: ``header.stamp``
+    (``sec``, ``nanosec``; no ``frame_id``), ``tick``, ``digit``, ``rows``, ``cols``,
+    ``pitch_m``, ``sample_period_s``, ``num_samples`` and the three force fields as
+    float32 numpy arrays over one writable copy of the bytes.
+    """
+
+    __slots__ = ("header", "tick", "digit", "rows", "cols", "pitch_m", "sample_period_s",
+                 "num_samples", "normal_n", "shear_x_n", "shear_y_n")
+
+
+class AfferentSpikesView:
+    """An AfferentSpikes' fields read from its CDR bytes (:func:`spikes_msg_from_cdr`).
+
+    ``header.stamp``, ``digit``, ``bin_width_s``, ``num_bins`` and the five arrays as
+    the ``array.array`` objects rclpy makes (``B``, ``f``, ``f``, ``I``, ``I``).
+    """
+
+    __slots__ = ("header", "digit", "bin_width_s", "num_bins", "unit_class", "unit_x_m",
+                 "unit_y_m", "spike_unit", "spike_bin")
+
+
+def _taxel_view(raw) -> TaxelArrayView:
+    r, v = _Cdr(raw), TaxelArrayView()
+    v.header = _header(r)
+    v.tick, v.digit, v.rows, v.cols = r.u64(), r.string(), r.u32(), r.u32()
+    v.pitch_m, v.sample_period_s, v.num_samples = r.f64(), r.f64(), r.u32()
+    spans = [r.sequence(4) for _ in range(3)]
+    r.done()
+    buf = bytearray(raw)      # writable, as rclpy's own message arrays are
+    v.normal_n, v.shear_x_n, v.shear_y_n = (np.frombuffer(buf, np.float32, n, o)
+                                            for o, n in spans)
+    return v
+
+
+def _array(raw, typecode: str, span: tuple[int, int], itemsize: int) -> array.array:
+    o, n = span
+    return array.array(typecode, raw[o:o + n * itemsize])
+
+
+def _spikes_view(raw) -> AfferentSpikesView:
+    r, v = _Cdr(raw), AfferentSpikesView()
+    v.header = _header(r)
+    v.digit, v.bin_width_s, v.num_bins = r.string(), r.f64(), r.u32()
+    spans = [r.sequence(size) for size in (1, 4, 4, 4, 4)]
+    r.done()
+    v.unit_class, v.unit_x_m, v.unit_y_m, v.spike_unit, v.spike_bin = (
+        _array(raw, code, span, size)
+        for code, size, span in zip("BffII", (1, 4, 4, 4, 4), spans, strict=True))
+    return v
+
+
+def _from_cdr(raw, read, msg_type, name: str):
+    try:
+        return read(raw)
+    except (_NotPlain, struct.error):
+        pass
+    from rclpy.serialization import deserialize_message
+
+    try:
+        return deserialize_message(raw, msg_type)
+    except Exception as exc:   # noqa: BLE001 - rclpy raises its own error types
+        raise UserError(f"{name}: not a serialised {name} ({type(exc).__name__}, "
+                        f"{len(raw)} bytes)") from None
+
+
+def taxel_array_from_cdr(raw) -> TaxelArray | TaxelArrayView:
+    """A raw subscription's serialised TaxelArray, read for :func:`taxels_from_msg`.
+
+    The plain layout (little-endian CDR, ASCII digit, field lengths that add up to the
+    bytes) is read in place (:class:`TaxelArrayView`); anything else is deserialised by
+    rclpy into the message itself, so every input reads as the typed subscription read
+    it. Bytes rclpy cannot deserialise either are a UserError. Nothing is validated
+    here: :func:`taxels_from_msg` checks the result as it checks a message.
+    """
+    return _from_cdr(raw, _taxel_view, TaxelArray, "TaxelArray")
+
+
+def spikes_msg_from_cdr(raw) -> AfferentSpikes | AfferentSpikesView:
+    """A raw subscription's serialised AfferentSpikes, read for :func:`spikes_from_msg`.
+
+    As :func:`taxel_array_from_cdr`: the plain layout in place
+    (:class:`AfferentSpikesView`), anything else through rclpy; validated by
+    :func:`spikes_from_msg` as a message is.
+    """
+    return _from_cdr(raw, _spikes_view, AfferentSpikes, "AfferentSpikes")
 
 
 # -- wrench, pose, object truth -------------------------------------------------------

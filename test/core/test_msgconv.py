@@ -692,3 +692,51 @@ def test_taxel_bytes_that_are_no_message_are_a_user_error():
             continue
         # rclpy reads some (trailing padding): then it is the typed message, as before
         assert isinstance(got, TaxelArray)
+
+
+@pytest.mark.parametrize("digit, n_units, n_spikes", [
+    ("thumb", 5, 4), ("finger", 772, 60), ("toe", 3, 0), ("", 1, 1), ("ü", 2, 1),
+])
+def test_spike_bytes_read_as_rclpy_reads_them(digit, n_units, n_spikes):
+    from dexgrip_interfaces.msg import AfferentSpikes
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    msg = AfferentSpikes(digit=digit, bin_width_s=1e-3, num_bins=10)
+    msg.header.stamp, msg.header.frame_id = mc.to_time(12.5), "x_pad"
+    msg.unit_class = mc.to_field(RNG.integers(0, 4, n_units), np.uint8)
+    msg.unit_x_m = mc.to_field(RNG.random(n_units), np.float32)
+    msg.unit_y_m = mc.to_field(RNG.random(n_units), np.float32)
+    msg.spike_unit = mc.to_field(RNG.integers(0, n_units, n_spikes), np.uint32)
+    msg.spike_bin = mc.to_field(RNG.integers(0, 10, n_spikes), np.uint32)
+    raw = serialize_message(msg)
+    got, typed = mc.spikes_msg_from_cdr(raw), deserialize_message(raw, AfferentSpikes)
+    assert isinstance(got, mc.AfferentSpikesView if digit.isascii() else AfferentSpikes)
+    for name in AfferentSpikes.get_fields_and_field_types():
+        if name != "header":
+            a, b = getattr(got, name), getattr(typed, name)
+            assert type(a) is type(b) and a == b, name
+    assert (got.header.stamp.sec, got.header.stamp.nanosec) == (12, 500_000_000)
+    try:
+        want = mc.spikes_from_msg(typed)
+    except UserError as exc:
+        with pytest.raises(UserError) as err:
+            mc.spikes_from_msg(got)
+        assert str(err.value) == str(exc)
+        return
+    d, units, block = mc.spikes_from_msg(got)
+    assert d == want[0] and units is want[1]          # the digit's one decoded table
+    for k in ("unit_index", "bin_index"):
+        assert np.array_equal(getattr(block, k), getattr(want[2], k)), k
+    assert (block.n_bins, block.n_units, block.t0, block.dt) == (
+        want[2].n_bins, want[2].n_units, want[2].t0, want[2].dt)
+
+
+def test_spike_bytes_that_are_no_message_are_a_user_error():
+    from rclpy.serialization import serialize_message
+
+    block = SpikeBlock(np.array([1]), np.array([2]), 4, 5, 0.0, 1e-3)
+    raw = serialize_message(mc.spikes_to_msg("finger", units(), block))
+    assert isinstance(mc.spikes_msg_from_cdr(raw), mc.AfferentSpikesView)
+    for bad in (raw[:-4], raw[:30], b"\x00\x01\x00\x00" + b"\xff" * 40):
+        with pytest.raises(UserError, match="not a serialised AfferentSpikes"):
+            mc.spikes_msg_from_cdr(bad)
