@@ -73,9 +73,11 @@ def make_executor(context: Context | None = None) -> Executor:
     executor (``rclpy.experimental``, callbacks queued by rcl in C++) runs our
     nodes' subscriptions, services, timers and event handlers (QoS "matched"
     events are Waitables) at 2-3x less overhead; see docs/BENCHMARKS.md, "Node graph".
-    It refuses guard conditions, which no dexgrip node uses, and fails on raw
-    subscriptions (``SystemError`` in ``spin_once``): the recorder, whose are all
-    raw, spins the SingleThreadedExecutor instead (``recorder_node.main``).
+    It refuses guard conditions, which no dexgrip node uses. The recorder, whose
+    subscriptions are all raw, spins the SingleThreadedExecutor (``recorder_node.main``:
+    it failed with a ``SystemError`` in ``spin_once`` here in December 2026); the raw
+    TaxelArray and AfferentSpikes subscriptions of the afferent, estimator and controller
+    nodes run on this one, composed and one process per node (test/nodes, test/faults).
 
     ``DEXGRIP_EXECUTOR=single`` in the environment selects the SingleThreadedExecutor
     instead (for comparisons: ``dexgrip bench graph`` under both).

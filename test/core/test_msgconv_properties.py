@@ -143,6 +143,113 @@ def test_spike_decoding_gives_events_inside_the_table_or_a_user_error(msg):
     assert set(np.unique(units.unit_class)) <= {0, 1, 2, 3}
 
 
+def _same_outcome(decode, typed, view):
+    """decode(typed) and decode(view) give equal results, or the same UserError."""
+    try:
+        want = decode(typed)
+    except UserError as exc:
+        with pytest.raises(UserError) as err:
+            decode(view)
+        assert str(err.value) == str(exc)
+        return
+    got = decode(view)
+    if isinstance(want, tuple):                     # spikes: (digit, table, block)
+        assert got[0] == want[0] and got[1] is want[1]
+        want, got = want[2], got[2]
+    for name, a in vars(want).items() if hasattr(want, "__dict__") else ():
+        b = getattr(got, name)
+        if isinstance(a, np.ndarray):
+            assert a.dtype == b.dtype and np.array_equal(a, b, equal_nan=True), name
+        else:
+            assert a == b or (a != a and b != b), name
+
+
+@st.composite
+def plausible_taxel_arrays(draw):
+    """Mostly valid TaxelArrays (the decoders' success path), some values bad."""
+    n, rows, cols = (draw(st.integers(1, 4)) for _ in range(3))
+    msg = TaxelArray(digit=draw(st.sampled_from(["thumb", "finger"])),
+                     tick=draw(st.integers(0, 2**64 - 1)), rows=rows, cols=cols,
+                     num_samples=n, pitch_m=draw(st.floats(1e-4, 1e-2)),
+                     sample_period_s=draw(st.floats(1e-4, 1e-2)))
+    for name in ("normal_n", "shear_x_n", "shear_y_n"):
+        values = draw(st.lists(st.floats(width=32, allow_nan=draw(st.booleans())),
+                               min_size=n * rows * cols, max_size=n * rows * cols))
+        setattr(msg, name, msgconv.to_field(np.array(values, np.float32), np.float32))
+    msg.header.stamp.sec = draw(st.integers(-2**31, 2**31 - 1))
+    msg.header.stamp.nanosec = draw(st.integers(0, 10**9 - 1))
+    msg.header.frame_id = draw(TEXT)
+    return msg
+
+
+@SETTINGS
+@given(st.one_of(taxel_arrays(), plausible_taxel_arrays()), st.integers(0, 2**16),
+       st.integers(0, 255))
+def test_taxel_bytes_decode_as_the_message_or_a_user_error(msg, at, byte):
+    """Read in place (raw subscriptions) every TaxelArray decodes as rclpy's message
+    does; bytes corrupted anywhere are rclpy's message, or a UserError: nothing else."""
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    raw = serialize_message(msg)
+    _same_outcome(msgconv.taxels_from_msg, deserialize_message(raw, TaxelArray),
+                  msgconv.taxel_array_from_cdr(raw))
+    bad = bytearray(raw)
+    bad[at % len(bad)] = byte
+    for corrupt in (bytes(bad), raw[:at % len(raw)]):
+        try:
+            read = msgconv.taxel_array_from_cdr(corrupt)
+        except UserError:
+            continue
+        try:
+            typed = deserialize_message(corrupt, TaxelArray)
+        except Exception:  # noqa: BLE001 - rclpy refuses what the reader read: a bug
+            pytest.fail("read bytes rclpy cannot deserialise")
+        _same_outcome(msgconv.taxels_from_msg, typed, read)
+
+
+@st.composite
+def plausible_spike_messages(draw):
+    """Mostly valid AfferentSpikes (a table of 1-6 units, events inside it)."""
+    n, bins, events = draw(st.integers(1, 6)), draw(st.integers(1, 12)), draw(st.integers(0, 6))
+    msg = AfferentSpikes(digit=draw(st.sampled_from(["thumb", "finger"])),
+                         bin_width_s=draw(st.floats(1e-4, 1e-2)), num_bins=bins)
+    msg.header.stamp.sec = draw(st.integers(0, 2**31 - 1))
+    msg.header.stamp.nanosec = draw(st.integers(0, 10**9 - 1))
+    msg.unit_class = msgconv.to_field(np.array(draw(st.lists(
+        st.integers(0, 3), min_size=n, max_size=n)), np.uint8), np.uint8)
+    for name in ("unit_x_m", "unit_y_m"):
+        setattr(msg, name, msgconv.to_field(np.array(draw(st.lists(
+            st.floats(-0.5, 0.5, width=32), min_size=n, max_size=n)), np.float32), np.float32))
+    msg.spike_unit = msgconv.to_field(np.array(draw(st.lists(
+        st.integers(0, n - 1), min_size=events, max_size=events)), np.uint32), np.uint32)
+    msg.spike_bin = msgconv.to_field(np.array(draw(st.lists(
+        st.integers(0, bins - 1), min_size=events, max_size=events)), np.uint32), np.uint32)
+    return msg
+
+
+@SETTINGS
+@given(st.one_of(spike_messages(), plausible_spike_messages()), st.integers(0, 2**12),
+       st.integers(0, 255))
+def test_spike_bytes_decode_as_the_message_or_a_user_error(msg, at, byte):
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    raw = serialize_message(msg)
+    _same_outcome(msgconv.spikes_from_msg, deserialize_message(raw, AfferentSpikes),
+                  msgconv.spikes_msg_from_cdr(raw))
+    bad = bytearray(raw)
+    bad[at % len(bad)] = byte
+    for corrupt in (bytes(bad), raw[:at % len(raw)]):
+        try:
+            read = msgconv.spikes_msg_from_cdr(corrupt)
+        except UserError:
+            continue
+        try:
+            typed = deserialize_message(corrupt, AfferentSpikes)
+        except Exception:  # noqa: BLE001
+            pytest.fail("read bytes rclpy cannot deserialise")
+        _same_outcome(msgconv.spikes_from_msg, typed, read)
+
+
 def test_the_properties_can_fail():
     """A decoder that lets NaN through breaks the taxel property (checked by hand)."""
     msg = TaxelArray(digit="thumb", rows=1, cols=1, num_samples=1, pitch_m=1e-3,
