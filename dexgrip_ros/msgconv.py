@@ -347,11 +347,20 @@ def spikes_from_msg(msg: AfferentSpikes):
 # message (its header, every field through a property, each array copied twice).
 _CDR_LE = b"\x00\x01\x00\x00"      # encapsulation: plain CDR, little endian (XCDR1)
 _HOST_LE = np.little_endian
-_U32, _I32, _U64, _F64 = (struct.Struct(f) for f in ("<I", "<i", "<Q", "<d"))
+_U32, _U64, _II, _DDI, _DI = (struct.Struct(f) for f in ("<I", "<Q", "<II", "<ddI", "<dI"))
+_STAMP = struct.Struct("<iII")       # header.stamp.sec, .nanosec, frame_id's length
 
 
 class _NotPlain(Exception):
     """Bytes the in-place reader does not read: rclpy deserialises them."""
+
+
+class _Time:
+    __slots__ = ("sec", "nanosec")
+
+
+class _Header:
+    __slots__ = ("stamp",)
 
 
 class _Cdr:
@@ -364,34 +373,28 @@ class _Cdr:
             raise _NotPlain
         self.raw, self.o, self.end = raw, 4, len(raw)
 
-    def _take(self, fmt: struct.Struct, size: int):
-        o = self.o + (-(self.o - 4) % size)
-        if o + size > self.end:
+    def take(self, fmt: struct.Struct, align: int) -> tuple:
+        """The next consecutive fields of ``fmt``, the first aligned to ``align`` bytes."""
+        o = self.o + (-(self.o - 4) % align)
+        if o + fmt.size > self.end:
             raise _NotPlain
-        self.o = o + size
-        return fmt.unpack_from(self.raw, o)[0]
+        self.o = o + fmt.size
+        return fmt.unpack_from(self.raw, o)
 
-    def u32(self) -> int:
-        return self._take(_U32, 4)
-
-    def i32(self) -> int:
-        return self._take(_I32, 4)
-
-    def u64(self) -> int:
-        return self._take(_U64, 8)
-
-    def f64(self) -> float:
-        return self._take(_F64, 8)
-
-    def skip_string(self) -> None:
-        n = self.u32()
+    def header(self) -> _Header:
+        """std_msgs/Header: the stamp (its ``frame_id`` is skipped: no conversion reads it)."""
+        sec, nanosec, n = self.take(_STAMP, 4)
         if n == 0 or self.o + n > self.end:
             raise _NotPlain
         self.o += n
+        h, t = _Header(), _Time()
+        t.sec, t.nanosec = sec, nanosec
+        h.stamp = t
+        return h
 
     def string(self) -> str:
         """A string as rclpy reads it, for plain ASCII without NUL (else _NotPlain)."""
-        n = self.u32()
+        (n,) = self.take(_U32, 4)
         o, end = self.o, self.o + n
         if n == 0 or end > self.end or self.raw[end - 1] != 0:
             raise _NotPlain
@@ -403,7 +406,7 @@ class _Cdr:
 
     def sequence(self, itemsize: int) -> tuple[int, int]:
         """(offset, count) of a sequence of ``itemsize``-byte numbers; skipped over."""
-        n = self.u32()
+        (n,) = self.take(_U32, 4)
         o = self.o          # 4-aligned after the length: items of 1 or 4 bytes only
         if o + n * itemsize > self.end:
             raise _NotPlain
@@ -413,22 +416,6 @@ class _Cdr:
     def done(self) -> None:
         if self.o != self.end:
             raise _NotPlain
-
-
-class _Time:
-    __slots__ = ("sec", "nanosec")
-
-
-class _Header:
-    __slots__ = ("stamp",)
-
-
-def _header(r: _Cdr) -> _Header:
-    h, t = _Header(), _Time()
-    t.sec, t.nanosec = r.i32(), r.u32()
-    r.skip_string()            # frame_id: read by none of the conversions
-    h.stamp = t
-    return h
 
 
 class TaxelArrayView:
@@ -457,9 +444,10 @@ class AfferentSpikesView:
 
 def _taxel_view(raw) -> TaxelArrayView:
     r, v = _Cdr(raw), TaxelArrayView()
-    v.header = _header(r)
-    v.tick, v.digit, v.rows, v.cols = r.u64(), r.string(), r.u32(), r.u32()
-    v.pitch_m, v.sample_period_s, v.num_samples = r.f64(), r.f64(), r.u32()
+    v.header = r.header()
+    (v.tick,), v.digit = r.take(_U64, 8), r.string()
+    v.rows, v.cols = r.take(_II, 4)
+    v.pitch_m, v.sample_period_s, v.num_samples = r.take(_DDI, 8)
     spans = [r.sequence(4) for _ in range(3)]
     r.done()
     buf = bytearray(raw)      # writable, as rclpy's own message arrays are
@@ -475,8 +463,8 @@ def _array(raw, typecode: str, span: tuple[int, int], itemsize: int) -> array.ar
 
 def _spikes_view(raw) -> AfferentSpikesView:
     r, v = _Cdr(raw), AfferentSpikesView()
-    v.header = _header(r)
-    v.digit, v.bin_width_s, v.num_bins = r.string(), r.f64(), r.u32()
+    v.header, v.digit = r.header(), r.string()
+    v.bin_width_s, v.num_bins = r.take(_DI, 8)
     spans = [r.sequence(size) for size in (1, 4, 4, 4, 4)]
     r.done()
     v.unit_class, v.unit_x_m, v.unit_y_m, v.spike_unit, v.spike_bin = (
