@@ -109,11 +109,13 @@ from dexgrip_ros.msgconv import (
     record_from_msg,
     record_to_msg,
     slip_from_msg,
+    slip_msg_from_cdr,
     spikes_from_msg,
     spikes_msg_from_cdr,
     taxel_array_from_cdr,
     taxels_from_msg,
     wrench_from_msg,
+    wrench_msg_from_cdr,
 )
 from dexgrip_ros.nodeutil import (
     EndpointReporter,
@@ -236,14 +238,19 @@ class ControllerNode(Node):
         self._cmd = self.create_publisher(GripCommandMsg, topics.GRIP_COMMAND, topics.COMMAND_QOS)
         self._state = self.create_publisher(GraspStateMsg, topics.GRASP_STATE, q)
         for d in DIGITS:
-            self.create_subscription(TaxelArray, topics.taxels(d),   # raw: read in place
-                                     lambda raw, d=d: self._on_taxel_bytes(d, raw), q, raw=True)
-            self.create_subscription(AfferentSpikes, topics.spikes(d),   # raw: in place
-                                     lambda raw, d=d: self._on_spike_bytes(d, raw), q, raw=True)
-            self.create_subscription(WrenchStamped, topics.wrench(d),
-                                     lambda m, d=d: self._on_counted("wrench", d, m), q)
-            self.create_subscription(SlipEstimate, topics.slip_estimate(d),
-                                     lambda m, d=d: self._on_estimate("slip", d, m), q)
+            # the tick's streams raw, read in place from their CDR bytes (msgconv)
+            self.create_subscription(
+                TaxelArray, topics.taxels(d), lambda raw, d=d: self._on_bytes(
+                    taxel_array_from_cdr, "taxels", d, raw, self._on_taxels), q, raw=True)
+            self.create_subscription(
+                AfferentSpikes, topics.spikes(d), lambda raw, d=d: self._on_bytes(
+                    spikes_msg_from_cdr, "spikes", d, raw, self._on_counted), q, raw=True)
+            self.create_subscription(
+                WrenchStamped, topics.wrench(d), lambda raw, d=d: self._on_bytes(
+                    wrench_msg_from_cdr, "wrench", d, raw, self._on_counted), q, raw=True)
+            self.create_subscription(
+                SlipEstimate, topics.slip_estimate(d), lambda raw, d=d: self._on_bytes(
+                    slip_msg_from_cdr, "slip", d, raw, self._on_estimate), q, raw=True)
             self.create_subscription(FrictionEstimate, topics.friction_estimate(d),
                                      lambda m, d=d: self._on_estimate("friction", d, m), q)
         self.create_subscription(ObjectPerceptMsg, topics.PERCEPT, self._on_percept,
@@ -306,15 +313,19 @@ class ControllerNode(Node):
         except UserError as exc:
             self.get_logger().warning(f"percept dropped: {exc}", throttle_duration_sec=1.0)
 
-    def _on_taxel_bytes(self, digit: str, raw: bytes) -> None:
+    def _on_bytes(self, read, kind: str, digit: str, raw: bytes, handle) -> None:
+        """A raw subscription's message: read (``read(raw)``) and handed on, or dropped."""
         if self._run is None:
             return
         try:
-            msg = taxel_array_from_cdr(raw)
+            msg = read(raw)
         except UserError as exc:
-            self._drop(f"taxels on the {digit} topic dropped: {exc}")
+            self._drop(f"{kind} on the {digit} topic dropped: {exc}")
             return
-        self._on_taxels(digit, msg)
+        if kind == "taxels":
+            handle(digit, msg)
+        else:
+            handle(kind, digit, msg)
 
     def _on_taxels(self, digit: str, msg: TaxelArray) -> None:
         run = self._run
@@ -327,16 +338,6 @@ class ControllerNode(Node):
             return
         run.taxels[digit][int(msg.tick)] = msg
         self._advance()
-
-    def _on_spike_bytes(self, digit: str, raw: bytes) -> None:
-        if self._run is None:
-            return
-        try:
-            msg = spikes_msg_from_cdr(raw)
-        except UserError as exc:
-            self._drop(f"spikes on the {digit} topic dropped: {exc}")
-            return
-        self._on_counted("spikes", digit, msg)
 
     def _on_counted(self, kind: str, digit: str, msg) -> None:
         run = self._run

@@ -93,7 +93,8 @@ def to_field(values: np.ndarray, dtype: type) -> array.array:
     """A numpy array as the ``array.array`` a rosidl field of ``dtype`` expects."""
     dt = np.dtype(dtype)
     out = array.array(_TYPECODES[dt])
-    out.frombytes(np.ascontiguousarray(values, dtype=dt).tobytes())
+    # tobytes writes C order from any layout: a strided view is copied once, not twice
+    out.frombytes(np.asarray(values, dtype=dt).tobytes())
     return out
 
 
@@ -349,6 +350,7 @@ _CDR_LE = b"\x00\x01\x00\x00"      # encapsulation: plain CDR, little endian (XC
 _HOST_LE = np.little_endian
 _U32, _U64, _II, _DDI, _DI = (struct.Struct(f) for f in ("<I", "<Q", "<II", "<ddI", "<dI"))
 _STAMP = struct.Struct("<iII")       # header.stamp.sec, .nanosec, frame_id's length
+_WRENCH, _SLIP = struct.Struct("<6d"), struct.Struct("<dIB")
 
 
 class _NotPlain(Exception):
@@ -442,6 +444,53 @@ class AfferentSpikesView:
                  "unit_y_m", "spike_unit", "spike_bin")
 
 
+class _Vector3:
+    __slots__ = ("x", "y", "z")
+
+
+class _Wrench:
+    __slots__ = ("force", "torque")
+
+
+class WrenchStampedView:
+    """A WrenchStamped read from its CDR bytes (:func:`wrench_msg_from_cdr`).
+
+    ``header.stamp`` and ``wrench`` (``force``, ``torque``: ``x``, ``y``, ``z``), as
+    :func:`wrench_from_msg` reads them.
+    """
+
+    __slots__ = ("header", "wrench")
+
+
+class SlipEstimateView:
+    """A SlipEstimate's fields read from its CDR bytes (:func:`slip_msg_from_cdr`)."""
+
+    __slots__ = ("header", "tick", "digit", "slip_share", "contact_taxels", "onset")
+
+
+def _wrench_view(raw) -> WrenchStampedView:
+    r, v = _Cdr(raw), WrenchStampedView()
+    v.header = r.header()
+    values = r.take(_WRENCH, 8)
+    r.done()
+    v.wrench, f, t = _Wrench(), _Vector3(), _Vector3()
+    f.x, f.y, f.z, t.x, t.y, t.z = values
+    v.wrench.force, v.wrench.torque = f, t
+    return v
+
+
+def _slip_view(raw) -> SlipEstimateView:
+    r, v = _Cdr(raw), SlipEstimateView()
+    v.header = r.header()
+    (v.tick,), v.digit = r.take(_U64, 8), r.string()
+    v.slip_share, v.contact_taxels, onset = r.take(_SLIP, 8)
+    r.done()
+    if onset > 1:               # rclpy refuses a bool byte other than 0 or 1
+        raise _NotPlain
+    v.onset = onset == 1
+    return v
+
+
 def _taxel_view(raw) -> TaxelArrayView:
     r, v = _Cdr(raw), TaxelArrayView()
     v.header = r.header()
@@ -497,6 +546,22 @@ def taxel_array_from_cdr(raw) -> TaxelArray | TaxelArrayView:
     here: :func:`taxels_from_msg` checks the result as it checks a message.
     """
     return _from_cdr(raw, _taxel_view, TaxelArray, "TaxelArray")
+
+
+def wrench_msg_from_cdr(raw) -> WrenchStamped | WrenchStampedView:
+    """A raw subscription's serialised WrenchStamped, read for :func:`wrench_from_msg`.
+
+    As :func:`taxel_array_from_cdr`: in place, or through rclpy.
+    """
+    return _from_cdr(raw, _wrench_view, WrenchStamped, "WrenchStamped")
+
+
+def slip_msg_from_cdr(raw) -> SlipEstimateMsg | SlipEstimateView:
+    """A raw subscription's serialised SlipEstimate, read for :func:`slip_from_msg`.
+
+    As :func:`taxel_array_from_cdr`: in place, or through rclpy.
+    """
+    return _from_cdr(raw, _slip_view, SlipEstimateMsg, "SlipEstimate")
 
 
 def spikes_msg_from_cdr(raw) -> AfferentSpikes | AfferentSpikesView:

@@ -740,3 +740,59 @@ def test_spike_bytes_that_are_no_message_are_a_user_error():
     for bad in (raw[:-4], raw[:30], b"\x00\x01\x00\x00" + b"\xff" * 40):
         with pytest.raises(UserError, match="not a serialised AfferentSpikes"):
             mc.spikes_msg_from_cdr(bad)
+
+
+def _wrench_msg():
+    return mc.wrench_to_msg(Wrench(np.array([0.1, -2.5, 3.0]), np.array([-0.01, 0.02, 0.03])),
+                            2.0005, "finger_pad")
+
+
+def _slip_msg(digit="finger"):
+    from dexgrip_ros.core.estimates import SlipEstimate
+
+    msg = mc.slip_to_msg(SlipEstimate("finger", 41, 0.5, 0.375, 88, True))
+    msg.digit = digit
+    return msg
+
+
+@pytest.mark.parametrize("make, read, decode, view", [
+    (_wrench_msg, mc.wrench_msg_from_cdr, mc.wrench_from_msg, mc.WrenchStampedView),
+    (_slip_msg, mc.slip_msg_from_cdr, mc.slip_from_msg, mc.SlipEstimateView),
+    (lambda: _slip_msg("toe"), mc.slip_msg_from_cdr, mc.slip_from_msg, mc.SlipEstimateView),
+    (lambda: _slip_msg("ü"), mc.slip_msg_from_cdr, mc.slip_from_msg, type(_slip_msg())),
+])
+def test_small_stream_bytes_read_as_rclpy_reads_them(make, read, decode, view):
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    msg = make()
+    raw = serialize_message(msg)
+    got, typed = read(raw), deserialize_message(raw, type(msg))
+    assert isinstance(got, view)
+    try:
+        want = decode(typed)
+    except UserError as exc:
+        with pytest.raises(UserError) as err:
+            decode(got)
+        assert str(err.value) == str(exc)
+        return
+    back = decode(got)
+    if isinstance(want, Wrench):
+        assert np.array_equal(back.force, want.force) and np.array_equal(back.torque,
+                                                                         want.torque)
+    else:
+        assert back == want
+    for bad in (raw[:-1], raw[:20]):
+        with pytest.raises(UserError, match="not a serialised"):
+            read(bad)
+    longer = read(raw + b"\x00")        # rclpy ignores trailing bytes: its message, then
+    assert isinstance(longer, type(msg)) and longer == typed
+
+
+def test_a_slip_onset_byte_other_than_0_or_1_reads_as_rclpy_reads_it():
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    raw = bytearray(serialize_message(_slip_msg()))
+    assert raw[-1] == 1                         # onset: the last byte
+    raw[-1] = 2
+    got = mc.slip_msg_from_cdr(bytes(raw))      # not read in place: rclpy's reading
+    assert got == deserialize_message(bytes(raw), type(_slip_msg()))
