@@ -102,6 +102,10 @@ class EstimatorNode(Node):
             why = "disabled" if fric == NO_MODEL else "no in-grasp model installed"
             self.get_logger().warning(f"friction estimates off ({why})")
         self.rejected = 0
+        #: messages the estimation core raised an unexpected error on (a bug, not bad
+        #: input): logged and counted, the node goes on (the controller's stream watchdog
+        #: sees the missing estimates), and the next scene reset clears the core's state
+        self.faults = 0
         self._lost_reported = 0
         self._slip_pub = {d: self.create_publisher(SlipEstimate, topics.slip_estimate(d),
                                                    topics.STREAM_QOS) for d in topics.DIGITS}
@@ -130,6 +134,13 @@ class EstimatorNode(Node):
         self.rejected += 1
         self.get_logger().warning(f"{digit}: {what} dropped: {exc}", throttle_duration_sec=1.0)
 
+    def _fault(self, digit: str, what: str, exc: Exception) -> None:
+        self.faults += 1
+        self.get_logger().error(
+            f"{digit}: {what} dropped: the estimator raised {type(exc).__name__}: {exc} "
+            "(a bug: please report it; estimates resume after the next scene reset)",
+            throttle_duration_sec=1.0)
+
     def _on_taxels(self, digit: str, msg: TaxelArray) -> None:
         try:
             if msg.digit != digit:
@@ -137,6 +148,9 @@ class EstimatorNode(Node):
             out = self.core.add_taxels(repair_dead_taxels(taxels_from_msg(msg)))
         except UserError as exc:
             self._drop(digit, "taxel message", exc)
+            return
+        except Exception as exc:  # noqa: BLE001 - a core bug must not take the node down
+            self._fault(digit, "taxel message", exc)
             return
         self._publish(out)
 
@@ -148,6 +162,9 @@ class EstimatorNode(Node):
             out = self.core.add_spikes(d, units, block)
         except UserError as exc:
             self._drop(digit, "spike message", exc)
+            return
+        except Exception as exc:  # noqa: BLE001 - a core bug must not take the node down
+            self._fault(digit, "spike message", exc)
             return
         self._publish(out)
 

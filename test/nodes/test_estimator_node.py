@@ -157,3 +157,28 @@ def test_the_onset_threshold_is_validated(ros, graph):
     assert node.set_parameters([Parameter("onset_threshold", value=0.3)])[0].successful
     assert node.core._threshold == 0.3
     assert all(e.threshold == 0.3 for e in node.core._slip.values())
+
+
+def test_a_core_bug_is_logged_and_counted_and_the_node_goes_on(ros, graph, monkeypatch):
+    """An unexpected error of the estimation core drops that message, not the node."""
+    node, pubs, reset, got = graph
+    data = streams()
+    real = node.core.add_spikes
+    calls = {"n": 0}
+
+    def flaky(*args):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise RuntimeError("injected core bug")
+        return real(*args)
+
+    monkeypatch.setattr(node.core, "add_spikes", flaky)
+    _publish(pubs, data, range(4))
+    assert ros.spin_until(lambda: node.faults == 1 and calls["n"] >= 8, 20)
+    assert node.rejected == 0          # a bug is not bad input
+    reset.publish(Header(stamp=to_time(0.0)))
+    assert ros.spin_until(lambda: node.core._next["thumb"] == -1, 10)
+    n0 = {d: len(got[d]) for d in DIGITS}
+    _publish(pubs, data, range(TICKS))
+    assert ros.spin_until(lambda: all(len(got[d]) == n0[d] + TICKS for d in DIGITS), 20)
+    assert node.faults == 1
