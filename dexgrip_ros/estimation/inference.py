@@ -39,13 +39,17 @@ class _NumpyMLP:
             t = {k: v.detach().double().numpy().copy() for k, v in model.tensors().items()}
         self.inv_std = 1.0 / t["x_std"]
         self.mean = t["x_mean"]
-        self.w1, self.b1 = t["w1"], t["b1"]
-        self.w2, self.b2 = t["w2"][0], float(t["b2"][0])
+        n = sum(1 for k in t if k.startswith("w"))
+        #: the hidden layers' (weight, bias), input side first; then the output's
+        self.layers = [(t[f"w{i}"], t[f"b{i}"]) for i in range(1, n)]
+        self.w_out, self.b_out = t[f"w{n}"][0], float(t[f"b{n}"][0])
         self.logistic = model.output == "logistic"
 
     def __call__(self, x: np.ndarray) -> float:
-        h = np.tanh(self.w1 @ ((x - self.mean) * self.inv_std) + self.b1)
-        z = float(self.w2 @ h) + self.b2
+        h = (x - self.mean) * self.inv_std
+        for w, b in self.layers:
+            h = np.tanh(w @ h + b)
+        z = float(self.w_out @ h) + self.b_out
         return 1.0 / (1.0 + np.exp(-z)) if self.logistic else z
 
 

@@ -36,12 +36,34 @@ from dexgrip_ros.errors import UserError
 
 FORMAT = "dexgrip-mlp-v1"
 OUTPUTS = ("linear", "logistic")
+#: the tensors of a one-hidden-layer network; one with L hidden layers has w1, b1 ...
+#: w(L+1), b(L+1) after the normalisation (:func:`tensor_names`)
 TENSORS = ("x_mean", "x_std", "w1", "b1", "w2", "b2")
+#: bounds of the hidden layers a file may declare (a file is data, not trusted)
+MAX_LAYERS = 4
+MAX_WIDTH = 1024
 _STORAGES = {"DoubleStorage": np.dtype("<f8"), "FloatStorage": np.dtype("<f4")}
 
 
 class ModelFileError(UserError):
     """A model file is missing, corrupt, not a model, or does not fit its use."""
+
+
+def hidden_widths(hidden) -> list[int]:
+    """The hidden layers' widths of ``hidden`` (one int, or a list of them); ValueError."""
+    widths = [hidden] if isinstance(hidden, int) else list(hidden) \
+        if isinstance(hidden, (list, tuple)) else None
+    if not widths or len(widths) > MAX_LAYERS or not all(
+            isinstance(w, int) and not isinstance(w, bool) and 1 <= w <= MAX_WIDTH
+            for w in widths):
+        raise ValueError(f"hidden layers must be 1-{MAX_LAYERS} widths of 1-{MAX_WIDTH} "
+                         f"units, got {hidden!r:.60}")
+    return widths
+
+
+def tensor_names(n_layers: int) -> tuple[str, ...]:
+    """The tensors of a network of ``n_layers`` hidden layers, in order."""
+    return ("x_mean", "x_std", *(f"{k}{i}" for i in range(1, n_layers + 2) for k in "wb"))
 
 
 @dataclass(frozen=True)
@@ -54,6 +76,11 @@ class Weights:
     @property
     def n_inputs(self) -> int:
         return int(self.tensors["w1"].shape[1])
+
+    def layers(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(weight, bias) of every linear layer, input side first."""
+        n = sum(1 for k in self.tensors if k.startswith("w"))
+        return [(self.tensors[f"w{i}"], self.tensors[f"b{i}"]) for i in range(1, n + 1)]
 
 
 class _Refused(pickle.UnpicklingError):
@@ -139,11 +166,16 @@ def read_weights(path: str | Path) -> tuple[Weights, dict[str, Any]]:
     try:
         meta = json.loads(blob["meta"])
         t = blob["tensors"]
-        n_in, hid, output = int(meta["n_inputs"]), int(meta["hidden"]), meta["output"]
+        n_in, output = int(meta["n_inputs"]), meta["output"]
+        widths = hidden_widths(meta["hidden"])
         if output not in OUTPUTS:
             raise ValueError(f"output must be one of {OUTPUTS}, got {output!r}")
-        shapes = {"x_mean": (n_in,), "x_std": (n_in,), "w1": (hid, n_in), "b1": (hid,),
-                  "w2": (1, hid), "b2": (1,)}
+        shapes = {"x_mean": (n_in,), "x_std": (n_in,)}
+        sizes = [n_in, *widths, 1]
+        for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:], strict=True), 1):
+            shapes[f"w{i}"], shapes[f"b{i}"] = (b, a), (b,)
+        if not isinstance(t, dict) or set(t) != set(shapes):
+            raise ValueError(f"tensors: expected {', '.join(shapes)}")
         for k, shp in shapes.items():
             if not isinstance(t[k], np.ndarray) or tuple(t[k].shape) != shp:
                 raise ValueError(f"tensor {k}: expected shape {shp}")
@@ -153,4 +185,4 @@ def read_weights(path: str | Path) -> tuple[Weights, dict[str, Any]]:
             raise ValueError("tensor x_std: not positive")
     except (KeyError, TypeError, ValueError, json.JSONDecodeError) as exc:
         raise ModelFileError(f"model file {path}: malformed ({exc})") from None
-    return Weights({k: t[k] for k in TENSORS}, output), meta
+    return Weights({k: t[k] for k in tensor_names(len(widths))}, output), meta

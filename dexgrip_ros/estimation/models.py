@@ -2,7 +2,8 @@
 
 :class:`MLP`: inputs normalised by the training set's mean and standard
 deviation (stored with the weights), one hidden layer of tanh units (3 in the
-thesis, §5.2/§5.3), one output: linear for mu, logistic for the slipping share.
+thesis, §5.2/§5.3) or several (the in-loop slip estimator), one output: linear for
+mu, logistic for the slipping share.
 
 A model file (``.pt``) is written by :func:`save_model` with ``torch.save`` of a
 plain dict — ``format``, ``meta`` (a JSON string) and ``tensors`` (name ->
@@ -50,8 +51,9 @@ def save_model(model: MLP, path: str | Path, meta: dict[str, Any]) -> Path:
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    meta = {**meta, "n_inputs": model.n_inputs, "hidden": int(model.hidden.out_features),
-            "output": model.output}
+    widths = model.widths
+    meta = {**meta, "n_inputs": model.n_inputs,
+            "hidden": widths[0] if len(widths) == 1 else widths, "output": model.output}
     blob = {"format": FORMAT, "meta": json.dumps(meta, sort_keys=True),
             "tensors": {k: v.detach().clone().contiguous() for k, v in model.tensors().items()}}
     tmp = path.with_suffix(".tmp")
@@ -72,14 +74,13 @@ def load_model(path: str | Path) -> tuple[MLP, dict[str, Any]]:
 
     w, meta = read_weights(path)
     t = {k: torch.as_tensor(v.copy()) for k, v in w.tensors.items()}
-    n_in, hid = t["w1"].shape[1], t["w1"].shape[0]
-    model = MLP(n_in, hid, w.output, t["x_mean"].numpy(), t["x_std"].numpy(),
+    widths = [int(wk.shape[0]) for wk, _ in w.layers()[:-1]]
+    model = MLP(w.n_inputs, widths, w.output, t["x_mean"].numpy(), t["x_std"].numpy(),
                 dtype=t["w1"].dtype)
     with torch.no_grad():
-        model.hidden.weight.copy_(t["w1"])
-        model.hidden.bias.copy_(t["b1"])
-        model.out.weight.copy_(t["w2"])
-        model.out.bias.copy_(t["b2"])
+        for i, layer in enumerate(model.linears(), 1):
+            layer.weight.copy_(t[f"w{i}"])
+            layer.bias.copy_(t[f"b{i}"])
     model.eval()
     return model, meta
 

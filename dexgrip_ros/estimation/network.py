@@ -1,4 +1,4 @@
-"""The thesis's estimator network as a PyTorch module (training and evaluation).
+"""The estimators' network as a PyTorch module (training and evaluation).
 
 Imported only where torch is needed: the run-time estimators read a model file's
 weights with :func:`dexgrip_ros.estimation.modelfile.read_weights` (numpy, no torch);
@@ -7,24 +7,37 @@ weights with :func:`dexgrip_ros.estimation.modelfile.read_weights` (numpy, no to
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 import torch
 
-from dexgrip_ros.estimation.modelfile import OUTPUTS
+from dexgrip_ros.estimation.modelfile import OUTPUTS, hidden_widths
 
 
 class MLP(torch.nn.Module):
-    """Normalise -> Linear(n_in, hidden) -> tanh -> Linear(hidden, 1) -> output."""
+    """Normalise -> (Linear -> tanh) per hidden layer -> Linear(last, 1) -> output.
 
-    def __init__(self, n_inputs: int, hidden: int = 3, output: str = "linear",
+    ``hidden``: the width of the one hidden layer (the thesis's network: 3 units), or
+    the widths of several (the in-loop slip estimator's, docs/ESTIMATION.md). The
+    tensors are named ``w1, b1, ..., wK, bK`` from the input on (K = layers + 1), so a
+    one-layer network's file is the same as before deeper ones existed.
+    """
+
+    def __init__(self, n_inputs: int, hidden: int | Sequence[int] = 3, output: str = "linear",
                  x_mean: np.ndarray | None = None, x_std: np.ndarray | None = None,
                  dtype: torch.dtype = torch.float64) -> None:
         super().__init__()
         if output not in OUTPUTS:
             raise ValueError(f"output must be one of {OUTPUTS}, got {output!r}")
+        widths = hidden_widths(hidden)
         self.output = output
-        self.hidden = torch.nn.Linear(n_inputs, hidden, dtype=dtype)
-        self.out = torch.nn.Linear(hidden, 1, dtype=dtype)
+        sizes = [n_inputs, *widths]
+        #: the first hidden layer; ``deep`` the ones after it; ``out`` the output layer
+        self.hidden = torch.nn.Linear(sizes[0], sizes[1], dtype=dtype)
+        self.deep = torch.nn.ModuleList(torch.nn.Linear(a, b, dtype=dtype)
+                                        for a, b in zip(sizes[1:-1], sizes[2:], strict=True))
+        self.out = torch.nn.Linear(sizes[-1], 1, dtype=dtype)
         mean = np.zeros(n_inputs) if x_mean is None else x_mean
         std = np.ones(n_inputs) if x_std is None else x_std
         self.register_buffer("x_mean", torch.as_tensor(np.asarray(mean), dtype=dtype))
@@ -34,9 +47,20 @@ class MLP(torch.nn.Module):
     def n_inputs(self) -> int:
         return int(self.hidden.in_features)
 
+    @property
+    def widths(self) -> list[int]:
+        """The hidden layers' widths, input side first."""
+        return [int(self.hidden.out_features), *(int(la.out_features) for la in self.deep)]
+
+    def linears(self) -> list[torch.nn.Linear]:
+        """Every linear layer, input side first (the output layer last)."""
+        return [self.hidden, *self.deep, self.out]
+
     def pre(self, x: torch.Tensor) -> torch.Tensor:
         """The output layer's input (before the logistic, for a logistic model)."""
         h = torch.tanh(self.hidden((x - self.x_mean) / self.x_std))
+        for layer in self.deep:
+            h = torch.tanh(layer(h))
         return self.out(h).squeeze(-1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -50,6 +74,7 @@ class MLP(torch.nn.Module):
             return self(x).numpy()
 
     def tensors(self) -> dict[str, torch.Tensor]:
-        return {"x_mean": self.x_mean, "x_std": self.x_std,
-                "w1": self.hidden.weight, "b1": self.hidden.bias,
-                "w2": self.out.weight, "b2": self.out.bias}
+        out = {"x_mean": self.x_mean, "x_std": self.x_std}
+        for i, layer in enumerate(self.linears(), 1):
+            out[f"w{i}"], out[f"b{i}"] = layer.weight, layer.bias
+        return out
