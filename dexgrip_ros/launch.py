@@ -69,10 +69,14 @@ POLL_S = 0.1               # supervision period
 #: the launcher (our parent) dies; exit at once if it died before that. A stop
 #: (SIGINT) while the module is still being imported, before the node handles signals
 #: itself (a slow start under load), is a clean exit, not a KeyboardInterrupt traceback.
+#: SIGINT gets Python's handler even if the launcher was started with it ignored (a
+#: shell's background job, `nohup ... &`, passes SIG_IGN on through exec): the stop's
+#: SIGINT would otherwise do nothing and each node wait out STOP_GRACE_S for SIGTERM.
 _CHILD_BOOT = (
     "import ctypes, os, runpy, signal, sys\n"
     "ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG\n"
     "if os.getppid() != int(sys.argv[1]): sys.exit(0)\n"
+    "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
     "sys.argv = [sys.argv[2]] + sys.argv[3:]\n"
     "try:\n"
     "    runpy.run_module(sys.argv[0], run_name='__main__', alter_sys=True)\n"

@@ -76,10 +76,13 @@ def test_a_sigkilled_node_is_reported_restarted_and_serves_again(graph, short_le
     assert "Traceback" not in out, out
 
 
-def test_a_stop_while_a_node_still_imports_is_a_clean_exit(tmp_path, monkeypatch):
+@pytest.mark.parametrize("inherited", ["default", "ignored"])
+def test_a_stop_while_a_node_still_imports_is_a_clean_exit(tmp_path, monkeypatch, inherited):
     """A node stopped (SIGINT) during its module's imports exits 0 in silence (found under
     load: afferent_node stopped while numba compiled at import printed a KeyboardInterrupt
-    traceback and exited -2)."""
+    traceback and exited -2), also when the launcher runs with SIGINT ignored (a background
+    job of a script: SIG_IGN passes to the node through exec, and the SIGINT did nothing
+    until the SIGTERM 10 s later, exit -15; seen in a fresh-clone CI run started with &)."""
     import time
 
     from dexgrip_ros.launch import Child
@@ -91,7 +94,12 @@ def test_a_stop_while_a_node_still_imports_is_a_clean_exit(tmp_path, monkeypatch
     lines: list[str] = []
     child = Child(NodeEntry("slow_node", "slow_import_node", "SlowNode"), [], env,
                   lines.append, None)
-    child.start()
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN if inherited == "ignored" else
+                           signal.default_int_handler)
+    try:
+        child.start()              # the child inherits SIGINT's disposition through exec
+    finally:
+        signal.signal(signal.SIGINT, before)
     deadline = time.monotonic() + 20.0
     while not lines and time.monotonic() < deadline:
         time.sleep(0.05)
