@@ -42,13 +42,21 @@ def _recorder_ready(node, name: str, wanted: list[str]) -> bool:
                for t in wanted)
 
 
+#: the nodes this module's graph starts that publish (the recorders record them)
+PUBLISHERS = ("sim_node", "afferent_node")
+
+
 def _cdr_topics(node) -> list[str]:
-    """Every topic with a publisher other than this test node, as the graph shows it."""
+    """Every topic a node of this graph publishes, as the graph shows it.
+
+    Only this graph's publishers: a node of an earlier test in the same domain (a
+    killed process stays in the graph until its DDS lease runs out) may still show
+    topics no recorder here will ever match (seen with test/nodes run before this
+    module in one pytest call: controller_node's action topics, its wrench topics).
+    """
     out = []
     for name, _types in node.get_topic_names_and_types():
-        pubs = [ep for ep in node.get_publishers_info_by_topic(name)
-                if ep.node_name not in ("graph_test", "recorder_node", "recorder_killed")]
-        if pubs:
+        if any(ep.node_name in PUBLISHERS for ep in node.get_publishers_info_by_topic(name)):
             out.append(name)
     return out
 
