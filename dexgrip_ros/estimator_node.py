@@ -119,10 +119,14 @@ class EstimatorNode(Node):
                               for d in topics.DIGITS}
         for d in topics.DIGITS:
             self.create_subscription(TaxelArray, topics.taxels(d),   # raw: read in place
-                                     lambda raw, d=d: self._on_taxel_bytes(d, raw),
+                                     lambda raw, d=d: self._on_bytes(
+                                         taxel_array_from_cdr, "taxel message", d, raw,
+                                         self._on_taxels),
                                      topics.STREAM_QOS, raw=True)
             self.create_subscription(AfferentSpikes, topics.spikes(d),   # raw: in place
-                                     lambda raw, d=d: self._on_spike_bytes(d, raw),
+                                     lambda raw, d=d: self._on_bytes(
+                                         spikes_msg_from_cdr, "spike message", d, raw,
+                                         self._on_spikes),
                                      topics.STREAM_QOS, raw=True)
         self.create_subscription(Header, topics.SCENE_RESET, self._on_reset, topics.LATCHED_QOS)
         EndpointReporter(self)
@@ -147,13 +151,14 @@ class EstimatorNode(Node):
             "(a bug: please report it; estimates resume after the next scene reset)",
             throttle_duration_sec=1.0)
 
-    def _on_taxel_bytes(self, digit: str, raw: bytes) -> None:
+    def _on_bytes(self, read, what: str, digit: str, raw: bytes, handle) -> None:
+        """A raw subscription's message: read (``read(raw)``) and handed on, or dropped."""
         try:
-            msg = taxel_array_from_cdr(raw)
+            msg = read(raw)
         except UserError as exc:
-            self._drop(digit, "taxel message", exc)
+            self._drop(digit, what, exc)
             return
-        self._on_taxels(digit, msg)
+        handle(digit, msg)
 
     def _on_taxels(self, digit: str, msg: TaxelArray) -> None:
         try:
@@ -167,14 +172,6 @@ class EstimatorNode(Node):
             self._fault(digit, "taxel message", exc)
             return
         self._publish(out)
-
-    def _on_spike_bytes(self, digit: str, raw: bytes) -> None:
-        try:
-            msg = spikes_msg_from_cdr(raw)
-        except UserError as exc:
-            self._drop(digit, "spike message", exc)
-            return
-        self._on_spikes(digit, msg)
 
     def _on_spikes(self, digit: str, msg: AfferentSpikes) -> None:
         try:
