@@ -620,6 +620,18 @@ def test_a_refused_command_leaves_the_refilled_message_alone():
 
 
 # -- a TaxelArray read in place from its CDR bytes (raw subscriptions) ------------------
+def _decoded_alike(decode, typed, got):
+    """(decode(typed), decode(got)); or None once both raised the same UserError."""
+    try:
+        want = decode(typed)
+    except UserError as exc:
+        with pytest.raises(UserError) as err:
+            decode(got)
+        assert str(err.value) == str(exc)
+        return None
+    return want, decode(got)
+
+
 def _taxel_fields(m):
     return (m.header.stamp.sec, m.header.stamp.nanosec, m.tick, m.digit, m.rows, m.cols,
             m.pitch_m, m.sample_period_s, m.num_samples,
@@ -647,14 +659,10 @@ def test_taxel_bytes_read_as_rclpy_reads_them(digit, frame, shape):
     plain = digit.isascii()     # an empty string is its NUL: read in place too
     assert isinstance(got, mc.TaxelArrayView if plain else TaxelArray)
     assert _taxel_fields(got) == _taxel_fields(typed) == _taxel_fields(msg)
-    try:
-        want = mc.taxels_from_msg(typed)
-    except UserError as exc:
-        with pytest.raises(UserError) as err:
-            mc.taxels_from_msg(got)
-        assert str(err.value) == str(exc)
+    pair = _decoded_alike(mc.taxels_from_msg, typed, got)
+    if pair is None:
         return
-    block = mc.taxels_from_msg(got)
+    want, block = pair
     for k in ("digit", "tick", "stamp", "pitch_m", "sample_period_s"):
         assert getattr(block, k) == getattr(want, k), k
     for k in ("normal_n", "shear_x_n", "shear_y_n"):
@@ -716,14 +724,10 @@ def test_spike_bytes_read_as_rclpy_reads_them(digit, n_units, n_spikes):
             a, b = getattr(got, name), getattr(typed, name)
             assert type(a) is type(b) and a == b, name
     assert (got.header.stamp.sec, got.header.stamp.nanosec) == (12, 500_000_000)
-    try:
-        want = mc.spikes_from_msg(typed)
-    except UserError as exc:
-        with pytest.raises(UserError) as err:
-            mc.spikes_from_msg(got)
-        assert str(err.value) == str(exc)
+    pair = _decoded_alike(mc.spikes_from_msg, typed, got)
+    if pair is None:
         return
-    d, units, block = mc.spikes_from_msg(got)
+    want, (d, units, block) = pair
     assert d == want[0] and units is want[1]          # the digit's one decoded table
     for k in ("unit_index", "bin_index"):
         assert np.array_equal(getattr(block, k), getattr(want[2], k)), k
@@ -768,14 +772,10 @@ def test_small_stream_bytes_read_as_rclpy_reads_them(make, read, decode, view):
     raw = serialize_message(msg)
     got, typed = read(raw), deserialize_message(raw, type(msg))
     assert isinstance(got, view)
-    try:
-        want = decode(typed)
-    except UserError as exc:
-        with pytest.raises(UserError) as err:
-            decode(got)
-        assert str(err.value) == str(exc)
+    pair = _decoded_alike(decode, typed, got)
+    if pair is None:
         return
-    back = decode(got)
+    want, back = pair
     if isinstance(want, Wrench):
         assert np.array_equal(back.force, want.force) and np.array_equal(back.torque,
                                                                          want.torque)

@@ -143,6 +143,28 @@ def test_spike_decoding_gives_events_inside_the_table_or_a_user_error(msg):
     assert set(np.unique(units.unit_class)) <= {0, 1, 2, 3}
 
 
+def _bytes_decode_as_rclpy(msg, read_raw, decode, at: int, byte: int) -> None:
+    """``msg``'s bytes read in place (``read_raw``) decode as rclpy's message does; so do
+    its bytes with the byte at ``at`` set to ``byte``, and cut at ``at``, unless the reader
+    refuses them with a UserError (bytes it reads that rclpy cannot deserialise: a bug)."""
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    raw = serialize_message(msg)
+    _same_outcome(decode, deserialize_message(raw, type(msg)), read_raw(raw))
+    bad = bytearray(raw)
+    bad[at % len(bad)] = byte
+    for corrupt in (bytes(bad), raw[:at % len(raw)]):
+        try:
+            read = read_raw(corrupt)
+        except UserError:
+            continue
+        try:
+            typed = deserialize_message(corrupt, type(msg))
+        except Exception:  # noqa: BLE001 - rclpy refuses what the reader read: a bug
+            pytest.fail("read bytes rclpy cannot deserialise")
+        _same_outcome(decode, typed, read)
+
+
 def _same_outcome(decode, typed, view):
     """decode(typed) and decode(view) give equal results, or the same UserError."""
     try:
@@ -188,23 +210,8 @@ def plausible_taxel_arrays(draw):
 def test_taxel_bytes_decode_as_the_message_or_a_user_error(msg, at, byte):
     """Read in place (raw subscriptions) every TaxelArray decodes as rclpy's message
     does; bytes corrupted anywhere are rclpy's message, or a UserError: nothing else."""
-    from rclpy.serialization import deserialize_message, serialize_message
-
-    raw = serialize_message(msg)
-    _same_outcome(msgconv.taxels_from_msg, deserialize_message(raw, TaxelArray),
-                  msgconv.taxel_array_from_cdr(raw))
-    bad = bytearray(raw)
-    bad[at % len(bad)] = byte
-    for corrupt in (bytes(bad), raw[:at % len(raw)]):
-        try:
-            read = msgconv.taxel_array_from_cdr(corrupt)
-        except UserError:
-            continue
-        try:
-            typed = deserialize_message(corrupt, TaxelArray)
-        except Exception:  # noqa: BLE001 - rclpy refuses what the reader read: a bug
-            pytest.fail("read bytes rclpy cannot deserialise")
-        _same_outcome(msgconv.taxels_from_msg, typed, read)
+    _bytes_decode_as_rclpy(msg, msgconv.taxel_array_from_cdr, msgconv.taxels_from_msg,
+                           at, byte)
 
 
 @st.composite
@@ -231,23 +238,8 @@ def plausible_spike_messages(draw):
 @given(st.one_of(spike_messages(), plausible_spike_messages()), st.integers(0, 2**12),
        st.integers(0, 255))
 def test_spike_bytes_decode_as_the_message_or_a_user_error(msg, at, byte):
-    from rclpy.serialization import deserialize_message, serialize_message
-
-    raw = serialize_message(msg)
-    _same_outcome(msgconv.spikes_from_msg, deserialize_message(raw, AfferentSpikes),
-                  msgconv.spikes_msg_from_cdr(raw))
-    bad = bytearray(raw)
-    bad[at % len(bad)] = byte
-    for corrupt in (bytes(bad), raw[:at % len(raw)]):
-        try:
-            read = msgconv.spikes_msg_from_cdr(corrupt)
-        except UserError:
-            continue
-        try:
-            typed = deserialize_message(corrupt, AfferentSpikes)
-        except Exception:  # noqa: BLE001
-            pytest.fail("read bytes rclpy cannot deserialise")
-        _same_outcome(msgconv.spikes_from_msg, typed, read)
+    _bytes_decode_as_rclpy(msg, msgconv.spikes_msg_from_cdr, msgconv.spikes_from_msg,
+                           at, byte)
 
 
 def test_the_properties_can_fail():
