@@ -36,9 +36,6 @@ from dexgrip_ros.errors import UserError
 
 FORMAT = "dexgrip-mlp-v1"
 OUTPUTS = ("linear", "logistic")
-#: the tensors of a one-hidden-layer network; one with L hidden layers has w1, b1 ...
-#: w(L+1), b(L+1) after the normalisation (:func:`tensor_names`)
-TENSORS = ("x_mean", "x_std", "w1", "b1", "w2", "b2")
 #: bounds of the hidden layers a file may declare (a file is data, not trusted)
 MAX_LAYERS = 4
 MAX_WIDTH = 1024
@@ -62,13 +59,17 @@ def hidden_widths(hidden) -> list[int]:
 
 
 def tensor_names(n_layers: int) -> tuple[str, ...]:
-    """The tensors of a network of ``n_layers`` hidden layers, in order."""
+    """The tensors of a network of ``n_layers`` hidden layers, in order.
+
+    The normalisation (``x_mean``, ``x_std``), then ``w1, b1 ... w(L+1), b(L+1)`` from the
+    input on.
+    """
     return ("x_mean", "x_std", *(f"{k}{i}" for i in range(1, n_layers + 2) for k in "wb"))
 
 
 @dataclass(frozen=True)
 class Weights:
-    """An MLP's stored arrays (``TENSORS``, float64 or float32) and its output kind."""
+    """An MLP's stored arrays (:func:`tensor_names`, float64 or float32) and its output kind."""
 
     tensors: dict[str, np.ndarray]
     output: str

@@ -67,25 +67,33 @@ def normalisation(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return mean, np.where(std > 1e-12, std, 1.0)
 
 
+def _objective(model: MLP, X: torch.Tensor, y: torch.Tensor, l2: float) -> torch.Tensor:
+    """Mean squared error plus ``l2`` x the squared weights of every layer (not biases)."""
+    import torch
+
+    loss = torch.mean((model(X) - y) ** 2)
+    if l2:
+        loss = loss + l2 * sum(torch.sum(layer.weight * layer.weight)
+                               for layer in model.linears())
+    return loss
+
+
 def _fit_once(X: torch.Tensor, y: torch.Tensor, model: MLP, cfg: TrainConfig) -> float:
     import torch
 
     opt = torch.optim.LBFGS(model.parameters(), lr=1.0, max_iter=cfg.max_iter,
                             tolerance_grad=1e-12, tolerance_change=cfg.tol,
                             history_size=50, line_search_fn="strong_wolfe")
-    weights = [layer.weight for layer in model.linears()]
 
     def objective() -> torch.Tensor:
         opt.zero_grad()
-        loss = torch.mean((model(X) - y) ** 2)
-        loss = loss + cfg.l2 * sum(torch.sum(w * w) for w in weights)
+        loss = _objective(model, X, y, cfg.l2)
         loss.backward()
         return loss
 
     opt.step(objective)
     with torch.no_grad():
-        loss = torch.mean((model(X) - y) ** 2) + cfg.l2 * sum(torch.sum(w * w) for w in weights)
-    return float(loss)
+        return float(_objective(model, X, y, cfg.l2))
 
 
 def _fit_adam(X: torch.Tensor, y: torch.Tensor, model: MLP, cfg: TrainConfig) -> float:
@@ -93,23 +101,19 @@ def _fit_adam(X: torch.Tensor, y: torch.Tensor, model: MLP, cfg: TrainConfig) ->
 
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, cfg.epochs)
-    weights = [layer.weight for layer in model.linears()]
     gen = torch.Generator().manual_seed(int(torch.initial_seed()))   # train() seeds it
     n = int(y.shape[0])
     for _ in range(cfg.epochs):
         order = torch.randperm(n, generator=gen)
         for i in range(0, n, cfg.batch):
             b = order[i:i + cfg.batch]
-            loss = torch.mean((model(X[b]) - y[b]) ** 2)
-            if cfg.l2:
-                loss = loss + cfg.l2 * sum(torch.sum(w * w) for w in weights)
+            loss = _objective(model, X[b], y[b], cfg.l2)
             opt.zero_grad()
             loss.backward()
             opt.step()
         sched.step()
     with torch.no_grad():
-        loss = torch.mean((model(X) - y) ** 2) + cfg.l2 * sum(torch.sum(w * w) for w in weights)
-    return float(loss)
+        return float(_objective(model, X, y, cfg.l2))
 
 
 def train(X: np.ndarray, y: np.ndarray, output: str, cfg: TrainConfig | None = None
