@@ -24,7 +24,7 @@ import numpy as np
 
 from dexgrip_ros.errors import UserError
 from dexgrip_ros.estimation import datasets
-from dexgrip_ros.estimation.modelfile import ModelFileError, Weights, read_weights
+from dexgrip_ros.estimation.modelfile import ModelFileError, Weights, layer_tensors, read_weights
 from dexgrip_ros.estimation.pipeline import model_paths
 
 
@@ -39,10 +39,10 @@ class _NumpyMLP:
             t = {k: v.detach().double().numpy().copy() for k, v in model.tensors().items()}
         self.inv_std = 1.0 / t["x_std"]
         self.mean = t["x_mean"]
-        n = sum(1 for k in t if k.startswith("w"))
+        *hidden, (w_out, b_out) = layer_tensors(t)
         #: the hidden layers' (weight, bias), input side first; then the output's
-        self.layers = [(t[f"w{i}"], t[f"b{i}"]) for i in range(1, n)]
-        self.w_out, self.b_out = t[f"w{n}"][0], float(t[f"b{n}"][0])
+        self.layers = hidden
+        self.w_out, self.b_out = w_out[0], float(b_out[0])
         self.logistic = model.output == "logistic"
 
     def __call__(self, x: np.ndarray) -> float:

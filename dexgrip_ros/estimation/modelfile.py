@@ -58,6 +58,12 @@ def hidden_widths(hidden) -> list[int]:
     return widths
 
 
+def layer_tensors(tensors: dict) -> list:
+    """(w_i, b_i) of ``tensors`` (named as :func:`tensor_names`), i = 1, 2, ... in order."""
+    n = sum(1 for k in tensors if k.startswith("w"))
+    return [(tensors[f"w{i}"], tensors[f"b{i}"]) for i in range(1, n + 1)]
+
+
 def tensor_names(n_layers: int) -> tuple[str, ...]:
     """The tensors of a network of ``n_layers`` hidden layers, in order.
 
@@ -80,8 +86,7 @@ class Weights:
 
     def layers(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """(weight, bias) of every linear layer, input side first."""
-        n = sum(1 for k in self.tensors if k.startswith("w"))
-        return [(self.tensors[f"w{i}"], self.tensors[f"b{i}"]) for i in range(1, n + 1)]
+        return layer_tensors(self.tensors)
 
 
 class _Refused(pickle.UnpicklingError):
