@@ -53,6 +53,7 @@ from dexgrip_ros.nodeutil import (
     run_node,
 )
 from dexgrip_ros.sim.skin import SENSOR_NOISE_N
+from dexgrip_ros.tracing import Tracer
 
 _CLASS_FIELDS = ("gain", "threshold", "refractory_s")
 # The populations keep their state (filters, integrators) within a scene; a new
@@ -67,6 +68,8 @@ class AfferentNode(Node):
 
     def __init__(self, **kwargs) -> None:
         # kwargs go to rclpy's Node (context, parameter_overrides, namespace, ...).
+        #: publication stamps for `dexgrip bench loop` (off unless DEXGRIP_TRACE_DIR is set)
+        self.tracer = Tracer(self.NAME)
         super().__init__(self.NAME, **kwargs)
         defaults = AfferentParams()
         self.declare_parameter("seed", 0, int_param(
@@ -224,6 +227,7 @@ class AfferentNode(Node):
         self._count_lost(digit, taxels.tick)
         self.publishers_[digit].publish(spikes_to_msg(digit, self._units[digit], block,
                                                       self._msgs.get(digit, AfferentSpikes)))
+        self.tracer.stamp(f"spikes/{digit}", taxels.tick)
 
     def _count_lost(self, digit: str, tick: int) -> None:
         last = self._last_tick.get(digit)
@@ -242,6 +246,11 @@ class AfferentNode(Node):
         self._last_tick.clear()
         self.lost = dict.fromkeys(topics.DIGITS, 0)
         self.get_logger().info(f"scene reset at t = {seconds(msg.stamp):.3f} s")
+
+    def destroy_node(self) -> None:
+        """Write the tick trace (when tracing), then go."""
+        self.tracer.flush()
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:

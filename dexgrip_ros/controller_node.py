@@ -125,6 +125,7 @@ from dexgrip_ros.nodeutil import (
     plain_param,
     run_node,
 )
+from dexgrip_ros.tracing import Tracer
 
 ESTIMATOR_NODE = "estimator_node"
 NEXT_GOAL = "applies from the next goal"
@@ -198,6 +199,8 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs) -> None:
         # kwargs go to rclpy's Node (context, parameter_overrides, namespace, ...).
+        #: publication stamps for `dexgrip bench loop` (off unless DEXGRIP_TRACE_DIR is set)
+        self.tracer = Tracer(self.NAME)
         super().__init__(self.NAME, **kwargs)
         p = self.declare_parameter
         p("controller", "phase", plain_param(
@@ -478,6 +481,11 @@ class ControllerNode(Node):
                 self._stop(run, f"tick {k}: controller failed ({type(exc).__name__}: {exc})"[:300])
                 return
             cmd = out.command
+            finished = run.controller.done
+            if not finished:
+                # the answer first: the simulator's next tick waits on it (with one process
+                # per node it runs while this node builds the state); nothing waits on the state
+                self._publish_command(run, cmd, k + 1)
             slip = max(s.slip_share for s in obs.digits.values())
             run.max_slip = max(run.max_slip, slip)
             state = GraspState(tick=k, stamp=obs.t, phase=out.phase,
@@ -490,11 +498,10 @@ class ControllerNode(Node):
             if k % FEEDBACK_EVERY == 0 or out.phase != run.last_phase:
                 self._feedback(out.phase, cmd, slip)
             run.last_phase = out.phase
-            if run.controller.done:
+            if finished:
                 run.report = run.controller.report()
                 run.done.set_result(True)
                 return
-            self._publish_command(run, cmd, k + 1)
             for store in (run.taxels, run.slip, run.friction, run.spikes, run.wrench):
                 for d in DIGITS:                                   # keep memory flat
                     store[d].pop(k - 1, None)
@@ -509,6 +516,7 @@ class ControllerNode(Node):
             self._stop(run, f"controller gave an invalid command for tick {tick}: {exc}")
             return
         self._cmd.publish(msg)
+        self.tracer.stamp("command", tick)
         run.tick = tick
         run.last_progress = time.monotonic()
 
@@ -738,6 +746,11 @@ class ControllerNode(Node):
                 self.get_logger().warning(f"last object not stored: {exc}")
         if stored:
             report.metrics["memory_stored"] = stored
+
+    def destroy_node(self) -> None:
+        """Write the tick trace (when tracing), then go."""
+        self.tracer.flush()
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:

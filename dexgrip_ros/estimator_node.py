@@ -59,6 +59,7 @@ from dexgrip_ros.nodeutil import (
     plain_param,
     run_node,
 )
+from dexgrip_ros.tracing import Tracer
 
 NO_MODEL = "none"
 
@@ -80,6 +81,8 @@ class EstimatorNode(Node):
 
     def __init__(self, **kwargs) -> None:
         # kwargs go to rclpy's Node (context, parameter_overrides, namespace, ...).
+        #: publication stamps for `dexgrip bench loop` (off unless DEXGRIP_TRACE_DIR is set)
+        self.tracer = Tracer(self.NAME)
         super().__init__(self.NAME, **kwargs)
         self.declare_parameter("slip_model", "", plain_param(
             "loop slip model file ('' = the committed models/slip-loop.pt)", read_only=True))
@@ -200,11 +203,17 @@ class EstimatorNode(Node):
             else:
                 self._slip_pub[est.digit].publish(
                     slip_to_msg(est, self._msgs.get(est.digit, SlipEstimate)))
+                self.tracer.stamp(f"slip/{est.digit}", est.tick)
 
     def _on_reset(self, msg: Header) -> None:
         self.core.reset()
         self.core.lost = self._lost_reported = 0
         self.get_logger().info(f"scene reset at t = {seconds(msg.stamp):.3f} s")
+
+    def destroy_node(self) -> None:
+        """Write the tick trace (when tracing), then go."""
+        self.tracer.flush()
+        super().destroy_node()
 
 
 def main(args: list[str] | None = None) -> int:

@@ -63,7 +63,11 @@ class GraphOptions:
     samples_per_tick: int = 10
     require_estimates: bool | None = None   # None: when the graph has an estimator
     sensing: bool = False               # also collect taxels and spikes (for plots)
-    timing: bool = False                # stamp arrivals (bench loop)
+    timing: bool = False                # stamp arrivals (bench loop --observer client)
+    #: the client subscribes to the tick's streams and scores each lift from the ground
+    #: truth; False: it only sends goals and reads results (bench loop's traced runs: the
+    #: loop without an observer, so sim_node builds no ground truth either)
+    scoring: bool = True
     log_dir: Path | None = None
     stall_timeout_s: float = 5.0
     #: how long the constructor waits for every hop matched and the action server
@@ -203,6 +207,8 @@ class LiftGraph:
         from dexgrip_ros.nodeutil import make_executor
 
         self.opts = opts = opts or GraphOptions()
+        if not opts.scoring and (opts.timing or opts.sensing):
+            raise ValueError("GraphOptions: timing and sensing need the scoring client")
         self.require = estimator_available() if opts.require_estimates is None \
             else bool(opts.require_estimates)
         if self.require and not estimator_available():
@@ -296,7 +302,7 @@ class LiftGraph:
                 self._on_tick(tick)
         hops = client_streams(self.node, self.col, timing=self.opts.timing,
                               estimates=self.require, sensing=self.opts.sensing,
-                              on_state=on_state)
+                              on_state=on_state) if self.opts.scoring else []
         self._percepts: list = []
         self._unknown = False
         self.node.create_subscription(ObjectPercept, topics.PERCEPT, self._percepts.append,
@@ -430,6 +436,8 @@ class LiftGraph:
         self._on_tick = None
         report = lift_result_from_msg(res_f.result().result)
         ticks = int(report.metrics.get("ticks", 0))
+        if not self.opts.scoring:
+            return LiftResult(report=report, score={}, trace=None, ticks=ticks, wall_s=wall)
         # the streams of the last tick may still be on their way to this node
         need = ["state", "object_truth"] + [f"truth/{d}" for d in DIGITS]
         self.spinner.spin_until(lambda: all(len(self.col.by_tick.get(n, {})) >= ticks

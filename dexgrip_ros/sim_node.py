@@ -86,6 +86,7 @@ from dexgrip_ros.nodeutil import (
 from dexgrip_ros.sim.skin import SENSOR_NOISE_N, SkinConfig
 from dexgrip_ros.sim.ticks import TickSamples
 from dexgrip_ros.sim.world import GripperWorld, StepResult, warm_up
+from dexgrip_ros.tracing import Tracer
 
 AT_START = "applies at start only; change the scene with sim/reset_scene"
 NEXT_SCENE = "applies from the next scene reset"
@@ -98,6 +99,8 @@ class SimNode(Node):
 
     def __init__(self, **kwargs) -> None:
         # kwargs go to rclpy's Node (context, parameter_overrides, namespace, ...).
+        #: publication stamps for `dexgrip bench loop` (off unless DEXGRIP_TRACE_DIR is set)
+        self.tracer = Tracer(self.NAME)
         super().__init__(self.NAME, **kwargs)
         d = SkinConfig()
         p = self.declare_parameter
@@ -331,6 +334,7 @@ class SimNode(Node):
         msgs = self._msgs
         wrench = state.wrench          # both digits' (a property: built on each access)
         for d, block in self.samples.taxel_blocks(self.tick).items():
+            self.tracer.stamp(f"taxels/{d}", self.tick)   # as its publication starts
             self.pub_taxels[d].publish(taxels_to_msg(self.dead_taxels.apply(block),
                                                      msgs.get(("taxels", d), TaxelArray)))
             self.pub_wrench[d].publish(wrench_to_msg(wrench[d], last,
@@ -356,7 +360,8 @@ class SimNode(Node):
             self.pub_clock.publish(Clock(clock=to_time(last)))
 
     def destroy_node(self) -> None:
-        """Disconnect PyBullet before the node goes."""
+        """Disconnect PyBullet and write the tick trace (when tracing) before the node goes."""
+        self.tracer.flush()
         world = getattr(self, "world", None)
         if world is not None:
             world.close()

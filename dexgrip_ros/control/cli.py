@@ -298,9 +298,10 @@ def _bench_loop(args: argparse.Namespace) -> int:
     modes = ("composed", "processes") if args.mode == "both" else (args.mode,)
     if not 1 <= args.lifts <= 20:
         raise UserError(f"--lifts must be in [1, 20], got {args.lifts}")
-    res = bench_loop(modes=modes, lifts=args.lifts, controller=args.controller)
+    res = bench_loop(modes=modes, lifts=args.lifts, controller=args.controller,
+                     observer=args.observer)
     lines = [f"bench loop: {res['lifts']} lift(s) per mode, controller {res['controller']}, "
-             f"load average {res['load_average'][0]:.2f}"]
+             f"observer {res['observer']}, load average {res['load_average'][0]:.2f}"]
     for m in modes:
         lines += _mode_lines(m, res[m])
     top = res[modes[-1]]
@@ -402,6 +403,7 @@ def register_commands(sub) -> None:
 def register_benches(subparsers) -> None:
     """Add ``loop`` and ``floor`` to ``dexgrip bench``."""
     from dexgrip_ros.cliutil import bounded
+    from dexgrip_ros.control.loopbench import OBSERVERS
     from dexgrip_ros.control.registry import CONTROLLERS
 
     p = subparsers.add_parser("loop", help="the closed loop's latency (taxels -> GripCommand), "
@@ -411,6 +413,11 @@ def register_benches(subparsers) -> None:
     p.add_argument("--lifts", type=int, default=1, help="lifts per mode (default 1)")
     p.add_argument("--controller", choices=CONTROLLERS, default="phase",
                    help="controller (default phase)")
+    p.add_argument("--observer", choices=OBSERVERS, default="trace",
+                   help="trace (default): the nodes stamp their own publications "
+                        "(DEXGRIP_TRACE_DIR) and nobody else takes the loop's messages; "
+                        "client: the lift client stamps each message as it arrives and "
+                        "scores the lift, as 'dexgrip lift' does")
     add_output_args(p, plot=False)
     p.set_defaults(func=_bench_loop)
 

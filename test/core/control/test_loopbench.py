@@ -26,3 +26,37 @@ def test_latencies_per_hop_and_end_to_end():
     del arr["spikes/thumb"][2]
     assert len(latencies(arr, 5, estimates=True)["e2e"]) == 4
     assert _stats([])["n"] == 0
+
+
+def test_traced_lifts_keyed_as_latencies_wants_them():
+    from dexgrip_ros.control.loopbench import TRACED, traced_lifts
+
+    traces = {key: [{0: 0.0, 1: 0.01}, {0: 1.0}] for key in TRACED.values()}
+    lifts = traced_lifts(traces, 2, estimates=True)
+    assert len(lifts) == 2 and set(lifts[0]) == set(TRACED)
+    assert lifts[1]["command"] == {0: 1.0}
+    assert lifts[0]["taxels/thumb"] is traces["sim_node/taxels/thumb"][0]
+    # without estimates the slip streams are not needed
+    no_slip = {k: v for k, v in traces.items() if "/slip/" not in k}
+    assert "slip/thumb" not in traced_lifts(no_slip, 2, estimates=False)[0]
+
+
+def test_traced_lifts_refuse_a_missing_stream_or_a_missed_lift():
+    from dexgrip_ros.control.loopbench import TRACED, traced_lifts
+    from dexgrip_ros.errors import UserError
+
+    traces = {key: [{0: 0.0}, {0: 1.0}] for key in TRACED.values()}
+    del traces["afferent_node/spikes/finger"]
+    with pytest.raises(UserError, match="no trace of afferent_node/spikes/finger"):
+        traced_lifts(traces, 2, estimates=True)
+    traces["afferent_node/spikes/finger"] = [{0: 0.0}]
+    with pytest.raises(UserError, match="spikes/finger traced 1 lift"):
+        traced_lifts(traces, 2, estimates=True)
+
+
+def test_an_unknown_observer_is_refused():
+    from dexgrip_ros.control.loopbench import bench_loop
+    from dexgrip_ros.errors import UserError
+
+    with pytest.raises(UserError, match="observer must be one of trace, client"):
+        bench_loop(modes=(), observer="camera")
