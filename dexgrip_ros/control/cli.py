@@ -318,9 +318,9 @@ def _bench_floor(args: argparse.Namespace) -> int:
              }.get(args.mode, (args.mode,))
     burn = parse_burn(args.burn)
     res = bench_floor(modes=modes, ticks=args.ticks, warmup=args.warmup, burn_ms=burn,
-                      samples=args.samples)
+                      samples=args.samples, observer=args.observer)
     lines = [f"bench floor: relays with no computation, {res['ticks']} ticks after "
-             f"{res['warmup']}, burn {burn or 'none'}, TaxelArray "
+             f"{res['warmup']}, observer {res['observer']}, burn {burn or 'none'}, TaxelArray "
              f"{res['message_bytes']['taxels']} bytes, load average "
              f"{res['load_average'][0]:.2f}"]
     for m in modes:
@@ -428,7 +428,7 @@ def register_benches(subparsers) -> None:
         "types and sizes, QoS, subscriptions and executor, one process per node (or "
         "split in two processes, or composed), each relay republishing a prebuilt "
         "message as soon as the tick's inputs are in (dexgrip_ros/control/floorbench.py). "
-        "Stamped and summarised as "
+        "Timed and summarised as "
         "'dexgrip bench loop' (latency_ms, hops_ms, tick_ms, real_time_factor, "
         "cpu_ms_per_tick); 'chain' checks every command answered its tick. Exit 1 when "
         "it did not.")
@@ -449,5 +449,9 @@ def register_benches(subparsers) -> None:
     p.add_argument("--samples", type=bounded(int, 1, 100), default=10,
                    help="samples per TaxelArray and TaxelGroundTruth (default 10, the real "
                         "lift's: 43 kB; 1: 4.4 kB), to see what the message size costs")
+    p.add_argument("--observer", choices=OBSERVERS, default="trace",
+                   help="trace (default): the relays stamp their own publications, the "
+                        "client takes only GraspState; client: the client stamps arrivals "
+                        "(as 'dexgrip bench loop --observer')")
     add_output_args(p, plot=False)
     p.set_defaults(func=_bench_floor)

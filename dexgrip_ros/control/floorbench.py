@@ -20,10 +20,12 @@ inputs of a tick are in, exactly as the real node waits for them:
 * controller relay: on both digits' TaxelArray, WrenchStamped, AfferentSpikes and
   SlipEstimate of tick k, the GraspState of tick k and the GripCommand of tick k+1.
 
-The bench client stamps arrivals with the lift client's own subscriptions
-(:func:`dexgrip_ros.liftgraph.client_streams`, raw for taxels and spikes) and the
-figures come from :func:`dexgrip_ros.control.loopbench.latencies` and its statistics,
-so they compare one to one with ``dexgrip bench loop``. The run is started by a
+The relays stamp their publications as the real nodes do (:mod:`dexgrip_ros.tracing`;
+``observer`` ``trace``, the default: the bench client takes only the GraspState it counts
+the ticks with), or the bench client stamps arrivals with the lift client's own
+subscriptions (``client``: :func:`dexgrip_ros.liftgraph.client_streams`, raw for taxels
+and spikes); the figures come from :func:`dexgrip_ros.control.loopbench.latencies` and
+its statistics, so they compare one to one with ``dexgrip bench loop``. The run is started by a
 ``floor/start`` message to the controller relay (which then sends tick 0's command,
 as controller_node does when a goal starts); the first ``warmup`` ticks are left out
 of the figures.
@@ -137,7 +139,10 @@ class _Relay(Node):
 
     def __init__(self, **kwargs) -> None:
         from dexgrip_ros.nodeutil import EndpointReporter, float_param, int_param
+        from dexgrip_ros.tracing import Tracer
 
+        #: publication stamps, as the real node's (off unless DEXGRIP_TRACE_DIR is set)
+        self.tracer = Tracer(self.NAME)
         super().__init__(self.NAME, **kwargs)
         self.declare_parameter("burn_ms", 0.0, float_param(
             "CPU time burnt per tick before publishing", 0.0, 1000.0, unit="ms"))
@@ -149,6 +154,10 @@ class _Relay(Node):
 
     def sub(self, msg_type, topic: str, cb, qos=topics.STREAM_QOS) -> None:
         self.create_subscription(msg_type, topic, cb, qos)
+
+    def destroy_node(self) -> None:
+        self.tracer.flush()
+        super().destroy_node()
 
 
 class SimRelay(_Relay):
@@ -190,6 +199,7 @@ class SimRelay(_Relay):
         for d in DIGITS:
             m = self.msgs[d]
             m["taxels"].tick = k
+            self.tracer.stamp(f"taxels/{d}", k)
             self.pub_taxels[d].publish(m["taxels"])
             self.pub_wrench[d].publish(m["wrench"])
         for d in DIGITS:
@@ -216,12 +226,13 @@ class AfferentRelay(_Relay):
         for d in DIGITS:
             self.pub[d] = self.create_publisher(AfferentSpikes, topics.spikes(d),
                                                 topics.STREAM_QOS)
-            self.sub(TaxelArray, topics.taxels(d), lambda m, d=d: self._on_taxels(d))
+            self.sub(TaxelArray, topics.taxels(d), lambda m, d=d: self._on_taxels(d, m))
         self.sub(Header, topics.SCENE_RESET, lambda m: None, topics.LATCHED_QOS)
 
-    def _on_taxels(self, d: str) -> None:
+    def _on_taxels(self, d: str, msg) -> None:
         burn(self.burn_s / len(DIGITS))
         self.pub[d].publish(self.msgs[d]["spikes"])
+        self.tracer.stamp(f"spikes/{d}", msg.tick)
 
 
 class EstimatorRelay(_Relay):
@@ -272,6 +283,7 @@ class EstimatorRelay(_Relay):
             slip = self.msgs[d]["slip"]
             slip.tick = k
             self.pub[d].publish(slip)
+            self.tracer.stamp(f"slip/{d}", k)
             k = self.next[d] = k + 1
 
 
@@ -339,19 +351,22 @@ class ControllerRelay(_Relay):
         while 0 <= self.tick < self.ticks and self._complete(self.tick):
             k = self.tick
             burn(self.burn_s)
+            last = k + 1 >= self.ticks
+            if not last:                 # as controller_node: the command first
+                self._command(k + 1)
             self.state.tick = k
             self.pub_state.publish(self.state)
             for d in DIGITS:
                 self.taxels[d].discard(k)
                 self.slip[d].discard(k)
-            if k + 1 >= self.ticks:
+            if last:
                 self.tick = -1           # done: the last tick gets a state, no command
                 return
-            self._command(k + 1)
 
     def _command(self, tick: int) -> None:
         self.cmd.tick = tick
         self.pub_cmd.publish(self.cmd)
+        self.tracer.stamp("command", tick)
         self.tick = tick
 
 
@@ -420,19 +435,48 @@ def _specs(burn_ms: Mapping[str, float], samples: int, groups=None) -> list:
 
 def run_floor(mode: str = "processes", ticks: int = 500, warmup: int = 50,
               burn_ms: Mapping[str, float] | None = None, samples: int = SAMPLES,
-              ready_timeout_s: float = 60.0, stall_timeout_s: float = 10.0) -> dict[str, Any]:
+              ready_timeout_s: float = 60.0, stall_timeout_s: float = 10.0,
+              observer: str = "trace") -> dict[str, Any]:
     """One graph of relays up and ``warmup + ticks`` lockstep ticks through it.
 
     The figures of the last ``ticks``, as :func:`dexgrip_ros.control.loopbench.bench_loop`
-    gives them per mode, and :func:`chain`.
+    gives them per mode (``observer`` as there: ``trace``, the relays' own publication
+    stamps, the client taking only the GraspState it counts the run's ticks with; or
+    ``client``, its arrival stamps), and :func:`chain`.
     """
+    import tempfile
+    from pathlib import Path
+
+    from dexgrip_ros.control.loopbench import OBSERVERS
+    from dexgrip_ros.tracing import ENV, read_traces
+
+    if observer not in OBSERVERS:
+        raise UserError(f"observer must be one of {', '.join(OBSERVERS)}, got {observer!r}")
+    with tempfile.TemporaryDirectory(prefix="dexgrip-trace-") as tdir:
+        before = os.environ.get(ENV)
+        if observer == "trace":   # read by each relay as it is built, composed or a process
+            os.environ[ENV] = tdir
+        try:
+            res, col = _run_floor(mode, ticks, warmup, burn_ms, samples, ready_timeout_s,
+                                  stall_timeout_s, observer == "trace")
+        finally:
+            if before is None:
+                os.environ.pop(ENV, None)
+            else:
+                os.environ[ENV] = before
+        traces = read_traces(Path(tdir)) if observer == "trace" else None
+    return _figures(res, col, traces, ticks, warmup)
+
+
+def _run_floor(mode: str, ticks: int, warmup: int, burn_ms, samples: int,
+               ready_timeout_s: float, stall_timeout_s: float, traced: bool):
+    """Bring the relays up, run the ticks; the run's facts and the client's collector."""
     import rclpy
     from rclpy.context import Context
     from rclpy.task import Future
     from std_msgs.msg import Header
 
     from dexgrip_ros.compose import NodeProcesses, compose, private_domain
-    from dexgrip_ros.control.loopbench import _stats, latencies
     from dexgrip_ros.liftgraph import _Collector, client_streams
     from dexgrip_ros.lockstep import ReadinessProbe
     from dexgrip_ros.nodeutil import Spinner, make_executor
@@ -464,7 +508,16 @@ def run_floor(mode: str = "processes", ticks: int = 500, warmup: int = 50,
         def on_state(tick: int) -> None:
             if tick == total - 1 and not done.done():
                 done.set_result(True)
-        client_streams(node, col, timing=True, estimates=True, sensing=False, on_state=on_state)
+        if traced:        # only what tells the run's progress: one small message a tick
+            from dexgrip_interfaces.msg import GraspState
+
+            def state(m) -> None:
+                col.put("state", int(m.tick), m, None)
+                on_state(int(m.tick))
+            node.create_subscription(GraspState, topics.GRASP_STATE, state, topics.STREAM_QOS)
+        else:
+            client_streams(node, col, timing=True, estimates=True, sensing=False,
+                           on_state=on_state)
         readiness = ReadinessProbe(node, relay_hops())
         start = node.create_publisher(Header, START, topics.COMMAND_QOS)
         deadline = time.monotonic() + ready_timeout_s
@@ -491,11 +544,12 @@ def run_floor(mode: str = "processes", ticks: int = 500, warmup: int = 50,
                 raise UserError(f"floor loop stalled at tick {n} of {total} "
                                 f"(no GraspState for {stall_timeout_s:g} s)")
         cpu1 = _cpu(procs)
-        # the last tick's other streams may still be on their way to the client
-        names = ["command", "object_truth"] + [f"{s}/{d}" for d in DIGITS
-                                               for s in ("truth", "slip", "taxels", "spikes")]
-        spinner.spin_until(lambda: all(len(col.arrival.get(n, {})) >= total for n in names),
-                           5.0)
+        if not traced:   # the last tick's other streams may still be on their way
+            names = ["command", "object_truth"] + [f"{s}/{d}" for d in DIGITS
+                                                   for s in ("truth", "slip", "taxels",
+                                                             "spikes")]
+            spinner.spin_until(lambda: all(len(col.arrival.get(n, {})) >= total
+                                           for n in names), 5.0)
     finally:
         if node is not None:
             executor.remove_node(node)
@@ -507,8 +561,26 @@ def run_floor(mode: str = "processes", ticks: int = 500, warmup: int = 50,
         if procs is not None:
             procs.close()
         rclpy.try_shutdown(context=context)
+    res = {"ticks": ticks, "warmup": warmup, "startup_s": startup,
+           "processes": [list(g) for g in PROCESS_GROUPS.get(mode, (RELAYS,))],
+           "cpu_ms_per_tick": {_group_name(k, mode): (cpu1[k] - cpu0.get(k, 0.0)) * 1e3 / total
+                               for k in cpu1}}
+    return res, col
+
+
+def _figures(res: dict[str, Any], col, traces, ticks: int, warmup: int) -> dict[str, Any]:
+    """The run's latency figures and chain check, from the traces or the client's stamps."""
+    from dexgrip_ros.control.loopbench import _stats, latencies, traced_lifts
+
+    total = ticks + warmup
+    if traces is not None:
+        stamps = traced_lifts(traces, 1, estimates=True)[0]
+        check = chain_traced(stamps, col, total)
+    else:
+        stamps = col.arrival
+        check = chain(col, total)
     arrival = {name: {k - warmup: t for k, t in v.items() if k >= warmup}
-               for name, v in col.arrival.items()}
+               for name, v in stamps.items()}
     raw = latencies(arrival, ticks, estimates=True)
     wall = float(np.sum(raw["tick"]))
     tick_s = SAMPLES * 1e-3
@@ -516,11 +588,7 @@ def run_floor(mode: str = "processes", ticks: int = 500, warmup: int = 50,
             "hops_ms": {h: _stats(raw[h]) for h in ("afferent", "estimator", "controller")},
             "tick_ms": _stats(raw["tick"]),
             "real_time_factor": len(raw["tick"]) * tick_s / wall if wall else 0.0,
-            "ticks": ticks, "warmup": warmup, "startup_s": startup,
-            "processes": [list(g) for g in PROCESS_GROUPS.get(mode, (RELAYS,))],
-            "cpu_ms_per_tick": {_group_name(k, mode): (cpu1[k] - cpu0.get(k, 0.0)) * 1e3 / total
-                                for k in cpu1},
-            "chain": chain(col, total)}
+            **res, "observer": "trace" if traces is not None else "client", "chain": check}
 
 
 def _group_name(name: str, mode: str) -> str:
@@ -553,15 +621,29 @@ def chain(col, total: int) -> dict[str, Any]:
     return {"ticks": total, "messages": counts, "every_command_answers_its_tick": ok}
 
 
+def chain_traced(stamps: dict[str, dict[int, float]], col, total: int) -> dict[str, Any]:
+    """:func:`chain` from the relays' trace: every stream published every tick, in order.
+
+    ``stamps`` as :func:`dexgrip_ros.control.loopbench.traced_lifts` gives one run; the
+    states are the client's (the one stream it takes).
+    """
+    every = list(range(total))
+    counts = {name: len(v) for name, v in sorted(stamps.items())}
+    counts["state"] = len(col.by_tick.get("state", {}))
+    ok = (all(sorted(v) == every for v in stamps.values())
+          and sorted(col.by_tick.get("state", {})) == every)
+    return {"ticks": total, "messages": counts, "every_command_answers_its_tick": ok}
+
+
 def bench_floor(modes=("processes",), ticks: int = 500, warmup: int = 50,
                 burn_ms: Mapping[str, float] | None = None,
-                samples: int = SAMPLES) -> dict[str, Any]:
+                samples: int = SAMPLES, observer: str = "trace") -> dict[str, Any]:
     """The JSON of ``dexgrip bench floor``: per mode, :func:`run_floor`'s figures."""
     out: dict[str, Any] = {"ticks": ticks, "warmup": warmup, "burn_ms": dict(burn_ms or {}),
                            "samples": samples, "message_bytes": message_bytes(samples),
-                           "load_average": list(os.getloadavg())}
+                           "observer": observer, "load_average": list(os.getloadavg())}
     for mode in modes:
-        out[mode] = run_floor(mode, ticks, warmup, burn_ms, samples)
+        out[mode] = run_floor(mode, ticks, warmup, burn_ms, samples, observer=observer)
     out["load_average_after"] = list(os.getloadavg())
     top = out[modes[-1]]
     out["latency_ms"], out["hops_ms"], out["tick_ms"] = (top["latency_ms"], top["hops_ms"],

@@ -19,13 +19,18 @@ from dexgrip_ros.liftgraph import _Collector
 STATS = {"median", "p99", "max", "n"}
 
 
-def _check_mode(r: dict, ticks: int, warmup: int) -> None:
+def _check_mode(r: dict, ticks: int, warmup: int, observer: str = "trace") -> None:
     total = ticks + warmup
     chain = r["chain"]
+    assert r["observer"] == observer
     assert chain["every_command_answers_its_tick"], chain
     assert chain["ticks"] == total
-    streams = {"command", "state", "object_truth"} | {
-        f"{s}/{d}" for d in DIGITS for s in ("taxels", "spikes", "slip", "truth")}
+    # traced: the relays' own stamps of the chain's streams (no ground truth is built:
+    # nobody reads it); the client's: every stream it takes
+    streams = {"command", "state"} | {f"{s}/{d}" for d in DIGITS
+                                      for s in ("taxels", "spikes", "slip")}
+    if observer == "client":
+        streams |= {"object_truth"} | {f"truth/{d}" for d in DIGITS}
     assert set(chain["messages"]) == streams
     assert all(n == total for n in chain["messages"].values()), chain["messages"]
     # every measured tick but the last (its command is never sent) has its latency
@@ -54,9 +59,10 @@ def test_bench_floor_json_every_command_answers_its_tick(capfd):
 
 def test_composed_floor_with_burnt_cpu_runs_the_same_chain():
     res = floorbench.bench_floor(modes=("composed",), ticks=4, warmup=1,
-                                 burn_ms={"afferent_node": 0.2, "controller_node": 0.1})
+                                 burn_ms={"afferent_node": 0.2, "controller_node": 0.1},
+                                 observer="client")
     assert res["burn_ms"] == {"afferent_node": 0.2, "controller_node": 0.1}
-    _check_mode(res["composed"], 4, 1)
+    _check_mode(res["composed"], 4, 1, observer="client")
     assert set(res["composed"]["cpu_ms_per_tick"]) == {"graph (composed)"}
 
 
@@ -78,6 +84,22 @@ def test_chain_is_false_when_a_tick_is_missing():
     del col.by_tick["slip/thumb"][2]             # an estimate of another tick
     col.put("slip/thumb", 5, object(), None)
     assert not floorbench.chain(col, total)["every_command_answers_its_tick"]
+
+
+def test_traced_chain_is_false_when_a_tick_is_missing():
+    col = _Collector()
+    total = 3
+    for k in range(total):
+        col.put("state", k, object(), None)
+    stamps = {name: {k: 0.01 * k for k in range(total)} for name in
+              ["command"] + [f"{s}/{d}" for d in DIGITS for s in ("taxels", "spikes", "slip")]}
+    ok = floorbench.chain_traced(stamps, col, total)
+    assert ok["every_command_answers_its_tick"] and ok["messages"]["spikes/finger"] == total
+    del stamps["spikes/finger"][1]               # a relay that did not publish tick 1
+    assert not floorbench.chain_traced(stamps, col, total)["every_command_answers_its_tick"]
+    stamps["spikes/finger"][1] = 0.01
+    del col.by_tick["state"][2]                  # the last state never reached the client
+    assert not floorbench.chain_traced(stamps, col, total)["every_command_answers_its_tick"]
 
 
 def test_burn_spends_cpu_time_and_bad_burns_are_one_line_errors(capfd):
