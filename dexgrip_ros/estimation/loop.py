@@ -29,11 +29,22 @@ from dexgrip_ros.estimation.loopdata import (
 from dexgrip_ros.estimation.models import ModelFileError, load_model, save_model
 from dexgrip_ros.estimation.training import TrainConfig, train
 
-TRAIN = TrainConfig(hidden=16, l2=1e-5, restarts=1, max_iter=1500)
-#: the fit reads every FIT_STRIDE-th tick of the training lifts (neighbouring 10 ms ticks
-#: are nearly the same pattern; halves the fit time to stay under 2 min of one core); the
+#: two hidden layers of 64 fitted by Adam (40 epochs of minibatches of 512, float32) on
+#: the 1500 lifts (docs/ESTIMATION.md "Slip, in-loop protocol": the 16 tanh units of
+#: L-BFGS on 300 lifts fitted their training lifts almost as badly as the held-out ones)
+TRAIN = TrainConfig(hidden=(64, 64), l2=0.0, restarts=1, optimizer="adam", epochs=40,
+                    batch=512, lr=3e-3, dtype="float32")
+#: the fit reads every FIT_STRIDE-th tick of the training lifts (2 halved the L-BFGS fit
+#: of the 16 units; Adam's epochs over every tick fit better in the same time); the
 #: threshold and the training metrics use every tick
-FIT_STRIDE = 2
+FIT_STRIDE = 1
+#: the committed test set (``slip-loop.testset.npz``) keeps, of the trial split, the
+#: TESTSET_TRIALS held-out lifts of the lowest index and, of the pattern split, the
+#: held-out ticks of the lifts below TESTSET_PATTERN_TRIALS (the whole held-out set of
+#: 1500 lifts is ~5x the file); its metrics are stored beside the full test's
+#: (``testset`` in the metrics JSON) and checked by check_committed
+TESTSET_TRIALS = 60
+TESTSET_PATTERN_TRIALS = 300
 THRESHOLD = 0.1          # slip onset: ground truth and estimate crossing this share
 ONSET_EARLY_TICKS = 3    # an estimate crossing up to 30 ms before the truth counts
 ONSET_MAX_TICKS = 10     # ... and up to 100 ms after; later is a miss
@@ -237,13 +248,24 @@ def train_loop(directory: Path | None = None, cfg: TrainConfig | None = None,
             "test": score(model, ds.X[te], ds.y[te], _side(ds, te), params["tick_s"], th),
             "test_trials": int(np.unique(ds.trial[te]).size)}
         doc["training"][split] = report
-        arrays[f"X_{split}"] = ds.X[te]
-        arrays[f"y_{split}"] = ds.y[te]
-        for k, v in _side(ds, te).items():
+        kept = testset_mask(ds, te, split)
+        doc["splits"][split]["testset"] = score(model, ds.X[kept], ds.y[kept],
+                                                _side(ds, kept), params["tick_s"], th)
+        arrays[f"X_{split}"] = ds.X[kept]
+        arrays[f"y_{split}"] = ds.y[kept]
+        for k, v in _side(ds, kept).items():
             arrays[f"{k}_{split}"] = v
     np.savez_compressed(paths["testset"], **arrays)
     paths["metrics"].write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n")
     return doc
+
+
+def testset_mask(ds: datasets.Dataset, test: np.ndarray, split: str) -> np.ndarray:
+    """The test patterns the committed test set keeps (:data:`TESTSET_TRIALS`)."""
+    if split == "trial":
+        lifts = np.unique(ds.trial[test])[:TESTSET_TRIALS]
+        return test & np.isin(ds.trial, lifts)
+    return test & (ds.trial < TESTSET_PATTERN_TRIALS)
 
 
 def _load_checked(path: Path, params: dict[str, Any], n_features: int):
@@ -268,6 +290,9 @@ def evaluate_loop(directory: Path | None = None, jobs: int | None = None,
         _, te = split_masks(ds, split)
         out = model.predict(ds.X[te])
         m = score(model, ds.X[te], ds.y[te], _side(ds, te), params["tick_s"], th, out)
+        kept = testset_mask(ds, te, split)
+        m["testset"] = score(model, ds.X[kept], ds.y[kept], _side(ds, kept),
+                             params["tick_s"], th, out[kept[te]])
         doc["splits"][split] = m
         panels[f"{split} split (test)"] = (out, ds.y[te], m)
     doc.update(doc["splits"]["trial"])
@@ -289,7 +314,9 @@ def check_committed(directory: Path | None = None) -> dict[str, dict[str, Any]]:
         side = {k: a[f"{k}_{split}"] for k in ("trial", "digit", "tick", "hold")}
         out[split] = score(model, a[f"X_{split}"], a[f"y_{split}"], side, tick_s,
                            float(meta["onset_threshold"]))
-        out[split]["committed"] = doc["splits"][split]["test"]
+        # the stored test set's own metrics (the whole test's where the set is all of it)
+        out[split]["committed"] = doc["splits"][split].get("testset",
+                                                           doc["splits"][split]["test"])
     return out
 
 

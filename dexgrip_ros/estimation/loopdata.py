@@ -51,8 +51,8 @@ PROTOCOL = "loop"
 #: Default generating parameters of the loop dataset.
 LOOP: dict[str, Any] = {
     "task": "slip", "protocol": PROTOCOL,
-    "n_trials": 300, "seed": 0,
-    "mu": [0.2, 1.2], "mu_dynamic_share": [0.8, 1.0], "mass_kg": [0.1, 0.5],
+    "n_trials": 1500, "seed": 0,
+    "mu": [0.2, 1.2], "mu_dynamic_share": [0.8, 1.0], "mass_kg": [0.05, 1.0],
     "load_rate_scale": [0.6, 1.6],
     # grip drop in the hold: kind probabilities (none, partial, gross), share of the
     # slip limit (hold load / mu_d) the grip drops to, duration, start (script clock)
@@ -69,6 +69,15 @@ LOOP: dict[str, Any] = {
     "press_p": 0.5, "press_start_s": 0.06, "press_relax_s": 0.10,
     "hold_margin_p": 0.6, "hold_margin": [0.05, 0.6], "hold_decay_s": 0.3,
     "safety_margin": 0.2, "grip_floor_n": 0.3,
+    # objects the uniform flat box does not show (the suite's, docs/ESTIMATION.md "Two
+    # faces, tapers, offset centres"), drawn by a generator of their own after the rest
+    # (shape_conditions): in a share of the lifts one digit's face (which one at random)
+    # on another mu (its mu_d share drawn again); in a share the grip faces tapered by
+    # taper_deg (the script and the controller's law read the tapered face's slip
+    # ratio); in a share the centre of mass offset along x and z (mm)
+    "faces_p": 0.25, "faces_mu": [0.2, 1.2],
+    "taper_p": 0.25, "taper_deg": [-20.0, 20.0],
+    "com_p": 0.10, "com_x_mm": [-15.0, 15.0], "com_z_mm": [-25.0, 25.0],
     "duration_s": 2.5,
     "tick_s": 0.010, "window_s": 0.020, "halves": 2,
     "regions_mm": [3.0, 6.0],
@@ -240,6 +249,9 @@ def trial_conditions(params: dict[str, Any], k: int) -> dict[str, Any]:
             break
         except UserError:
             continue
+    shape = shape_conditions(params, k, spec)
+    if shape is not None:
+        spec = shape["spec"]
     kind = int(rng.choice(3, p=params["drop_p"]))
     share = u(params["partial_share"] if kind == 1 else params["gross_share"])
     cond = {"k": int(k), "mu": mu, "mu_dynamic": mu_d, "mass_kg": mass,
@@ -250,11 +262,93 @@ def trial_conditions(params: dict[str, Any], k: int) -> dict[str, Any]:
             "afferent_seed": datasets.trial_seed(mu, int(params["seed"]) * 100000 + k, 1),
             "sim_seed": datasets.trial_seed(mu, int(params["seed"]) * 100000 + k, 0),
             "spec": spec, "params": params}
+    cond.update(shape_summary(spec))
     # drawn after the rest: a set without these keys draws the same lifts, with neither
     cond["press"] = bool(params.get("press_p")) and bool(rng.random() < params["press_p"])
     cond["hold_margin"] = u(params["hold_margin"]) if params.get("hold_margin_p") and \
         rng.random() < params["hold_margin_p"] else None
     return cond
+
+
+def shape_summary(spec) -> dict[str, Any]:
+    """The faces' mu, taper and centre-of-mass offset of a lift's object (trial table)."""
+    f = spec.face_materials
+    return {"mu_thumb": f["thumb"].mu_static, "mu_finger": f["finger"].mu_static,
+            "mu_d_thumb": f["thumb"].mu_dynamic, "mu_d_finger": f["finger"].mu_dynamic,
+            "taper_deg": float(spec.surface_angle_deg),
+            "com_x_mm": float(spec.com_offset_m[0]) * 1e3,
+            "com_z_mm": float(spec.com_offset_m[2]) * 1e3}
+
+
+def lift_profile(spec) -> tuple[float, float, float]:
+    """(weight, mu_s, mu_d) the lift's grip is computed from: the script's profile
+    (``scripted.profile_params``: the slipperier face), on a tapered object the mu whose
+    flat slip ratio 1 / mu is the tapered face's grip / load ratio (thesis §4.4, the
+    controller's ``phase.shape_ratio``, computed here so that the data's code version
+    covers it; 0 where the face cannot carry load). Flat faces: ``profile_params``
+    itself, bit for bit.
+    """
+    from dexgrip_ros.control.scripted import profile_params
+
+    W, mu, mu_d = profile_params(spec)
+    if spec.surface_angle_deg == 0.0:
+        return W, mu, mu_d
+    c, s = math.cos(spec.alpha_rad), math.sin(spec.alpha_rad)
+
+    def tapered(m: float) -> float:   # 1 / shape_ratio(1 / m): (c - s / m) / (c / m + s)
+        sr = 1.0 / m
+        return max(0.0, (c - sr * s) / (sr * c + s))
+
+    return W, tapered(mu), tapered(mu_d)
+
+
+def lift_feasible(spec) -> bool:
+    """Whether the script's peak grip on ``spec`` (:func:`lift_profile`) is within the
+    actuators' limit (``scripted.check_grip_feasible`` with the tapered faces' mu)."""
+    from dexgrip_ros.control.scripted import LOAD_PEAK, MAX_FORCE_N, PRELOAD_N, SAFETY
+
+    W, mu, mu_d = lift_profile(spec)
+    return min(mu, mu_d) > 1e-6 and PRELOAD_N + SAFETY * LOAD_PEAK * W / mu <= MAX_FORCE_N
+
+
+def shape_conditions(params: dict[str, Any], k: int, spec) -> dict[str, Any] | None:
+    """Two faces, taper and centre of mass of trial ``k`` (None: none of the keys).
+
+    Drawn by a generator of its own (seeded by the set's seed, ``k`` and 11) after the
+    lift's mu and mass, so those and every other draw are the same as without them; the
+    three are drawn again together (at most 100 times, then none) while the script's
+    grip (:func:`lift_feasible`) would pass the actuators' limit. Two faces: one digit
+    (at random) on a face of mu from ``faces_mu`` (mu_d = a ``mu_dynamic_share`` of it);
+    taper: ``taper_deg`` (rounded to 0.1 deg); centre of mass: ``com_x_mm``, ``com_z_mm``
+    (rounded to 0.1 mm).
+    """
+    import dataclasses
+
+    from dexgrip_ros.core.materials import Material
+
+    if not any(params.get(p) for p in ("faces_p", "taper_p", "com_p")):
+        return None
+    rng = np.random.default_rng(np.random.SeedSequence([int(params["seed"]), int(k), 11]))
+    u = lambda lohi: float(rng.uniform(*lohi))  # noqa: E731
+    for _ in range(100):
+        kw: dict[str, Any] = {}
+        if params.get("faces_p") and rng.random() < params["faces_p"]:
+            mu = round(u(params["faces_mu"]), 4)
+            mu_d = round(mu * u(params["mu_dynamic_share"]), 4)
+            other = Material.uniform(mu, f"mu={mu:g}", 1000.0, mu_d)
+            if rng.random() < 0.5:      # the thumb's face odd, the finger's the lift's
+                kw.update(material=other, material_finger=spec.material)
+            else:
+                kw.update(material_finger=other)
+        if params.get("taper_p") and rng.random() < params["taper_p"]:
+            kw["surface_angle_deg"] = round(u(params["taper_deg"]), 1)
+        if params.get("com_p") and rng.random() < params["com_p"]:
+            kw["com_offset_m"] = (round(u(params["com_x_mm"]), 1) * 1e-3, 0.0,
+                                  round(u(params["com_z_mm"]), 1) * 1e-3)
+        out = dataclasses.replace(spec, **kw).validate() if kw else spec
+        if lift_feasible(out):
+            return {"spec": out}
+    return {"spec": spec}
 
 
 def script_clock(t: float, rate: float) -> float:
@@ -337,7 +431,6 @@ def controller_grip(ts: float, cmd, cond: dict[str, Any], profile) -> float:
 
 def simulate(cond: dict[str, Any], duration_s: float, noise_n: float | None = None):
     """Run the trial's lift in the world: per-step taxel forces, flags, script times."""
-    from dexgrip_ros.control.scripted import profile_params
     from dexgrip_ros.sim.skin import SkinConfig
     from dexgrip_ros.sim.world import GripperWorld
 
@@ -351,7 +444,7 @@ def simulate(cond: dict[str, Any], duration_s: float, noise_n: float | None = No
         forces = np.zeros((n, 3, 2, ntax), np.float32)
         flags = np.zeros((n, 2, 2, ntax), bool)
         ts = np.zeros(n)
-        profile = profile_params(cond["spec"])
+        profile = lift_profile(cond["spec"])
         for i in range(n):
             cmd, ts[i] = trial_command(i * world.dt, cond, profile)
             r = world.step(cmd)
@@ -452,6 +545,9 @@ def generate(params: dict[str, Any], jobs: int | None = None) -> datasets.Datase
               "press": np.array([bool(c.get("press")) for c in conds]),
               "hold_margin": np.array([np.nan if c.get("hold_margin") is None
                                        else c["hold_margin"] for c in conds])}
+    for key in ("mu_thumb", "mu_finger", "mu_d_thumb", "mu_d_finger", "taper_deg",
+                "com_x_mm", "com_z_mm"):
+        trials[key] = np.array([c[key] for c in conds], float)
     extra = {k_: np.concatenate([o[k_] for o in parts]) for k_ in
              ("digit", "tick", "contact", "hold")}
     return datasets.Dataset(np.concatenate([o["X"] for o in parts]).astype(np.float32),

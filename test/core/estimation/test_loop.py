@@ -282,3 +282,127 @@ def test_estimator_alarm_follows_alarm_series(short):
     np.testing.assert_array_equal(onsets, want & ~np.concatenate([[False], want[:-1]]))
     est.reset()
     assert not est.slipping and not est.onset
+
+
+_SHAPE_KEYS = ("faces_p", "taper_p", "com_p")
+
+
+def test_lifts_without_the_shape_keys_draw_as_before():
+    """Two faces, taper and centre of mass come from a generator of their own: a set
+    without those keys draws the same lifts (every other draw), on the flat uniform box."""
+    params = LD.default_params()
+    old = {k: v for k, v in params.items() if k not in _SHAPE_KEYS}
+    for k in range(40):
+        a, b = LD.trial_conditions(params, k), LD.trial_conditions(old, k)
+        for key in ("mu", "mu_dynamic", "mass_kg", "load_rate_scale", "drop", "drop_share",
+                    "drop_start_s", "drop_s", "drop_fall_s", "press", "hold_margin",
+                    "afferent_seed", "sim_seed"):
+            assert a[key] == b[key], (k, key)
+        s = b["spec"]
+        assert s.material_finger is None and s.surface_angle_deg == 0.0
+        assert tuple(s.com_offset_m) == (0.0, 0.0, 0.0)
+        assert b["mu_thumb"] == b["mu_finger"] == b["mu"] and b["taper_deg"] == 0.0
+        # the lift's own face stays on one digit
+        faces = a["spec"].face_materials
+        assert b["spec"].material in (faces["thumb"], faces["finger"])
+
+
+def test_shape_draws_two_faces_tapers_and_centres_within_their_ranges():
+    params = LD.default_params()
+    conds = [LD.trial_conditions(params, k) for k in range(400)]
+    two = [c for c in conds if c["mu_thumb"] != c["mu_finger"]]
+    taper = [c["taper_deg"] for c in conds if c["taper_deg"] != 0.0]
+    com = [c for c in conds if c["com_x_mm"] or c["com_z_mm"]]
+    # shares near the drawn probabilities (a few are drawn again for the actuators)
+    assert 0.18 < len(two) / 400 < 0.32 and 0.18 < len(taper) / 400 < 0.32
+    assert 0.05 < len(com) / 400 < 0.16
+    # which digit's face is odd: both
+    odd_thumb = sum(c["mu_thumb"] != c["mu"] for c in two)
+    assert 0 < odd_thumb < len(two)
+    lo, hi = params["faces_mu"]
+    for c in two:
+        for d in ("thumb", "finger"):
+            assert lo <= c[f"mu_{d}"] <= hi
+            assert 0.8 * c[f"mu_{d}"] - 1e-4 <= c[f"mu_d_{d}"] <= c[f"mu_{d}"]
+    assert min(taper) >= -20.0 and max(taper) <= 20.0 and min(taper) < -10 < 10 < max(taper)
+    for c in com:
+        assert abs(c["com_x_mm"]) <= 15.0 and abs(c["com_z_mm"]) <= 25.0
+    for c in conds:                     # every lift's script within the actuators' limit
+        assert LD.lift_feasible(c["spec"])
+
+
+def test_lift_profile_reads_the_slipperier_and_the_tapered_face():
+    """The lift's grip on a tapered face: the mu whose flat slip ratio is the controller's
+    shaped ratio (phase.shape_ratio); flat faces: the script's profile, bit for bit."""
+    import dataclasses
+
+    from dexgrip_ros.control.phase import shape_ratio
+    from dexgrip_ros.control.scripted import profile_params
+    from dexgrip_ros.core.materials import Material
+
+    spec = LD.trial_conditions(LD.default_params(), K_TRIAL)["spec"]
+    flat = dataclasses.replace(spec, material=Material.uniform(0.8, "a", 1000.0, 0.7),
+                               material_finger=Material.uniform(0.3, "b", 1000.0, 0.25),
+                               surface_angle_deg=0.0).validate()
+    assert LD.lift_profile(flat) == profile_params(flat) == (flat.weight_n, 0.3, 0.25)
+    for deg in (-20.0, -7.5, 12.0):
+        tap = dataclasses.replace(flat, surface_angle_deg=deg).validate()
+        W, mu, mu_d = LD.lift_profile(tap)
+        assert W == flat.weight_n
+        for m, m0 in ((mu, 0.3), (mu_d, 0.25)):
+            assert 1.0 / m == pytest.approx(shape_ratio(1.0 / m0, tap.alpha_rad, 1e9),
+                                            rel=1e-12)
+            assert (m > m0) == (deg < 0)        # a face widening upward wedges the object
+    # a face the grip cannot load (tan a >= mu): mu 0, not feasible
+    steep = dataclasses.replace(flat, surface_angle_deg=20.0).validate()
+    assert LD.lift_profile(steep)[2] == 0.0 and not LD.lift_feasible(steep)
+
+
+def test_two_face_lift_slips_on_the_slipperier_face():
+    """The digits' own faces reach the world: gripped for the slipperier (finger) face,
+    the finger's contact slips more in the hold than the grippy thumb's."""
+    import dataclasses
+
+    from dexgrip_ros.core.materials import Material
+
+    params = LD.default_params()
+    cond = LD.trial_conditions(params, K_TRIAL)
+    spec = dataclasses.replace(cond["spec"], material=Material.uniform(1.1, "a", 1000.0, 1.0),
+                               material_finger=Material.uniform(0.3, "b", 1000.0, 0.27),
+                               surface_angle_deg=0.0, com_offset_m=(0.0, 0.0, 0.0),
+                               mass_kg=0.3).validate()
+    cond = {**cond, "spec": spec, "drop": "none", "press": False, "hold_margin": 0.05,
+            "load_rate_scale": 1.0}
+    _forces, flags, ts, _dt, _cfg = LD.simulate(cond, 1.3, params["sensor_noise_n"])
+    hold = np.flatnonzero(ts >= 1.0)
+    con = flags[hold, 0].sum(axis=2)                      # [steps, digit]
+    share = (flags[hold, 0] & flags[hold, 1]).sum(axis=2) / np.maximum(con, 1)
+    assert con.min() > 0
+    thumb, finger = share.mean(axis=0)
+    assert finger > thumb + 0.1, (thumb, finger)
+
+
+def test_tapered_lift_is_gripped_for_its_taper(monkeypatch):
+    """A face narrowing upward (+20 deg, mu 0.5) needs ~5x the flat face's grip: the
+    lift's grip reads the tapered face (lift_profile) and holds the object, where the
+    flat face's grip lets it fall before 1.6 s."""
+    import dataclasses
+
+    from dexgrip_ros.control import scripted
+    from dexgrip_ros.core.materials import Material
+
+    params = LD.default_params()
+    cond = LD.trial_conditions(params, K_TRIAL)
+    spec = dataclasses.replace(cond["spec"], material=Material.uniform(0.5, "a", 1000.0, 0.45),
+                               material_finger=None, surface_angle_deg=20.0,
+                               com_offset_m=(0.0, 0.0, 0.0), mass_kg=0.3).validate()
+    cond = {**cond, "spec": spec, "drop": "none", "press": False, "hold_margin": None,
+            "load_rate_scale": 1.0}
+
+    def held():
+        flags = LD.simulate(cond, 1.6, params["sensor_noise_n"])[1]
+        return bool(flags[-1, 0].sum(axis=1).min() > 0)
+
+    assert held()
+    monkeypatch.setattr(LD, "lift_profile", scripted.profile_params)
+    assert not held()
