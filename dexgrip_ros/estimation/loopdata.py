@@ -67,7 +67,11 @@ LOOP: dict[str, Any] = {
     # (PhaseParams') until the arm stops, then settling toward m (drawn from
     # hold_margin) with the time constant hold_decay_s (controller_grip)
     "press_p": 0.5, "press_start_s": 0.06, "press_relax_s": 0.10,
-    "hold_margin_p": 0.6, "hold_margin": [0.05, 0.6], "hold_decay_s": 0.3,
+    "hold_margin_p": 0.6, "hold_margin": [0.05, 1.0], "hold_decay_s": 0.3,
+    # on a face narrowing upward the controller's law keeps a margin on the friction
+    # (PhaseParams' taper_friction_margin): the lifts' drawn margin is also one on the
+    # friction there (controller_grip)
+    "taper_friction_margin": True,
     "safety_margin": 0.2, "grip_floor_n": 0.3,
     # objects the uniform flat box does not show (the suite's, docs/ESTIMATION.md "Two
     # faces, tapers, offset centres"), drawn by a generator of their own after the rest
@@ -293,13 +297,15 @@ def lift_profile(spec) -> tuple[float, float, float]:
     W, mu, mu_d = profile_params(spec)
     if spec.surface_angle_deg == 0.0:
         return W, mu, mu_d
-    c, s = math.cos(spec.alpha_rad), math.sin(spec.alpha_rad)
+    return W, tapered_mu(mu, spec.alpha_rad), tapered_mu(mu_d, spec.alpha_rad)
 
-    def tapered(m: float) -> float:   # 1 / shape_ratio(1 / m): (c - s / m) / (c / m + s)
-        sr = 1.0 / m
-        return max(0.0, (c - sr * s) / (sr * c + s))
 
-    return W, tapered(mu), tapered(mu_d)
+def tapered_mu(mu: float, alpha_rad: float) -> float:
+    """The flat face's mu whose slip ratio is a face's of ``mu`` at ``alpha_rad``:
+    1 / shape_ratio(1 / mu) = (c - s / mu) / (c / mu + s); 0 where it carries no load."""
+    c, s = math.cos(alpha_rad), math.sin(alpha_rad)
+    sr = 1.0 / mu
+    return max(0.0, (c - sr * s) / (sr * c + s))
 
 
 def lift_feasible(spec) -> bool:
@@ -393,13 +399,24 @@ def controller_grip(ts: float, cmd, cond: dict[str, Any], profile) -> float:
     digit's load / mu_s, never below ``grip_floor_n``, the script's 0.8 N preload
     relaxing onto it in ``press_relax_s``; m(t) = ``safety_margin`` until the arm stops,
     then decaying toward m with the time constant ``hold_decay_s`` (the controller's
-    hold, whose grip settles toward the slip limit). Press (``cond["press"]``): the
+    hold, whose grip settles toward the slip limit). On a face narrowing upward, with
+    ``taper_friction_margin``, at least the grip of a face (1 + m(t)) x slipperier
+    (the margin on the friction, as the controller's ``taper_friction_margin`` floor:
+    near the friction cone a grip margin is a friction margin of a few per cent); the
+    grip at most the actuators' ``MAX_FORCE_N``. Press (``cond["press"]``): the
     preload's ramp to ``PreloadParams.peak_n`` from ``press_start_s`` over its
     ``ramp_s``, held ``settle_s``, then relaxing linearly onto that grip in
     ``press_relax_s``.
     """
     from dexgrip_ros.control.preload import PreloadParams
-    from dexgrip_ros.control.scripted import PRELOAD_N, T_HOLD, T_LOAD, T_RELEASE, UNLOAD_S
+    from dexgrip_ros.control.scripted import (
+        MAX_FORCE_N,
+        PRELOAD_N,
+        T_HOLD,
+        T_LOAD,
+        T_RELEASE,
+        UNLOAD_S,
+    )
 
     p = cond["params"]
     g = cmd.grip_force_n
@@ -412,7 +429,15 @@ def controller_grip(ts: float, cmd, cond: dict[str, Any], profile) -> float:
             m0 = p["safety_margin"]
             mt = m0 if ts < T_HOLD else m + (m0 - m) * math.exp(-(ts - T_HOLD) /
                                                                 p["hold_decay_s"])
-            g = max(p["grip_floor_n"], (1.0 + mt) * lf / mu,
+            ratio = (1.0 + mt) / mu
+            spec = cond["spec"]
+            if p.get("taper_friction_margin") and spec.surface_angle_deg > 0.0:
+                # a face narrowing upward: the margin on the friction (the controller's
+                # taper_friction_margin, here the drawn margin), not only on the grip
+                tm = tapered_mu(min(f.mu_static for f in spec.face_materials.values())
+                                / (1.0 + mt), spec.alpha_rad)
+                ratio = max(ratio, 1.0 / tm if tm > 0.0 else math.inf)
+            g = max(p["grip_floor_n"], min(ratio * lf, MAX_FORCE_N),
                     PRELOAD_N * (1.0 - min(1.0, (ts - T_LOAD) / relax)))
         else:
             g = min(g, p["grip_floor_n"])

@@ -207,9 +207,12 @@ def test_controller_lifts_press_and_settle_the_hold_toward_the_slip_limit():
         profile_params,
     )
 
+    import dataclasses
+
     params = LD.default_params()
     cond = {**LD.trial_conditions(params, K_TRIAL), "drop": "none", "press": True,
             "hold_margin": 0.05, "load_rate_scale": 1.0}
+    cond["spec"] = dataclasses.replace(cond["spec"], surface_angle_deg=0.0).validate()  # flat
     prof = profile_params(cond["spec"])
     _W, mu, _ = prof
 
@@ -406,3 +409,43 @@ def test_tapered_lift_is_gripped_for_its_taper(monkeypatch):
     assert held()
     monkeypatch.setattr(LD, "lift_profile", scripted.profile_params)
     assert not held()
+
+
+def test_controller_lifts_keep_the_margin_on_the_friction_of_a_face_narrowing_upward():
+    """On a face narrowing upward the lift's grip law is at least the grip of a face
+    (1 + m) x slipperier (the controller's taper_friction_margin); on widening and flat
+    faces the grip margin alone; the grip never above the actuators' limit."""
+    import dataclasses
+
+    from dexgrip_ros.control.phase import shape_ratio
+    from dexgrip_ros.control.scripted import MAX_FORCE_N, T_HOLD, T_REPLACE, lift_command
+
+    params = LD.default_params()
+    base = {**LD.trial_conditions(params, K_TRIAL), "drop": "none", "press": False,
+            "hold_margin": 0.3, "load_rate_scale": 1.0}
+    late = T_REPLACE - 0.01
+    m = 0.3 + (params["safety_margin"] - 0.3) * np.exp(-(late - T_HOLD) / params["hold_decay_s"])
+    for deg in (15.0, -15.0, 0.0):
+        spec = dataclasses.replace(base["spec"], surface_angle_deg=deg, mass_kg=0.2).validate()
+        cond = {**base, "spec": spec}
+        prof = LD.lift_profile(spec)
+        lf = lift_command(late, spec, False, prof).load_force_thumb_n
+        g = LD.trial_command(late, cond, prof)[0].grip_force_n
+        grip_law = (1.0 + m) * lf / prof[1]
+        mu = prof[1] if deg == 0.0 else min(f.mu_static for f in spec.face_materials.values())
+        friction_law = lf * shape_ratio((1.0 + m) / mu, spec.alpha_rad, 1e9)
+        if deg > 0:
+            assert friction_law > 1.05 * grip_law
+            assert g == pytest.approx(friction_law, rel=1e-9)
+        else:
+            assert g == pytest.approx(grip_law, rel=1e-9)
+        off = {**cond, "params": {**params, "taper_friction_margin": False}}
+        assert LD.trial_command(late, off, prof)[0].grip_force_n == pytest.approx(grip_law)
+    from dexgrip_ros.core.materials import Material
+
+    # mu 0.5 at +19 deg with the margin 1: (1 + m) / mu is past the friction cone
+    cone = dataclasses.replace(base["spec"], material=Material.uniform(0.5, "c", 1000.0, 0.45),
+                               surface_angle_deg=19.0, mass_kg=0.5).validate()
+    cond = {**base, "spec": cone, "hold_margin": 1.0}
+    assert LD.tapered_mu(0.5 / 1.9, cone.alpha_rad) == 0.0
+    assert LD.trial_command(late, cond, LD.lift_profile(cone))[0].grip_force_n == MAX_FORCE_N
