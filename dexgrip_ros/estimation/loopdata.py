@@ -285,8 +285,10 @@ def shape_summary(spec) -> dict[str, Any]:
 
 
 def lift_profile(spec) -> tuple[float, float, float]:
-    """(weight, mu_s, mu_d) the lift's grip is computed from: the script's profile
-    (``scripted.profile_params``: the slipperier face), on a tapered object the mu whose
+    """(weight, mu_s, mu_d) the lift's grip is computed from.
+
+    The script's profile (``scripted.profile_params``: the slipperier face), on a
+    tapered object the mu whose
     flat slip ratio 1 / mu is the tapered face's grip / load ratio (thesis §4.4, the
     controller's ``phase.shape_ratio``, computed here so that the data's code version
     covers it; 0 where the face cannot carry load). Flat faces: ``profile_params``
@@ -301,16 +303,20 @@ def lift_profile(spec) -> tuple[float, float, float]:
 
 
 def tapered_mu(mu: float, alpha_rad: float) -> float:
-    """The flat face's mu whose slip ratio is a face's of ``mu`` at ``alpha_rad``:
-    1 / shape_ratio(1 / mu) = (c - s / mu) / (c / mu + s); 0 where it carries no load."""
+    """The flat face's mu whose slip ratio is a face's of ``mu`` at ``alpha_rad``.
+
+    1 / shape_ratio(1 / mu) = (c - s / mu) / (c / mu + s); 0 where it carries no load.
+    """
     c, s = math.cos(alpha_rad), math.sin(alpha_rad)
     sr = 1.0 / mu
     return max(0.0, (c - sr * s) / (sr * c + s))
 
 
 def lift_feasible(spec) -> bool:
-    """Whether the script's peak grip on ``spec`` (:func:`lift_profile`) is within the
-    actuators' limit (``scripted.check_grip_feasible`` with the tapered faces' mu)."""
+    """Whether the script's peak grip on ``spec`` is within the actuators' limit.
+
+    ``scripted.check_grip_feasible`` with the tapered faces' mu (:func:`lift_profile`).
+    """
     from dexgrip_ros.control.scripted import LOAD_PEAK, MAX_FORCE_N, PRELOAD_N, SAFETY
 
     W, mu, mu_d = lift_profile(spec)

@@ -198,6 +198,8 @@ def test_force_memory_reads_the_history_not_only_the_frame():
 def test_controller_lifts_press_and_settle_the_hold_toward_the_slip_limit():
     """The controller's way of holding in the lifts: the preload's 6 N press, its grip law
     (1 + margin) x load / mu_s, the hold's margin settling toward the drawn m."""
+    import dataclasses
+
     from dexgrip_ros.control.preload import PreloadParams
     from dexgrip_ros.control.scripted import (
         T_HOLD,
@@ -206,8 +208,6 @@ def test_controller_lifts_press_and_settle_the_hold_toward_the_slip_limit():
         lift_command,
         profile_params,
     )
-
-    import dataclasses
 
     params = LD.default_params()
     cond = {**LD.trial_conditions(params, K_TRIAL), "drop": "none", "press": True,
