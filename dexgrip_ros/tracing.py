@@ -23,10 +23,12 @@ up from 0 after each scene reset, so a stream's lifts are its runs of rising tic
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import tempfile
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from dexgrip_ros.errors import UserError
@@ -44,6 +46,30 @@ def trace_dir_from_env() -> Path | None:
     if not path.is_dir() or not os.access(path, os.W_OK):
         raise UserError(f"{ENV}={value!r}: not a writable directory (unset it to trace nothing)")
     return path
+
+
+@contextlib.contextmanager
+def tracing(enabled: bool = True) -> Iterator[Path | None]:
+    """A fresh temporary directory as ``DEXGRIP_TRACE_DIR`` for the block; its path.
+
+    Nodes built inside the block (composed, or processes started in it, which inherit
+    the environment) trace into it; read it with :func:`read_traces` once they are
+    destroyed, inside the block (the directory goes with it). The variable's value from
+    before is restored. ``enabled`` False: nothing is set, the block gets None.
+    """
+    if not enabled:
+        yield None
+        return
+    with tempfile.TemporaryDirectory(prefix="dexgrip-trace-") as tdir:
+        before = os.environ.get(ENV)
+        os.environ[ENV] = tdir
+        try:
+            yield Path(tdir)
+        finally:
+            if before is None:
+                os.environ.pop(ENV, None)
+            else:
+                os.environ[ENV] = before
 
 
 class Tracer:

@@ -444,27 +444,15 @@ def run_floor(mode: str = "processes", ticks: int = 500, warmup: int = 50,
     stamps, the client taking only the GraspState it counts the run's ticks with; or
     ``client``, its arrival stamps), and :func:`chain`.
     """
-    import tempfile
-    from pathlib import Path
-
     from dexgrip_ros.control.loopbench import OBSERVERS
-    from dexgrip_ros.tracing import ENV, read_traces
+    from dexgrip_ros.tracing import read_traces, tracing
 
     if observer not in OBSERVERS:
         raise UserError(f"observer must be one of {', '.join(OBSERVERS)}, got {observer!r}")
-    with tempfile.TemporaryDirectory(prefix="dexgrip-trace-") as tdir:
-        before = os.environ.get(ENV)
-        if observer == "trace":   # read by each relay as it is built, composed or a process
-            os.environ[ENV] = tdir
-        try:
-            res, col = _run_floor(mode, ticks, warmup, burn_ms, samples, ready_timeout_s,
-                                  stall_timeout_s, observer == "trace")
-        finally:
-            if before is None:
-                os.environ.pop(ENV, None)
-            else:
-                os.environ[ENV] = before
-        traces = read_traces(Path(tdir)) if observer == "trace" else None
+    with tracing(observer == "trace") as tdir:   # read by each relay as it is built
+        res, col = _run_floor(mode, ticks, warmup, burn_ms, samples, ready_timeout_s,
+                              stall_timeout_s, tdir is not None)
+        traces = read_traces(tdir) if tdir is not None else None
     return _figures(res, col, traces, ticks, warmup)
 
 

@@ -32,8 +32,6 @@ Two observers (``observer``):
 from __future__ import annotations
 
 import os
-import tempfile
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -112,7 +110,7 @@ def bench_loop(modes=("composed", "processes"), lifts: int = 1,
     from dexgrip_ros.control.baselines import truth_of
     from dexgrip_ros.control.suite import object_from_dict
     from dexgrip_ros.liftgraph import GraphOptions, LiftGraph
-    from dexgrip_ros.tracing import ENV, read_traces
+    from dexgrip_ros.tracing import read_traces, tracing
 
     if observer not in OBSERVERS:
         raise UserError(f"bench loop: observer must be one of {', '.join(OBSERVERS)}, "
@@ -129,36 +127,26 @@ def bench_loop(modes=("composed", "processes"), lifts: int = 1,
         raw: dict[str, list[float]] = {}
         ticks = 0
         outcomes = []
-        with tempfile.TemporaryDirectory(prefix="dexgrip-trace-") as tdir:
-            before = os.environ.get(ENV)
-            if traced:        # read by each node as it is built, composed or a process
-                os.environ[ENV] = tdir
-            try:
-                with LiftGraph(opts) as graph:
-                    graph.lift(spec, controller, truth=truth)   # warm-up: caches, JIT, matches
-                    cpu0 = graph.cpu_s()
-                    per_lift = []
-                    for i in range(lifts):
-                        res = graph.lift(spec, controller, seed=i + 1, truth=truth)
-                        outcomes.append(res.report.outcome)
-                        per_lift.append(res.ticks)
-                        if not traced:
-                            arrival = graph.col.arrival
-                            for k, v in latencies(arrival, res.ticks, graph.require).items():
-                                raw.setdefault(k, []).extend(v)
-                        ticks += res.ticks
-                    cpu1 = graph.cpu_s()
-                    tick_s = graph.opts.samples_per_tick * 1e-3
-                    startup = graph.startup_s
-                    require = graph.require
-            finally:
-                if traced:
-                    if before is None:
-                        os.environ.pop(ENV, None)
-                    else:
-                        os.environ[ENV] = before
-            if traced:        # the nodes wrote their traces as they were destroyed
-                runs = traced_lifts(read_traces(Path(tdir)), lifts + 1, require)[1:]
+        with tracing(traced) as tdir:   # read by each node as it is built
+            with LiftGraph(opts) as graph:
+                graph.lift(spec, controller, truth=truth)   # warm-up: caches, JIT, matches
+                cpu0 = graph.cpu_s()
+                per_lift = []
+                for i in range(lifts):
+                    res = graph.lift(spec, controller, seed=i + 1, truth=truth)
+                    outcomes.append(res.report.outcome)
+                    per_lift.append(res.ticks)
+                    if not traced:
+                        arrival = graph.col.arrival
+                        for k, v in latencies(arrival, res.ticks, graph.require).items():
+                            raw.setdefault(k, []).extend(v)
+                    ticks += res.ticks
+                cpu1 = graph.cpu_s()
+                tick_s = graph.opts.samples_per_tick * 1e-3
+                startup = graph.startup_s
+                require = graph.require
+            if tdir is not None:   # the nodes wrote their traces as they were destroyed
+                runs = traced_lifts(read_traces(tdir), lifts + 1, require)[1:]
                 for stamps, n in zip(runs, per_lift, strict=True):
                     for k, v in latencies(stamps, n, require).items():
                         raw.setdefault(k, []).extend(v)

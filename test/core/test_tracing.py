@@ -70,3 +70,23 @@ def test_one_stream_in_two_files_is_refused(tmp_path):
             {"format": FORMAT, "node": "sim_node", "streams": {"taxels/thumb": [[0, 1]]}}))
     with pytest.raises(UserError, match="also in another file"):
         read_traces(tmp_path)
+
+
+def test_tracing_sets_a_fresh_directory_for_the_block_and_restores(monkeypatch):
+    from dexgrip_ros.tracing import tracing
+
+    monkeypatch.setenv(ENV, "/somewhere/else")
+    with tracing() as tdir:
+        assert tdir.is_dir() and os.environ[ENV] == str(tdir)
+        tr = Tracer("sim_node")                # built inside: traces into it
+        tr.stamp("taxels/thumb", 0)
+        tr.flush()
+        assert list(read_traces(tdir)) == ["sim_node/taxels/thumb"]
+    assert not tdir.exists() and os.environ[ENV] == "/somewhere/else"
+    monkeypatch.delenv(ENV)
+    with tracing(False) as none:
+        assert none is None and ENV not in os.environ
+    assert ENV not in os.environ
+    with pytest.raises(RuntimeError), tracing():
+        raise RuntimeError("a failing block")
+    assert ENV not in os.environ                # restored on the way out of an error too
